@@ -1,0 +1,223 @@
+//! The robot config (`configs/robots/*.toml`): geometry, motor calibration and gains.
+//! Every default is the seed report's value (wheelbase, Tables I-III).
+
+use super::{find_key_line, load_toml, ConfigError};
+use serde::Deserialize;
+use std::path::Path;
+
+/// Everything the stack needs to know of one robot.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Names the robot's topics: `mbot/<name>/<topic>`.
+    pub name: String,
+    #[serde(default)]
+    pub geometry: GeometryConfig,
+    #[serde(default)]
+    pub motors: MotorCalibration,
+    #[serde(default)]
+    pub wheel_pid: WheelPidConfig,
+    #[serde(default)]
+    pub velocity: VelocityConfig,
+    #[serde(default)]
+    pub odometry: OdometryConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GeometryConfig {
+    pub wheelbase_m: f64,
+    pub wheel_diameter_m: f64,
+    pub gear_ratio: f64,
+    /// Encoder counts per motor-shaft revolution.
+    pub encoder_counts_per_rev: f64,
+}
+
+impl Default for GeometryConfig {
+    fn default() -> Self {
+        Self { wheelbase_m: 0.1584, wheel_diameter_m: 0.084, gear_ratio: 78.0, encoder_counts_per_rev: 20.0 }
+    }
+}
+
+impl GeometryConfig {
+    /// Wheel travel per encoder count.
+    pub fn meters_per_tick(&self) -> f64 {
+        core::f64::consts::PI * self.wheel_diameter_m / (self.gear_ratio * self.encoder_counts_per_rev)
+    }
+}
+
+/// The inverse motor map of the seed's eq. 3: duty = slope * v + intercept, per direction.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WheelCalibration {
+    pub slope_fwd: f64,
+    pub intercept_fwd: f64,
+    pub slope_rev: f64,
+    pub intercept_rev: f64,
+}
+
+impl WheelCalibration {
+    /// Symmetric about the speed axis, as the seed's calibration curves are.
+    pub const fn symmetric(slope: f64, intercept: f64) -> Self {
+        Self { slope_fwd: slope, intercept_fwd: intercept, slope_rev: slope, intercept_rev: -intercept }
+    }
+
+    /// The duty that drives the wheel at `v_mps` (0 for 0: the deadband is never commanded).
+    pub fn duty_for(&self, v_mps: f64) -> f64 {
+        if v_mps > 0.0 {
+            self.slope_fwd * v_mps + self.intercept_fwd
+        } else if v_mps < 0.0 {
+            self.slope_rev * v_mps + self.intercept_rev
+        } else {
+            0.0
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotorCalibration {
+    pub left: WheelCalibration,
+    pub right: WheelCalibration,
+}
+
+impl Default for MotorCalibration {
+    /// Table I, first robot.
+    fn default() -> Self {
+        Self {
+            left: WheelCalibration::symmetric(1.02867, 0.09117),
+            right: WheelCalibration::symmetric(1.1124, 0.08181),
+        }
+    }
+}
+
+/// Table II.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WheelPidConfig {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    pub integrator_limit: f64,
+    pub filter_tau_s: f64,
+}
+
+impl Default for WheelPidConfig {
+    fn default() -> Self {
+        Self { kp: 2.0, ki: 0.05, kd: 0.05, integrator_limit: 1.0, filter_tau_s: 0.5 }
+    }
+}
+
+/// Table III.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VelocityConfig {
+    pub turn_kp: f64,
+    pub fwd_filter_tau_s: f64,
+}
+
+impl Default for VelocityConfig {
+    fn default() -> Self {
+        Self { turn_kp: 0.7, fwd_filter_tau_s: 0.5 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OdometryConfig {
+    /// Gyrodometry switches to the gyro when it disagrees by more than this per step.
+    pub gyro_threshold_rad: f64,
+}
+
+impl Default for OdometryConfig {
+    fn default() -> Self {
+        Self { gyro_threshold_rad: 0.105 }
+    }
+}
+
+impl RobotConfig {
+    /// Loads and checks a robot config.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let (config, text): (RobotConfig, String) = load_toml(path)?;
+        config.validate(path, &text)?;
+        Ok(config)
+    }
+
+    /// A config with every default, for tests and the simulator.
+    pub fn with_name(name: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            geometry: GeometryConfig::default(),
+            motors: MotorCalibration::default(),
+            wheel_pid: WheelPidConfig::default(),
+            velocity: VelocityConfig::default(),
+            odometry: OdometryConfig::default(),
+        }
+    }
+
+    fn validate(&self, path: &Path, text: &str) -> Result<(), ConfigError> {
+        let invalid = |table: &str, key: &str, message: String| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            line: find_key_line(text, table, key),
+            key: if table.is_empty() { key.to_string() } else { format!("{table}.{key}") },
+            message,
+        };
+        if let Err(e) = crate::bus::validate_name(&self.name) {
+            return Err(invalid("", "name", e.to_string()));
+        }
+        let g = &self.geometry;
+        for (key, v) in [
+            ("wheelbase_m", g.wheelbase_m),
+            ("wheel_diameter_m", g.wheel_diameter_m),
+            ("gear_ratio", g.gear_ratio),
+            ("encoder_counts_per_rev", g.encoder_counts_per_rev),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid("geometry", key, format!("must be a positive number, got {v}")));
+            }
+        }
+        let p = &self.wheel_pid;
+        if !(p.filter_tau_s > 0.0) {
+            return Err(invalid("wheel_pid", "filter_tau_s", "must be positive".into()));
+        }
+        if !(p.integrator_limit >= 0.0) {
+            return Err(invalid("wheel_pid", "integrator_limit", "must not be negative".into()));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_seed_reports() {
+        let c: RobotConfig = toml::from_str("name = \"m\"").unwrap();
+        assert_eq!(c.geometry.wheelbase_m, 0.1584);
+        assert_eq!(c.wheel_pid.kp, 2.0);
+        assert_eq!(c.velocity.turn_kp, 0.7);
+        assert_eq!(c.odometry.gyro_threshold_rad, 0.105);
+        assert!((c.motors.left.duty_for(0.5) - (1.02867 * 0.5 + 0.09117)).abs() < 1e-12);
+        assert!((c.motors.left.duty_for(-0.5) + (1.02867 * 0.5 + 0.09117)).abs() < 1e-12);
+        assert_eq!(c.motors.right.duty_for(0.0), 0.0);
+        // 0.084 m wheel, 78:1, 20 counts: about 0.169 mm per count.
+        assert!((c.geometry.meters_per_tick() - 1.6918e-4).abs() < 1e-7);
+    }
+
+    #[test]
+    fn bad_values_name_file_line_and_key() {
+        let dir = std::env::temp_dir().join(format!("mbot-robot-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, "name = \"m\"\n[geometry]\nwheelbase_m = -1.0\n").unwrap();
+        let err = RobotConfig::load(&path).unwrap_err();
+        assert_eq!(err.key(), Some("geometry.wheelbase_m"));
+        assert_eq!(err.line(), Some(3));
+        std::fs::write(&path, "name = \"m\"\n[geometry]\nwheel_base_m = 0.15\n").unwrap();
+        let err = RobotConfig::load(&path).unwrap_err();
+        assert_eq!(err.key(), Some("wheel_base_m"));
+        assert_eq!(err.line(), Some(3));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,145 @@
+//! Commands and estimates of the robot's motion.
+
+use super::{assert_no_padding, describe_fmt, Message};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Most poses a path carries.
+pub const MAX_PATH_POSES: usize = 256;
+
+/// Motor duty cycles in [-1, 1]; positive drives the wheel forward.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("mbot::MotorPwm")]
+pub struct MotorPwm {
+    pub stamp_ns: u64,
+    pub left_duty: f32,
+    pub right_duty: f32,
+}
+assert_no_padding!(MotorPwm, 16);
+
+/// Wheel ground speeds (measured, or set points).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("mbot::WheelSpeeds")]
+pub struct WheelSpeeds {
+    pub stamp_ns: u64,
+    pub left_mps: f32,
+    pub right_mps: f32,
+}
+assert_no_padding!(WheelSpeeds, 16);
+
+/// A robot-frame velocity command.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("mbot::Twist")]
+pub struct Twist {
+    pub stamp_ns: u64,
+    pub v_mps: f32,
+    pub w_radps: f32,
+}
+assert_no_padding!(Twist, 16);
+
+/// A pose in the plane. `utime_ref_ns` names the time of the odometry pose an estimate was
+/// computed at, so a consumer can combine a slower estimate with odometry since then.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("mbot::Pose2D")]
+pub struct Pose2D {
+    pub stamp_ns: u64,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub theta_rad: f64,
+    pub utime_ref_ns: u64,
+}
+assert_no_padding!(Pose2D, 40);
+
+/// Waypoints for the motion controller.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("mbot::Path")]
+pub struct Path {
+    pub stamp_ns: u64,
+    pub pose_count: u32,
+    pub _reserved: u32,
+    /// x, y, theta of each waypoint.
+    pub poses: [[f32; 3]; MAX_PATH_POSES],
+}
+assert_no_padding!(Path, 16 + 12 * MAX_PATH_POSES);
+
+impl Path {
+    pub fn waypoints(&self) -> &[[f32; 3]] {
+        &self.poses[..(self.pose_count as usize).min(MAX_PATH_POSES)]
+    }
+}
+
+unsafe impl Message for MotorPwm {
+    fn describe(&self, out: &mut String) {
+        describe_fmt(
+            out,
+            format_args!(
+                "t={} left_duty={:.4} right_duty={:.4}",
+                self.stamp_ns, self.left_duty, self.right_duty
+            ),
+        );
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+unsafe impl Message for WheelSpeeds {
+    fn describe(&self, out: &mut String) {
+        describe_fmt(
+            out,
+            format_args!(
+                "t={} left_mps={:.4} right_mps={:.4}",
+                self.stamp_ns, self.left_mps, self.right_mps
+            ),
+        );
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+unsafe impl Message for Twist {
+    fn describe(&self, out: &mut String) {
+        describe_fmt(
+            out,
+            format_args!("t={} v_mps={:.4} w_radps={:.4}", self.stamp_ns, self.v_mps, self.w_radps),
+        );
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+unsafe impl Message for Pose2D {
+    fn describe(&self, out: &mut String) {
+        describe_fmt(
+            out,
+            format_args!(
+                "t={} x_m={:.4} y_m={:.4} theta_rad={:.4}",
+                self.stamp_ns, self.x_m, self.y_m, self.theta_rad
+            ),
+        );
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+unsafe impl Message for Path {
+    fn describe(&self, out: &mut String) {
+        describe_fmt(out, format_args!("t={} poses={}", self.stamp_ns, self.pose_count));
+        for [x, y, th] in self.waypoints().iter().take(8) {
+            describe_fmt(out, format_args!(" ({x:.2},{y:.2},{th:.2})"));
+        }
+        if self.pose_count > 8 {
+            out.push_str(" ...");
+        }
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}

@@ -1,0 +1,70 @@
+//! Real-time thread settings: SCHED_FIFO, CPU affinity, locked memory. Each falls back with
+//! one clear warning where the process lacks the permission (CAP_SYS_NICE, CAP_IPC_LOCK).
+
+/// What a thread actually got.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RtGranted {
+    pub fifo: bool,
+    pub core: Option<usize>,
+}
+
+/// Applies `priority` (SCHED_FIFO 1-99) and `core` to the calling thread.
+pub fn apply_to_current_thread(who: &str, priority: Option<i32>, core: Option<usize>) -> RtGranted {
+    let mut granted = RtGranted::default();
+    if let Some(prio) = priority {
+        let param = libc::sched_param { sched_priority: prio };
+        // SAFETY: pthread_self() is the calling thread; `param` is a valid sched_param.
+        let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+        if rc == 0 {
+            granted.fifo = true;
+        } else {
+            tracing::warn!(
+                "{who}: SCHED_FIFO priority {prio} not granted ({}); running at normal priority \
+                 (grant CAP_SYS_NICE or run as root for real-time scheduling)",
+                std::io::Error::from_raw_os_error(rc)
+            );
+        }
+    }
+    if let Some(cpu) = core {
+        let cores = available_cores();
+        if cpu >= cores {
+            tracing::warn!("{who}: core {cpu} does not exist (this machine has {cores}); not pinned");
+        } else {
+            // SAFETY: the set is zeroed, then one valid CPU index is added; 0 is this thread.
+            let rc = unsafe {
+                let mut set: libc::cpu_set_t = core::mem::zeroed();
+                libc::CPU_SET(cpu, &mut set);
+                libc::sched_setaffinity(0, core::mem::size_of::<libc::cpu_set_t>(), &set)
+            };
+            if rc == 0 {
+                granted.core = Some(cpu);
+            } else {
+                tracing::warn!(
+                    "{who}: cannot pin to core {cpu} ({}); not pinned",
+                    std::io::Error::last_os_error()
+                );
+            }
+        }
+    }
+    granted
+}
+
+/// Locks the process's current and future pages in memory so a page fault cannot stall a
+/// real-time thread. Returns whether it was granted.
+pub fn lock_memory() -> bool {
+    // SAFETY: mlockall takes flags only.
+    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if rc != 0 {
+        tracing::warn!(
+            "memory not locked ({}); page faults may delay real-time executors \
+             (grant CAP_IPC_LOCK or raise RLIMIT_MEMLOCK)",
+            std::io::Error::last_os_error()
+        );
+    }
+    rc == 0
+}
+
+/// CPUs this process may run on.
+pub fn available_cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}

@@ -1,0 +1,148 @@
+//! Typed topic descriptors: a topic's name, payload type and buffering are declared once here,
+//! so publishers and subscribers cannot disagree on them.
+
+use crate::msg::*;
+use core::marker::PhantomData;
+
+/// Buffering and port limits of a topic's iceoryx2 service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    /// Samples a late subscriber receives at once (state topics keep their latest value).
+    pub history: usize,
+    /// Samples a subscriber can queue before the oldest is dropped.
+    pub buffer: usize,
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+}
+
+impl Qos {
+    /// A stream at control rate: a monitor reading once a second still sees a recent window.
+    pub const STREAM: Qos = Qos { history: 0, buffer: 64, max_publishers: 4, max_subscribers: 16 };
+    /// A state whose latest value matters to anyone who attaches (pose, map, goal).
+    pub const STATE: Qos = Qos { history: 1, buffer: 4, max_publishers: 4, max_subscribers: 16 };
+    /// A large sample (map, particles): little buffering, memory is preallocated per slot.
+    pub const BULK: Qos = Qos { history: 1, buffer: 2, max_publishers: 2, max_subscribers: 8 };
+}
+
+/// A topic carrying `T`, named `mbot/<robot>/<name>` on the bus.
+pub struct Topic<T> {
+    pub name: &'static str,
+    pub qos: Qos,
+    _payload: PhantomData<fn() -> T>,
+}
+
+impl<T> Topic<T> {
+    pub const fn new(name: &'static str, qos: Qos) -> Self {
+        Self { name, qos, _payload: PhantomData }
+    }
+}
+
+impl<T> Clone for Topic<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Topic<T> {}
+
+impl<T> core::fmt::Debug for Topic<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "Topic({})", self.name)
+    }
+}
+
+/// What a monitor needs to know of a topic it finds by name.
+#[derive(Clone, Copy)]
+pub struct TopicInfo {
+    pub name: &'static str,
+    pub type_name: &'static str,
+    pub payload_bytes: usize,
+    /// Opens a subscriber of this topic with its payload type erased.
+    pub open: fn(&crate::bus::Bus) -> Result<Box<dyn crate::bus::AnySubscriber>, crate::bus::BusError>,
+    /// Opens a listener woken by this topic's publishers.
+    pub open_listener: fn(&crate::bus::Bus) -> Result<crate::bus::Listener, crate::bus::BusError>,
+}
+
+impl core::fmt::Debug for TopicInfo {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{} ({}, {} B)", self.name, self.type_name, self.payload_bytes)
+    }
+}
+
+macro_rules! topics {
+    ($( $(#[$doc:meta])* $konst:ident: $ty:ty = $name:literal, $qos:expr; )*) => {
+        $( $(#[$doc])* pub const $konst: Topic<$ty> = Topic::new($name, $qos); )*
+
+        /// Every topic of the stack, for monitors that find topics by name.
+        pub const ALL: &[TopicInfo] = &[
+            $( TopicInfo {
+                name: $name,
+                type_name: stringify!($ty),
+                payload_bytes: core::mem::size_of::<$ty>(),
+                open: |bus| bus.any_subscriber($konst),
+                open_listener: |bus| bus.listener($konst),
+            }, )*
+        ];
+    };
+}
+
+/// The stack's topics.
+pub mod topics {
+    use super::*;
+
+    topics! {
+        /// Encoder counts, read by the driver every control period.
+        ENCODERS: EncoderTicks = "encoders", Qos::STREAM;
+        /// IMU readings.
+        IMU: ImuSample = "imu", Qos::STREAM;
+        /// LIDAR scans, one per revolution.
+        SCAN: LidarScan = "scan", Qos { history: 1, buffer: 4, max_publishers: 2, max_subscribers: 8 };
+        /// Duty cycles the driver writes to the motors.
+        MOTOR_PWM: MotorPwm = "motor_pwm", Qos::STREAM;
+        /// Measured wheel speeds.
+        WHEEL_SPEEDS: WheelSpeeds = "wheel_speeds", Qos::STREAM;
+        /// Wheel speed set points.
+        WHEEL_SPEED_CMD: WheelSpeeds = "wheel_speed_cmd", Qos::STREAM;
+        /// Robot-frame velocity commands.
+        CMD_VEL: Twist = "cmd_vel", Qos::STREAM;
+        /// Pose from wheel odometry (and gyro).
+        ODOMETRY: Pose2D = "odometry", Qos::STATE;
+        /// The best pose estimate (SLAM when it runs, odometry otherwise).
+        POSE: Pose2D = "pose", Qos::STATE;
+        /// Ground truth, where a simulator or motion capture provides it.
+        TRUE_POSE: Pose2D = "true_pose", Qos::STATE;
+        /// Where the robot should go.
+        GOAL: Pose2D = "goal", Qos::STATE;
+        /// Waypoints for the motion controller.
+        PATH: Path = "path", Qos::STATE;
+        /// The occupancy map.
+        MAP: OccupancyGrid = "map", Qos::BULK;
+        /// Localization particles for display.
+        PARTICLES: Particles = "particles", Qos::BULK;
+        /// Executor telemetry, one sample per executor per reporting window.
+        EXECUTOR_STATS: ExecutorStats = "executor_stats", Qos { history: 0, buffer: 16, max_publishers: 8, max_subscribers: 16 };
+        /// Supervision events: failures, restarts, motor stops.
+        EVENTS: RuntimeEvent = "events", Qos { history: 4, buffer: 16, max_publishers: 8, max_subscribers: 16 };
+    }
+
+    /// Finds a topic by its short name.
+    pub fn find(name: &str) -> Option<&'static TopicInfo> {
+        ALL.iter().find(|t| t.name == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::topics;
+
+    #[test]
+    fn topic_names_are_unique_and_findable() {
+        for (i, a) in topics::ALL.iter().enumerate() {
+            for b in &topics::ALL[i + 1..] {
+                assert_ne!(a.name, b.name);
+            }
+            assert_eq!(topics::find(a.name).unwrap().name, a.name);
+        }
+        assert!(topics::find("no_such_topic").is_none());
+        assert_eq!(topics::find("scan").unwrap().payload_bytes, 16 + 16 * 2048);
+    }
+}
