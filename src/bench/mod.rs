@@ -1,0 +1,3 @@
+//! `mbot bench ...`: measurements, printed as text or one JSON object.
+
+pub mod latency;
