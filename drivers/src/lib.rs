@@ -1,1 +1,45 @@
+//! # mbot-drivers
+//!
+//! The robot's hardware behind small traits ([`MotorPwm`], [`Encoders`], [`Imu`], [`Lidar`]),
+//! one implementation per platform, and the two driver actors of the control chain:
+//! `driver_read` (publishes encoders, IMU, scans and ground truth) and `driver_write`
+//! (applies the latest PWM command, zeroed by the motor watchdog and the safety hook).
+//!
+//! - [`sim`]: the built-in simulator, the default wherever no robot is attached.
+//!
+//! A schedule names `driver_read` and `driver_write` in the same executor; both use one
+//! hardware handle, made by whichever is built first.
 
+pub mod actors;
+pub mod hardware;
+pub mod sim;
+
+pub use hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
+
+use mbot_runtime::ActorRegistry;
+
+/// Which hardware the driver actors talk to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DriverKind {
+    Sim,
+}
+
+impl std::str::FromStr for DriverKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "sim" => Ok(DriverKind::Sim),
+            other => Err(format!("unknown driver '{other}' (available: sim)")),
+        }
+    }
+}
+
+/// Registers `driver_read` and `driver_write` for `kind`.
+pub fn register(registry: &mut ActorRegistry, kind: DriverKind) {
+    match kind {
+        DriverKind::Sim => {
+            registry.register("driver_read", actors::build_read::<sim::SimRobot>);
+            registry.register("driver_write", actors::build_write::<sim::SimRobot>);
+        }
+    }
+}

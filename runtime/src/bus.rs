@@ -298,15 +298,18 @@ pub struct Publisher<T: Message> {
 
 fn send_in_place<S: iceoryx2::service::Service, T: Message>(
     publisher: &IoxPublisher<S, T, ()>,
-    fill: impl FnOnce(&mut T),
-) -> Result<(), String> {
+    fill: impl FnOnce(&mut T) -> bool,
+) -> Result<bool, String> {
     let sample = publisher.loan_uninit().map_err(reason)?;
     // SAFETY: `T: Message` promises a padding-free type for which every bit pattern is valid,
     // and iceoryx2 zero-fills a data segment when it creates it; a loaned slot therefore
     // holds either zeros or an older sample of `T`, both valid values of `T`.
     let mut sample = unsafe { sample.assume_init() };
-    fill(sample.payload_mut());
-    sample.send().map(|_| ()).map_err(reason)
+    if !fill(sample.payload_mut()) {
+        // Dropping an unsent sample returns its slot to the publisher.
+        return Ok(false);
+    }
+    sample.send().map(|_| true).map_err(reason)
 }
 
 impl<T: Message> Publisher<T> {
@@ -314,10 +317,23 @@ impl<T: Message> Publisher<T> {
     ///
     /// The slot holds an older sample (or zeros): `fill` must set every field it means.
     pub fn publish_with(&self, fill: impl FnOnce(&mut T)) -> Result<(), BusError> {
-        either!(&self.inner, PubKind, p => send_in_place(p, fill))
+        self.publish_when(|slot| {
+            fill(slot);
+            true
+        })
+        .map(|_| ())
+    }
+
+    /// Like [`Publisher::publish_with`], but sends only when `fill` returns true (a driver
+    /// that loans a slot for a scan that has not finished yet). Returns whether it sent.
+    pub fn publish_when(&self, fill: impl FnOnce(&mut T) -> bool) -> Result<bool, BusError> {
+        let sent = either!(&self.inner, PubKind, p => send_in_place(p, fill))
             .map_err(|reason| BusError::Publish { service: self.service.clone(), reason })?;
-        either!(&self.notifier, NotifierKind, n => n.notify().map(|_| ()).map_err(reason))
-            .map_err(|reason| BusError::Publish { service: self.service.clone(), reason })
+        if sent {
+            either!(&self.notifier, NotifierKind, n => n.notify().map(|_| ()).map_err(reason))
+                .map_err(|reason| BusError::Publish { service: self.service.clone(), reason })?;
+        }
+        Ok(sent)
     }
 
     /// Publishes a copy of `value` (for small messages built on the stack).

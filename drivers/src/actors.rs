@@ -1,0 +1,158 @@
+//! The driver actors: thin wrappers that move hardware readings onto topics and back.
+
+use crate::hardware::Hardware;
+use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::msg::{EncoderTicks, ImuSample, MotorPwm, Pose2D};
+use mbot_runtime::safety::MotorSafety;
+use mbot_runtime::{topics, Publisher, Subscriber};
+use serde::Deserialize;
+use std::cell::RefCell;
+use std::rc::Rc;
+
+type Shared<H> = Rc<RefCell<H>>;
+
+fn hardware<H: Hardware>(ctx: &mut BuildContext) -> Result<Shared<H>, ActorError> {
+    let (robot, seed, safety) = (ctx.robot, ctx.seed_for("hardware"), ctx.safety);
+    ctx.resources.get_or_try_insert("hardware", || {
+        let hw = H::open(robot, seed).map_err(|e| ActorError::Hardware(e.to_string()))?;
+        let stop = hw.emergency_stopper();
+        safety.register_stopper(stop);
+        Ok(Rc::new(RefCell::new(hw)))
+    })
+}
+
+fn hw_err(e: impl std::fmt::Display) -> ActorError {
+    ActorError::Hardware(e.to_string())
+}
+
+/// Reads every device once per tick and publishes what it read.
+pub struct DriverRead<H: Hardware> {
+    hw: Shared<H>,
+    encoders: Publisher<EncoderTicks>,
+    imu: Publisher<ImuSample>,
+    scan: Publisher<mbot_runtime::msg::LidarScan>,
+    truth: Publisher<Pose2D>,
+    last: Option<(i64, i64, u64)>,
+}
+
+pub fn build_read<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Params {}
+    let _: Params = ctx.params()?;
+    Ok(Box::new(DriverRead::<H> {
+        hw: hardware(ctx)?,
+        encoders: ctx.bus.publisher(topics::ENCODERS)?,
+        imu: ctx.bus.publisher(topics::IMU)?,
+        scan: ctx.bus.publisher(topics::SCAN)?,
+        truth: ctx.bus.publisher(topics::TRUE_POSE)?,
+        last: None,
+    }))
+}
+
+impl<H: Hardware> Actor for DriverRead<H> {
+    fn name(&self) -> &str {
+        "driver_read"
+    }
+
+    fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        let now = ctx.now_ns();
+        let mut hw = self.hw.borrow_mut();
+        hw.advance_to(now).map_err(hw_err)?;
+        let (left, right) = hw.read_ticks().map_err(hw_err)?;
+        let (pl, pr, pt) = self.last.unwrap_or((left, right, now));
+        self.last = Some((left, right, now));
+        self.encoders.publish(&EncoderTicks {
+            stamp_ns: now,
+            left_ticks: left,
+            right_ticks: right,
+            left_delta: (left - pl) as i32,
+            right_delta: (right - pr) as i32,
+            dt_ns: now - pt,
+        })?;
+        let imu = hw.read_imu().map_err(hw_err)?;
+        self.imu.publish(&ImuSample {
+            stamp_ns: now,
+            gyro_radps: imu.gyro_radps,
+            accel_mps2: imu.accel_mps2,
+            yaw_rad: imu.yaw_rad,
+            _reserved: 0,
+        })?;
+        let mut scan_error = None;
+        self.scan.publish_when(|scan| match hw.read_scan(scan) {
+            Ok(ready) => ready,
+            Err(e) => {
+                scan_error = Some(e);
+                false
+            }
+        })?;
+        if let Some(e) = scan_error {
+            return Err(hw_err(e));
+        }
+        if let Some([x, y, theta]) = hw.ground_truth() {
+            self.truth.publish(&Pose2D { stamp_ns: now, x_m: x, y_m: y, theta_rad: theta, utime_ref_ns: now })?;
+        }
+        Ok(())
+    }
+}
+
+/// Applies the latest PWM command. The watchdog zeroes the motors when no command arrived for
+/// `watchdog_periods` ticks; the safety hook holds them at zero while engaged.
+pub struct DriverWrite<H: Hardware> {
+    hw: Shared<H>,
+    commands: Subscriber<MotorPwm>,
+    safety: MotorSafety,
+    watchdog_periods: u64,
+    last_command: Option<(u64, f32, f32)>,
+    was_engaged: bool,
+}
+
+pub fn build_write<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Params {
+        #[serde(default = "default_watchdog")]
+        watchdog_periods: u64,
+    }
+    fn default_watchdog() -> u64 {
+        5
+    }
+    let p: Params = ctx.params()?;
+    Ok(Box::new(DriverWrite::<H> {
+        hw: hardware(ctx)?,
+        commands: ctx.bus.subscriber(topics::MOTOR_PWM)?,
+        safety: ctx.safety.clone(),
+        watchdog_periods: p.watchdog_periods,
+        last_command: None,
+        was_engaged: false,
+    }))
+}
+
+impl<H: Hardware> Actor for DriverWrite<H> {
+    fn name(&self) -> &str {
+        "driver_write"
+    }
+
+    fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        if let Some(cmd) = self.commands.latest()? {
+            self.last_command = Some((ctx.tick, cmd.left_duty, cmd.right_duty));
+        }
+        let engaged = self.safety.is_engaged();
+        let mut hw = self.hw.borrow_mut();
+        if self.was_engaged && !engaged {
+            hw.resume();
+        }
+        self.was_engaged = engaged;
+        let (left, right) = match self.last_command {
+            _ if engaged => (0.0, 0.0),
+            Some((tick, l, r)) if ctx.tick - tick < self.watchdog_periods => (l, r),
+            _ => (0.0, 0.0),
+        };
+        hw.set_duty(left.clamp(-1.0, 1.0), right.clamp(-1.0, 1.0)).map_err(hw_err)
+    }
+
+    fn stop(&mut self, _ctx: &TickContext) -> Result<(), ActorError> {
+        self.last_command = None;
+        self.hw.borrow_mut().set_duty(0.0, 0.0).map_err(hw_err)
+    }
+}
