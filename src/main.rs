@@ -1,6 +1,7 @@
-//! The `mbot` command: the runtime daemon, monitors, scenarios and benchmarks.
+//! The `mbot` command: the runtime daemon, monitors and benchmarks.
 
 mod bench;
+mod cli;
 
 use clap::{Parser, Subcommand};
 
@@ -13,6 +14,11 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run a schedule: the runtime daemon.
+    Daemon(cli::daemon::DaemonArgs),
+    /// Attach to a running daemon.
+    #[command(subcommand)]
+    Monitor(cli::monitor::MonitorCommand),
     /// Measurements.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -27,10 +33,27 @@ enum BenchCommand {
     LatencyPeer(bench::latency::PeerArgs),
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("MBOT_LOG").unwrap_or_else(|_| "info".into()),
+        )
+        .init();
+    // iceoryx2 reports through its own logger; keep it to real problems.
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
     let cli = Cli::parse();
-    match cli.command {
-        Command::Bench(BenchCommand::Latency(args)) => bench::latency::run(&args),
-        Command::Bench(BenchCommand::LatencyPeer(args)) => bench::latency::peer(&args),
+    let result = match &cli.command {
+        Command::Daemon(args) => cli::daemon::run(args),
+        Command::Monitor(cmd) => cli::monitor::run(cmd),
+        Command::Bench(BenchCommand::Latency(args)) => bench::latency::run(args),
+        Command::Bench(BenchCommand::LatencyPeer(args)) => bench::latency::peer(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
     }
 }

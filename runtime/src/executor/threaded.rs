@@ -45,16 +45,22 @@ pub struct ThreadedConfig {
 
 impl ThreadedRun {
     /// Starts every executor; returns once all are built and started, or the first error.
+    ///
+    /// No executor begins its loop before every one is built: opening services maps and
+    /// locks shared memory, which would otherwise stall an executor that already runs.
     pub fn start(config: ThreadedConfig, stop: StopToken) -> Result<Self, ExecutorError> {
         let mut run = ThreadedRun { handles: Vec::new(), stop: stop.clone() };
+        let mut go_senders = Vec::new();
         for spec in &config.schedule.executors {
             let (ready_tx, ready_rx) = mpsc::channel();
+            let (go_tx, go_rx) = mpsc::channel::<()>();
+            go_senders.push(go_tx);
             let config = config.clone();
             let name = spec.name.clone();
             let stop = stop.clone();
             let handle = std::thread::Builder::new()
                 .name(format!("exec-{name}"))
-                .spawn(move || executor_thread(&config, &name, stop, ready_tx))
+                .spawn(move || executor_thread(&config, &name, stop, ready_tx, go_rx))
                 .map_err(|source| ExecutorError::Spawn { executor: spec.name.clone(), source })?;
             run.handles.push((spec.name.clone(), handle));
             match ready_rx.recv() {
@@ -73,6 +79,10 @@ impl ThreadedRun {
                     }));
                 }
             }
+        }
+        for go in go_senders {
+            // A thread that already ended has dropped its receiver; join() reports it.
+            let _ = go.send(());
         }
         Ok(run)
     }
@@ -116,6 +126,7 @@ fn executor_thread(
     name: &str,
     stop: StopToken,
     ready: mpsc::Sender<Result<(), ExecutorError>>,
+    go: mpsc::Receiver<()>,
 ) -> Result<ExecutorStats, ExecutorError> {
     let spec = config.schedule.executor(name).expect("executor exists in its own schedule");
     let granted = rt::apply_to_current_thread(&format!("executor '{name}'"), spec.priority, spec.core);
@@ -159,6 +170,8 @@ fn executor_thread(
             });
         }
     };
+    // Dropped sender: the run was abandoned during start; the stop token says so too.
+    let _ = go.recv();
     let outcome = match wake {
         Wake::Rate { period_ns } => run_fixed_rate(&mut exec, period_ns, &stop),
         Wake::Message { listener, mut probe } => run_woken(&mut exec, &listener, Some(probe.as_mut()), &stop),

@@ -1,0 +1,146 @@
+//! `mbot daemon`: runs a schedule, in real time on threads or in lockstep on a simulated clock.
+
+use anyhow::{bail, Context};
+use clap::Args;
+use mbot_drivers::DriverKind;
+use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::clock::{Clock, SimClock};
+use mbot_runtime::executor::lockstep::Lockstep;
+use mbot_runtime::executor::threaded::{ThreadedConfig, ThreadedRun};
+use mbot_runtime::executor::RunContext;
+use mbot_runtime::msg::ExecutorStats;
+use mbot_runtime::safety::MotorSafety;
+use mbot_runtime::shutdown::{self, StopToken};
+use mbot_runtime::{discovery, topics, RobotConfig, Schedule};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Args)]
+pub struct DaemonArgs {
+    /// The schedule: executors, triggers, priorities, cores and actor order.
+    #[arg(long, default_value = "schedules/demo.toml")]
+    pub schedule: PathBuf,
+    /// The robot config: geometry, calibration, gains.
+    #[arg(long, default_value = "configs/robots/sim.toml")]
+    pub robot: PathBuf,
+    /// Hardware behind the driver actors.
+    #[arg(long, default_value = "sim")]
+    pub driver: DriverKind,
+    /// Run in simulated time, as fast as the CPU allows, deterministically.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Stop after this many seconds (simulated in lockstep, where it defaults to 60).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Seed of every random generator of the run.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Use this robot name for the topics instead of the config's (several daemons side by side).
+    #[arg(long)]
+    pub robot_name: Option<String>,
+}
+
+pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
+    let registry = super::registry(args.driver);
+    let mut robot = RobotConfig::load(&args.robot)?;
+    if let Some(name) = &args.robot_name {
+        mbot_runtime::bus::validate_name(name)?;
+        robot.name = name.clone();
+    }
+    let schedule = Schedule::load(&args.schedule, &registry)?;
+    if let Some(d) = args.duration_s {
+        if !(d > 0.0 && d.is_finite()) {
+            bail!("--duration-s must be a positive number of seconds, got {d}");
+        }
+    }
+
+    let cleaned = discovery::cleanup_dead_nodes().context("cleaning up after dead processes")?;
+    if cleaned > 0 {
+        tracing::info!("removed the resources of {cleaned} dead node(s)");
+    }
+    if let Some((_, pid)) = discovery::running_daemons()?.into_iter().find(|(r, _)| *r == robot.name) {
+        bail!("a daemon for robot '{}' is already running (pid {pid})", robot.name);
+    }
+    // The daemon's own node marks the robot as running for monitors, and carries lockstep.
+    let bus = Bus::new(Transport::Ipc, &robot.name, "daemon")?;
+    shutdown::install_signal_handlers();
+    let safety = MotorSafety::new();
+    let started = Instant::now();
+    let totals = if args.lockstep {
+        run_lockstep(args, &schedule, &robot, &registry, &bus, safety)?
+    } else {
+        run_threaded(args, schedule.clone(), robot.clone(), registry, safety)?
+    };
+    print_summary(&robot.name, &schedule.name, args.lockstep, started.elapsed(), &totals);
+    Ok(())
+}
+
+fn run_lockstep(
+    args: &DaemonArgs,
+    schedule: &Schedule,
+    robot: &RobotConfig,
+    registry: &mbot_runtime::ActorRegistry,
+    bus: &Bus,
+    safety: MotorSafety,
+) -> anyhow::Result<Vec<ExecutorStats>> {
+    let duration_ns = (args.duration_s.unwrap_or(60.0) * 1e9) as u64;
+    let clock = SimClock::new(0);
+    let run = RunContext { schedule, robot, registry, clock: Clock::Simulated(clock.clone()), safety, seed: args.seed };
+    let truth = bus.subscriber(topics::TRUE_POSE)?;
+    let mut lockstep = Lockstep::start(&run, bus)?;
+    tracing::info!(robot = %robot.name, schedule = %schedule.name, "lockstep run of {:.1} s simulated", duration_ns as f64 * 1e-9);
+    let wall = Instant::now();
+    while !shutdown::requested() && lockstep.next_deadline_ns().is_some_and(|t| t <= duration_ns) {
+        lockstep.step()?;
+    }
+    let sim_s = clock.now_ns() as f64 * 1e-9;
+    let wall_s = wall.elapsed().as_secs_f64();
+    println!("simulated {sim_s:.2} s in {wall_s:.3} s of wall time ({:.0}x real time)", sim_s / wall_s.max(1e-9));
+    if let Some(p) = truth.latest()? {
+        println!("final true pose: x {:.3} m, y {:.3} m, theta {:.3} rad", p.x_m, p.y_m, p.theta_rad);
+    }
+    Ok(lockstep.stop())
+}
+
+fn run_threaded(
+    args: &DaemonArgs,
+    schedule: Schedule,
+    robot: RobotConfig,
+    registry: mbot_runtime::ActorRegistry,
+    safety: MotorSafety,
+) -> anyhow::Result<Vec<ExecutorStats>> {
+    if schedule.lock_memory {
+        mbot_runtime::rt::lock_memory();
+    }
+    let config = ThreadedConfig { schedule, robot, registry, safety, seed: args.seed, transport: Transport::Ipc };
+    let name = config.robot.name.clone();
+    let stop = StopToken::new();
+    let threads = ThreadedRun::start(config, stop.clone())?;
+    tracing::info!(robot = %name, pid = std::process::id(), "daemon running; SIGINT or SIGTERM stops it");
+    let deadline = args.duration_s.map(|d| Instant::now() + Duration::from_secs_f64(d));
+    while !shutdown::requested() && !threads.any_finished() && deadline.is_none_or(|d| Instant::now() < d) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let report = threads.stop_and_join();
+    if let Some(failure) = report.failure {
+        return Err(failure.into());
+    }
+    Ok(report.executors)
+}
+
+fn print_summary(robot: &str, schedule: &str, lockstep: bool, wall: Duration, totals: &[ExecutorStats]) {
+    println!("robot {robot}, schedule {schedule}, {}", if lockstep { "lockstep" } else { "real time" });
+    println!("{:<12} {:>10} {:>8} {:>9} {:>9} {:>14}", "executor", "runs", "missed", "failures", "restarts", "worst_late_us");
+    for t in totals {
+        println!(
+            "{:<12} {:>10} {:>8} {:>9} {:>9} {:>14.1}",
+            t.name(),
+            t.total_ticks,
+            t.total_missed,
+            t.total_failures,
+            t.total_restarts,
+            t.late_max_total_ns as f64 / 1e3
+        );
+    }
+    println!("wall time {:.3} s", wall.as_secs_f64());
+}
