@@ -6,7 +6,11 @@ mod cli;
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "mbot", version, about = "Real-time actor runtime and autonomy stack for the MBot")]
+#[command(
+    name = "mbot",
+    version,
+    about = "Real-time actor runtime and autonomy stack for the MBot"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -37,7 +41,8 @@ fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("MBOT_LOG").unwrap_or_else(|_| "info".into()),
+            tracing_subscriber::EnvFilter::try_from_env("MBOT_LOG")
+                .unwrap_or_else(|_| "info".into()),
         )
         .init();
     // iceoryx2 reports through its own logger; keep it to real problems.

@@ -90,7 +90,13 @@ impl<H: Hardware> Actor for DriverRead<H> {
             return Err(hw_err(e));
         }
         if let Some([x, y, theta]) = hw.ground_truth() {
-            self.truth.publish(&Pose2D { stamp_ns: now, x_m: x, y_m: y, theta_rad: theta, utime_ref_ns: now })?;
+            self.truth.publish(&Pose2D {
+                stamp_ns: now,
+                x_m: x,
+                y_m: y,
+                theta_rad: theta,
+                utime_ref_ns: now,
+            })?;
         }
         Ok(())
     }
@@ -148,7 +154,8 @@ impl<H: Hardware> Actor for DriverWrite<H> {
             Some((tick, l, r)) if ctx.tick - tick < self.watchdog_periods => (l, r),
             _ => (0.0, 0.0),
         };
-        hw.set_duty(left.clamp(-1.0, 1.0), right.clamp(-1.0, 1.0)).map_err(hw_err)
+        hw.set_duty(left.clamp(-1.0, 1.0), right.clamp(-1.0, 1.0))
+            .map_err(hw_err)
     }
 
     fn stop(&mut self, _ctx: &TickContext) -> Result<(), ActorError> {

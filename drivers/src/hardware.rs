@@ -6,7 +6,10 @@ use mbot_runtime::msg::LidarScan;
 #[derive(Debug, thiserror::Error)]
 pub enum DriverError {
     #[error("{device}: {reason}")]
-    Device { device: &'static str, reason: String },
+    Device {
+        device: &'static str,
+        reason: String,
+    },
 }
 
 /// Two motors driven by PWM duty in [-1, 1].

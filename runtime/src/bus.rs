@@ -59,6 +59,9 @@ macro_rules! either {
     };
 }
 
+// The ports live as long as their owner; boxing the larger one would only add a
+// pointer chase to every call.
+#[allow(clippy::large_enum_variant)]
 enum NodeKind {
     Ipc(Node<ipc::Service>),
     Local(Node<local::Service>),
@@ -84,7 +87,9 @@ pub fn request_service_name(robot: &str, executor: &str) -> String {
 pub fn validate_name(name: &str) -> Result<(), BusError> {
     let ok = !name.is_empty()
         && name.len() <= 48
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
     if ok {
         Ok(())
     } else {
@@ -96,18 +101,26 @@ pub fn validate_name(name: &str) -> Result<(), BusError> {
 }
 
 fn iox_service_name(name: &str) -> Result<ServiceName, BusError> {
-    ServiceName::new(name).map_err(|e| BusError::InvalidName { name: name.into(), reason: reason(e) })
+    ServiceName::new(name).map_err(|e| BusError::InvalidName {
+        name: name.into(),
+        reason: reason(e),
+    })
 }
 
 fn create_node<S: iceoryx2::service::Service>(name: &str) -> Result<Node<S>, BusError> {
-    let node_name = NodeName::new(name)
-        .map_err(|e| BusError::InvalidName { name: name.into(), reason: reason(e) })?;
+    let node_name = NodeName::new(name).map_err(|e| BusError::InvalidName {
+        name: name.into(),
+        reason: reason(e),
+    })?;
     NodeBuilder::new()
         .name(&node_name)
         // The daemon installs its own SIGINT/SIGTERM handling (see `crate::shutdown`).
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<S>()
-        .map_err(|e| BusError::Node { node: name.into(), reason: reason(e) })
+        .map_err(|e| BusError::Node {
+            node: name.into(),
+            reason: reason(e),
+        })
 }
 
 impl Bus {
@@ -119,7 +132,10 @@ impl Bus {
             Transport::Ipc => NodeKind::Ipc(create_node(&node_name)?),
             Transport::Local => NodeKind::Local(create_node(&node_name)?),
         };
-        Ok(Self { robot: robot.to_string(), node })
+        Ok(Self {
+            robot: robot.to_string(),
+            node,
+        })
     }
 
     pub fn robot(&self) -> &str {
@@ -141,7 +157,11 @@ impl Bus {
             NodeKind::Local(n) => PubKind::Local(make_publisher(n, &service, topic.qos)?),
         };
         let notifier = self.notifier_on(&service, topic.qos)?;
-        Ok(Publisher { service, inner, notifier })
+        Ok(Publisher {
+            service,
+            inner,
+            notifier,
+        })
     }
 
     /// A subscriber for `topic`, with the topic's buffer and history.
@@ -162,7 +182,10 @@ impl Bus {
     /// A handle that asks the on-demand executor `executor` to run once.
     pub fn requester(&self, executor: &str) -> Result<Requester, BusError> {
         let service = request_service_name(&self.robot, executor);
-        Ok(Requester { notifier: self.notifier_on(&service, REQUEST_QOS)?, service })
+        Ok(Requester {
+            notifier: self.notifier_on(&service, REQUEST_QOS)?,
+            service,
+        })
     }
 
     /// The listener an on-demand executor waits on.
@@ -191,14 +214,23 @@ impl Bus {
             NodeKind::Ipc(n) => ListenerKind::Ipc(make_listener(n, service, qos)?),
             NodeKind::Local(n) => ListenerKind::Local(make_listener(n, service, qos)?),
         };
-        Ok(Listener { service: service.to_string(), inner })
+        Ok(Listener {
+            service: service.to_string(),
+            inner,
+        })
     }
 }
 
-const REQUEST_QOS: Qos = Qos { history: 0, buffer: 1, max_publishers: 16, max_subscribers: 4 };
+const REQUEST_QOS: Qos = Qos {
+    history: 0,
+    buffer: 1,
+    max_publishers: 16,
+    max_subscribers: 4,
+};
 const MAX_NODES: usize = 32;
 
-type PubSubFactory<S, T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>;
+type PubSubFactory<S, T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>;
 type EventFactory<S> = iceoryx2::service::port_factory::event::PortFactory<S>;
 
 fn pubsub_service<S: iceoryx2::service::Service, T: Message>(
@@ -216,7 +248,10 @@ fn pubsub_service<S: iceoryx2::service::Service, T: Message>(
         .max_nodes(MAX_NODES)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| BusError::Service { service: service.into(), reason: reason(e) })
+        .map_err(|e| BusError::Service {
+            service: service.into(),
+            reason: reason(e),
+        })
 }
 
 fn event_service<S: iceoryx2::service::Service>(
@@ -230,7 +265,10 @@ fn event_service<S: iceoryx2::service::Service>(
         .max_listeners(8)
         .max_nodes(MAX_NODES)
         .open_or_create()
-        .map_err(|e| BusError::Service { service: service.into(), reason: reason(e) })
+        .map_err(|e| BusError::Service {
+            service: service.into(),
+            reason: reason(e),
+        })
 }
 
 fn make_publisher<S: iceoryx2::service::Service, T: Message>(
@@ -242,7 +280,10 @@ fn make_publisher<S: iceoryx2::service::Service, T: Message>(
         .publisher_builder()
         .max_loaned_samples(2)
         .create()
-        .map_err(|e| BusError::Port { service: service.into(), reason: reason(e) })
+        .map_err(|e| BusError::Port {
+            service: service.into(),
+            reason: reason(e),
+        })
 }
 
 fn make_subscriber<S: iceoryx2::service::Service, T: Message>(
@@ -254,7 +295,10 @@ fn make_subscriber<S: iceoryx2::service::Service, T: Message>(
         .subscriber_builder()
         .buffer_size(qos.buffer.max(qos.history))
         .create()
-        .map_err(|e| BusError::Port { service: service.into(), reason: reason(e) })
+        .map_err(|e| BusError::Port {
+            service: service.into(),
+            reason: reason(e),
+        })
 }
 
 fn make_notifier<S: iceoryx2::service::Service>(
@@ -265,7 +309,10 @@ fn make_notifier<S: iceoryx2::service::Service>(
     event_service(node, service, qos)?
         .notifier_builder()
         .create()
-        .map_err(|e| BusError::Port { service: service.into(), reason: reason(e) })
+        .map_err(|e| BusError::Port {
+            service: service.into(),
+            reason: reason(e),
+        })
 }
 
 fn make_listener<S: iceoryx2::service::Service>(
@@ -276,14 +323,23 @@ fn make_listener<S: iceoryx2::service::Service>(
     event_service(node, service, qos)?
         .listener_builder()
         .create()
-        .map_err(|e| BusError::Port { service: service.into(), reason: reason(e) })
+        .map_err(|e| BusError::Port {
+            service: service.into(),
+            reason: reason(e),
+        })
 }
 
+// The ports live as long as their owner; boxing the larger one would only add a
+// pointer chase to every call.
+#[allow(clippy::large_enum_variant)]
 enum PubKind<T: Message> {
     Ipc(IoxPublisher<ipc::Service, T, ()>),
     Local(IoxPublisher<local::Service, T, ()>),
 }
 
+// The ports live as long as their owner; boxing the larger one would only add a
+// pointer chase to every call.
+#[allow(clippy::large_enum_variant)]
 enum NotifierKind {
     Ipc(IoxNotifier<ipc::Service>),
     Local(IoxNotifier<local::Service>),
@@ -327,11 +383,19 @@ impl<T: Message> Publisher<T> {
     /// Like [`Publisher::publish_with`], but sends only when `fill` returns true (a driver
     /// that loans a slot for a scan that has not finished yet). Returns whether it sent.
     pub fn publish_when(&self, fill: impl FnOnce(&mut T) -> bool) -> Result<bool, BusError> {
-        let sent = either!(&self.inner, PubKind, p => send_in_place(p, fill))
-            .map_err(|reason| BusError::Publish { service: self.service.clone(), reason })?;
+        let sent =
+            either!(&self.inner, PubKind, p => send_in_place(p, fill)).map_err(|reason| {
+                BusError::Publish {
+                    service: self.service.clone(),
+                    reason,
+                }
+            })?;
         if sent {
             either!(&self.notifier, NotifierKind, n => n.notify().map(|_| ()).map_err(reason))
-                .map_err(|reason| BusError::Publish { service: self.service.clone(), reason })?;
+                .map_err(|reason| BusError::Publish {
+                    service: self.service.clone(),
+                    reason,
+                })?;
         }
         Ok(sent)
     }
@@ -346,12 +410,18 @@ impl<T: Message> Publisher<T> {
     }
 }
 
+// The ports live as long as their owner; boxing the larger one would only add a
+// pointer chase to every call.
+#[allow(clippy::large_enum_variant)]
 enum SubKind<T: Message> {
     Ipc(IoxSubscriber<ipc::Service, T, ()>),
     Local(IoxSubscriber<local::Service, T, ()>),
 }
 
 /// A received sample, read in place from shared memory; dropping it returns the slot.
+// The ports live as long as their owner; boxing the larger one would only add a
+// pointer chase to every call.
+#[allow(clippy::large_enum_variant)]
 pub enum Received<T: Message> {
     Ipc(IoxSample<ipc::Service, T, ()>),
     Local(IoxSample<local::Service, T, ()>),
@@ -373,7 +443,10 @@ pub struct Subscriber<T: Message> {
 impl<T: Message> Subscriber<T> {
     /// The oldest queued sample, if any.
     pub fn receive(&self) -> Result<Option<Received<T>>, BusError> {
-        let map = |e| BusError::Receive { service: self.service.clone(), reason: reason(e) };
+        let map = |e| BusError::Receive {
+            service: self.service.clone(),
+            reason: reason(e),
+        };
         Ok(match &self.inner {
             SubKind::Ipc(s) => s.receive().map_err(map)?.map(Received::Ipc),
             SubKind::Local(s) => s.receive().map_err(map)?.map(Received::Local),
@@ -391,8 +464,10 @@ impl<T: Message> Subscriber<T> {
 
     /// Whether a sample is waiting.
     pub fn has_samples(&self) -> Result<bool, BusError> {
-        either!(&self.inner, SubKind, s => s.has_samples())
-            .map_err(|e| BusError::Receive { service: self.service.clone(), reason: reason(e) })
+        either!(&self.inner, SubKind, s => s.has_samples()).map_err(|e| BusError::Receive {
+            service: self.service.clone(),
+            reason: reason(e),
+        })
     }
 
     pub fn service_name(&self) -> &str {
@@ -430,6 +505,9 @@ impl<T: Message> AnySubscriber for Subscriber<T> {
     }
 }
 
+// The ports live as long as their owner; boxing the larger one would only add a
+// pointer chase to every call.
+#[allow(clippy::large_enum_variant)]
 enum ListenerKind {
     Ipc(IoxListener<ipc::Service>),
     Local(IoxListener<local::Service>),
@@ -445,14 +523,20 @@ impl Listener {
     /// Blocks until notified or `timeout` passes; returns how many notifications arrived.
     /// Every pending notification is consumed, so the next wait blocks again.
     pub fn wait(&self, timeout: Duration) -> Result<u64, BusError> {
-        either!(&self.inner, ListenerKind, l => l.timed_wait(|_| {}, timeout))
-            .map_err(|e| BusError::Wait { service: self.service.clone(), reason: reason(e) })
+        either!(&self.inner, ListenerKind, l => l.timed_wait(|_| {}, timeout)).map_err(|e| {
+            BusError::Wait {
+                service: self.service.clone(),
+                reason: reason(e),
+            }
+        })
     }
 
     /// Consumes pending notifications without blocking; returns how many there were.
     pub fn drain(&self) -> Result<u64, BusError> {
-        either!(&self.inner, ListenerKind, l => l.try_wait(|_| {}))
-            .map_err(|e| BusError::Wait { service: self.service.clone(), reason: reason(e) })
+        either!(&self.inner, ListenerKind, l => l.try_wait(|_| {})).map_err(|e| BusError::Wait {
+            service: self.service.clone(),
+            reason: reason(e),
+        })
     }
 
     pub fn service_name(&self) -> &str {
@@ -469,7 +553,11 @@ pub struct Requester {
 impl Requester {
     /// Requests one run; requests that arrive while the executor runs coalesce into one more.
     pub fn request(&self) -> Result<(), BusError> {
-        either!(&self.notifier, NotifierKind, n => n.notify().map(|_| ()).map_err(reason))
-            .map_err(|reason| BusError::Publish { service: self.service.clone(), reason })
+        either!(&self.notifier, NotifierKind, n => n.notify().map(|_| ()).map_err(reason)).map_err(
+            |reason| BusError::Publish {
+                service: self.service.clone(),
+                reason,
+            },
+        )
     }
 }

@@ -5,7 +5,10 @@ use std::sync::Arc;
 
 /// Nanoseconds on CLOCK_MONOTONIC, the clock every process on the machine shares.
 pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: `ts` is a valid timespec to write into; CLOCK_MONOTONIC always exists on Linux.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
@@ -22,7 +25,12 @@ pub fn sleep_until_ns(deadline_ns: u64) {
     loop {
         // SAFETY: `ts` is a valid timespec; a null remainder is allowed with TIMER_ABSTIME.
         let rc = unsafe {
-            libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut())
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                core::ptr::null_mut(),
+            )
         };
         if rc != libc::EINTR {
             return;
@@ -60,7 +68,9 @@ pub struct SimClock {
 
 impl SimClock {
     pub fn new(start_ns: u64) -> Self {
-        Self { now_ns: Arc::new(AtomicU64::new(start_ns)) }
+        Self {
+            now_ns: Arc::new(AtomicU64::new(start_ns)),
+        }
     }
 
     pub fn now_ns(&self) -> u64 {

@@ -40,12 +40,19 @@ pub fn list_nodes() -> Result<Vec<NodeEntry>, DiscoveryError> {
         if let Some(d) = view_details {
             let name = d.name().to_string();
             if name.starts_with("mbot/") {
-                out.push(NodeEntry { name, pid: d.process_id().value(), alive });
+                out.push(NodeEntry {
+                    name,
+                    pid: d.process_id().value(),
+                    alive,
+                });
             }
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| DiscoveryError { what: "nodes", reason: format!("{e:?}") })?;
+    .map_err(|e| DiscoveryError {
+        what: "nodes",
+        reason: format!("{e:?}"),
+    })?;
     out.sort_by(|a, b| a.name.cmp(&b.name));
     Ok(out)
 }
@@ -57,12 +64,22 @@ pub fn list_services() -> Result<Vec<ServiceEntry>, DiscoveryError> {
         let name = details.static_details.name().to_string();
         if name.starts_with("mbot/") {
             let pattern = format!("{:?}", details.static_details.messaging_pattern());
-            let nodes = details.dynamic_details.as_ref().map_or(0, |d| d.nodes.len());
-            out.push(ServiceEntry { name, pattern: pattern_name(&pattern), nodes });
+            let nodes = details
+                .dynamic_details
+                .as_ref()
+                .map_or(0, |d| d.nodes.len());
+            out.push(ServiceEntry {
+                name,
+                pattern: pattern_name(&pattern),
+                nodes,
+            });
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| DiscoveryError { what: "services", reason: format!("{e:?}") })?;
+    .map_err(|e| DiscoveryError {
+        what: "services",
+        reason: format!("{e:?}"),
+    })?;
     out.sort_by(|a, b| a.name.cmp(&b.name).then(a.pattern.cmp(&b.pattern)));
     Ok(out)
 }
@@ -82,7 +99,11 @@ pub fn running_daemons() -> Result<Vec<(String, i32)>, DiscoveryError> {
         .into_iter()
         .filter(|n| n.alive)
         .filter_map(|n| {
-            let robot = n.name.strip_prefix("mbot/")?.strip_suffix("/daemon")?.to_string();
+            let robot = n
+                .name
+                .strip_prefix("mbot/")?
+                .strip_suffix("/daemon")?
+                .to_string();
             Some((robot, n.pid))
         })
         .collect())
@@ -97,7 +118,10 @@ pub fn cleanup_dead_nodes() -> Result<usize, DiscoveryError> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| DiscoveryError { what: "nodes", reason: format!("{e:?}") })?;
+    .map_err(|e| DiscoveryError {
+        what: "nodes",
+        reason: format!("{e:?}"),
+    })?;
     let mut removed = 0;
     for view in dead {
         if view.try_remove_stale_resources().is_ok() {

@@ -12,9 +12,12 @@ pub struct RtGranted {
 pub fn apply_to_current_thread(who: &str, priority: Option<i32>, core: Option<usize>) -> RtGranted {
     let mut granted = RtGranted::default();
     if let Some(prio) = priority {
-        let param = libc::sched_param { sched_priority: prio };
+        let param = libc::sched_param {
+            sched_priority: prio,
+        };
         // SAFETY: pthread_self() is the calling thread; `param` is a valid sched_param.
-        let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+        let rc =
+            unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
         if rc == 0 {
             granted.fifo = true;
         } else {
@@ -28,7 +31,9 @@ pub fn apply_to_current_thread(who: &str, priority: Option<i32>, core: Option<us
     if let Some(cpu) = core {
         let cores = available_cores();
         if cpu >= cores {
-            tracing::warn!("{who}: core {cpu} does not exist (this machine has {cores}); not pinned");
+            tracing::warn!(
+                "{who}: core {cpu} does not exist (this machine has {cores}); not pinned"
+            );
         } else {
             // SAFETY: the set is zeroed, then one valid CPU index is added; 0 is this thread.
             let rc = unsafe {

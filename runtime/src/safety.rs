@@ -26,7 +26,11 @@ impl MotorSafety {
 
     /// Adds a function that stops the motors at once (called from any thread).
     pub fn register_stopper(&self, stop: impl Fn() + Send + Sync + 'static) {
-        self.inner.stoppers.lock().unwrap_or_else(|p| p.into_inner()).push(Box::new(stop));
+        self.inner
+            .stoppers
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(Box::new(stop));
     }
 
     /// Stops the motors and keeps them stopped until [`MotorSafety::release`].
@@ -34,7 +38,11 @@ impl MotorSafety {
         self.inner.engaged.store(true, Ordering::SeqCst);
         self.inner.engagements.fetch_add(1, Ordering::Relaxed);
         // A stopper that panicked poisoned the lock: stopping the motors still matters more.
-        let stoppers = self.inner.stoppers.lock().unwrap_or_else(|p| p.into_inner());
+        let stoppers = self
+            .inner
+            .stoppers
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
         for stop in stoppers.iter() {
             stop();
         }

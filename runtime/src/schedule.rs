@@ -127,11 +127,19 @@ impl Schedule {
             message,
         };
         if self.executors.is_empty() {
-            return Err(at(1, "executor", "a schedule needs at least one [[executor]]".into()));
+            return Err(at(
+                1,
+                "executor",
+                "a schedule needs at least one [[executor]]".into(),
+            ));
         }
         if !(self.stats_period_s > 0.0 && self.stats_period_s <= 60.0) {
             let line = find_key_line(text, "", "stats_period_s");
-            return Err(at(line, "stats_period_s", "must be in (0, 60] seconds".into()));
+            return Err(at(
+                line,
+                "stats_period_s",
+                "must be in (0, 60] seconds".into(),
+            ));
         }
         let mut names = BTreeSet::new();
         let mut actors = BTreeSet::new();
@@ -142,40 +150,75 @@ impl Schedule {
                 return Err(at(line("name"), &key("name"), e.to_string()));
             }
             if !names.insert(exec.name.as_str()) {
-                return Err(at(line("name"), &key("name"), format!("executor '{}' is defined twice", exec.name)));
+                return Err(at(
+                    line("name"),
+                    &key("name"),
+                    format!("executor '{}' is defined twice", exec.name),
+                ));
             }
             match &exec.trigger {
                 TriggerSpec::FixedRate { rate_hz } if !(*rate_hz > 0.0 && *rate_hz <= 10_000.0) => {
-                    return Err(at(line("trigger"), &key("trigger"), format!("rate_hz must be in (0, 10000], got {rate_hz}")));
+                    return Err(at(
+                        line("trigger"),
+                        &key("trigger"),
+                        format!("rate_hz must be in (0, 10000], got {rate_hz}"),
+                    ));
                 }
                 TriggerSpec::OnMessage { topic } if topics::find(topic).is_none() => {
                     let known: Vec<_> = topics::ALL.iter().map(|t| t.name).collect();
-                    return Err(at(line("trigger"), &key("trigger"), format!("unknown topic '{topic}' (known: {})", known.join(", "))));
+                    return Err(at(
+                        line("trigger"),
+                        &key("trigger"),
+                        format!("unknown topic '{topic}' (known: {})", known.join(", ")),
+                    ));
                 }
                 _ => {}
             }
             if let Some(p) = exec.priority {
                 if !(1..=99).contains(&p) {
-                    return Err(at(line("priority"), &key("priority"), format!("SCHED_FIFO priority must be 1-99, got {p}")));
+                    return Err(at(
+                        line("priority"),
+                        &key("priority"),
+                        format!("SCHED_FIFO priority must be 1-99, got {p}"),
+                    ));
                 }
             }
             if exec.actors.is_empty() {
-                return Err(at(line("actors"), &key("actors"), "an executor needs at least one actor".into()));
+                return Err(at(
+                    line("actors"),
+                    &key("actors"),
+                    "an executor needs at least one actor".into(),
+                ));
             }
             for actor in &exec.actors {
                 if registry.get(actor).is_none() {
                     let known: Vec<_> = registry.kinds().collect();
-                    return Err(at(line("actors"), &key("actors"), format!("unknown actor '{actor}' (known: {})", known.join(", "))));
+                    return Err(at(
+                        line("actors"),
+                        &key("actors"),
+                        format!("unknown actor '{actor}' (known: {})", known.join(", ")),
+                    ));
                 }
                 if !actors.insert(actor.as_str()) {
-                    return Err(at(line("actors"), &key("actors"), format!("actor '{actor}' appears twice in the schedule")));
+                    return Err(at(
+                        line("actors"),
+                        &key("actors"),
+                        format!("actor '{actor}' appears twice in the schedule"),
+                    ));
                 }
             }
         }
         for name in self.params.keys() {
             if !actors.contains(name.as_str()) {
-                let line = text.lines().position(|l| l.trim() == format!("[params.{name}]")).map_or(1, |i| i + 1);
-                return Err(at(line, &format!("params.{name}"), format!("no actor '{name}' in this schedule")));
+                let line = text
+                    .lines()
+                    .position(|l| l.trim() == format!("[params.{name}]"))
+                    .map_or(1, |i| i + 1);
+                return Err(at(
+                    line,
+                    &format!("params.{name}"),
+                    format!("no actor '{name}' in this schedule"),
+                ));
             }
         }
         Ok(())
@@ -256,7 +299,12 @@ gain = 2.0
         let s = parse(GOOD).unwrap();
         assert_eq!(s.executors.len(), 2);
         assert_eq!(s.executors[0].trigger.period_ns(), 20_000_000);
-        assert_eq!(s.executors[1].trigger, TriggerSpec::OnMessage { topic: "odometry".into() });
+        assert_eq!(
+            s.executors[1].trigger,
+            TriggerSpec::OnMessage {
+                topic: "odometry".into()
+            }
+        );
         assert_eq!(s.executors[1].on_failure, FailurePolicy::Restart);
         assert_eq!(s.params_of("a")["gain"].as_float(), Some(2.0));
         assert!(s.params_of("b").is_empty());

@@ -26,7 +26,12 @@ impl ExecutorTimer {
         write_name(&mut stats.name, name);
         // Two significant digits: 1% resolution, a few kB of counters allocated here, once.
         let hist = || Histogram::new_with_bounds(1, MAX_TRACKED_NS, 2).expect("valid bounds");
-        Self { stats, run_ns: hist(), late_ns: hist(), window_start_ns: 0 }
+        Self {
+            stats,
+            run_ns: hist(),
+            late_ns: hist(),
+            window_start_ns: 0,
+        }
     }
 
     pub fn set_rt(&mut self, fifo: bool, core: Option<usize>) {
@@ -104,8 +109,16 @@ mod tests {
         assert_eq!(out.total_missed, 2);
         assert_eq!(out.window_ns, 1_000_000_000);
         // 1% resolution: p50 of 1..=100 us is 50 us, p99 is 99 us.
-        assert!((49_500..=50_500).contains(&out.late_p50_ns), "{}", out.late_p50_ns);
-        assert!((98_000..=100_000).contains(&out.late_p99_ns), "{}", out.late_p99_ns);
+        assert!(
+            (49_500..=50_500).contains(&out.late_p50_ns),
+            "{}",
+            out.late_p50_ns
+        );
+        assert!(
+            (98_000..=100_000).contains(&out.late_p99_ns),
+            "{}",
+            out.late_p99_ns
+        );
         assert!((99_000..=101_000).contains(&out.late_max_ns));
         // The next window starts empty, the totals carry on.
         t.finish_window(2_000_000_000, &mut out);

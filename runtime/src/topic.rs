@@ -17,11 +17,26 @@ pub struct Qos {
 
 impl Qos {
     /// A stream at control rate: a monitor reading once a second still sees a recent window.
-    pub const STREAM: Qos = Qos { history: 0, buffer: 64, max_publishers: 4, max_subscribers: 16 };
+    pub const STREAM: Qos = Qos {
+        history: 0,
+        buffer: 64,
+        max_publishers: 4,
+        max_subscribers: 16,
+    };
     /// A state whose latest value matters to anyone who attaches (pose, map, goal).
-    pub const STATE: Qos = Qos { history: 1, buffer: 4, max_publishers: 4, max_subscribers: 16 };
+    pub const STATE: Qos = Qos {
+        history: 1,
+        buffer: 4,
+        max_publishers: 4,
+        max_subscribers: 16,
+    };
     /// A large sample (map, particles): little buffering, memory is preallocated per slot.
-    pub const BULK: Qos = Qos { history: 1, buffer: 2, max_publishers: 2, max_subscribers: 8 };
+    pub const BULK: Qos = Qos {
+        history: 1,
+        buffer: 2,
+        max_publishers: 2,
+        max_subscribers: 8,
+    };
 }
 
 /// A topic carrying `T`, named `mbot/<robot>/<name>` on the bus.
@@ -33,7 +48,11 @@ pub struct Topic<T> {
 
 impl<T> Topic<T> {
     pub const fn new(name: &'static str, qos: Qos) -> Self {
-        Self { name, qos, _payload: PhantomData }
+        Self {
+            name,
+            qos,
+            _payload: PhantomData,
+        }
     }
 }
 
@@ -57,14 +76,19 @@ pub struct TopicInfo {
     pub type_name: &'static str,
     pub payload_bytes: usize,
     /// Opens a subscriber of this topic with its payload type erased.
-    pub open: fn(&crate::bus::Bus) -> Result<Box<dyn crate::bus::AnySubscriber>, crate::bus::BusError>,
+    pub open:
+        fn(&crate::bus::Bus) -> Result<Box<dyn crate::bus::AnySubscriber>, crate::bus::BusError>,
     /// Opens a listener woken by this topic's publishers.
     pub open_listener: fn(&crate::bus::Bus) -> Result<crate::bus::Listener, crate::bus::BusError>,
 }
 
 impl core::fmt::Debug for TopicInfo {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(f, "{} ({}, {} B)", self.name, self.type_name, self.payload_bytes)
+        write!(
+            f,
+            "{} ({}, {} B)",
+            self.name, self.type_name, self.payload_bytes
+        )
     }
 }
 

@@ -16,10 +16,17 @@ fn round_trip(transport: Transport, tag: &str) {
     // The pose topic buffers 4 samples: of 6, the 2 oldest are dropped (safe overflow).
     for i in 0..6 {
         publisher
-            .publish(&Pose2D { stamp_ns: i, x_m: i as f64, y_m: -1.0, theta_rad: 0.5, utime_ref_ns: 0 })
+            .publish(&Pose2D {
+                stamp_ns: i,
+                x_m: i as f64,
+                y_m: -1.0,
+                theta_rad: 0.5,
+                utime_ref_ns: 0,
+            })
             .unwrap();
     }
-    let got: Vec<u64> = std::iter::from_fn(|| subscriber.receive().unwrap().map(|s| s.stamp_ns)).collect();
+    let got: Vec<u64> =
+        std::iter::from_fn(|| subscriber.receive().unwrap().map(|s| s.stamp_ns)).collect();
     assert_eq!(got, vec![2, 3, 4, 5]);
     assert!(subscriber.receive().unwrap().is_none());
 }
@@ -60,7 +67,10 @@ fn a_listener_sleeps_until_a_publish_wakes_it() {
     let listener = bus.listener(topics::POSE).unwrap();
     let t0 = Instant::now();
     assert_eq!(listener.wait(Duration::from_millis(30)).unwrap(), 0);
-    assert!(t0.elapsed() >= Duration::from_millis(25), "an idle wait returned early");
+    assert!(
+        t0.elapsed() >= Duration::from_millis(25),
+        "an idle wait returned early"
+    );
     publisher.publish(&Pose2D::default()).unwrap();
     publisher.publish(&Pose2D::default()).unwrap();
     assert!(listener.wait(Duration::from_secs(5)).unwrap() >= 1);
@@ -72,11 +82,24 @@ fn a_listener_sleeps_until_a_publish_wakes_it() {
 fn a_late_subscriber_gets_the_latest_state() {
     let bus = Bus::new(Transport::Local, &robot("history"), "test").unwrap();
     let publisher = bus.publisher(topics::GOAL).unwrap();
-    publisher.publish(&Pose2D { stamp_ns: 1, x_m: 2.0, ..Default::default() }).unwrap();
+    publisher
+        .publish(&Pose2D {
+            stamp_ns: 1,
+            x_m: 2.0,
+            ..Default::default()
+        })
+        .unwrap();
     let late = bus.subscriber(topics::GOAL).unwrap();
     // History is delivered when the publisher next updates its connections (on send).
-    publisher.publish(&Pose2D { stamp_ns: 2, x_m: 3.0, ..Default::default() }).unwrap();
-    let got: Vec<u64> = std::iter::from_fn(|| late.receive().unwrap().map(|s| s.stamp_ns)).collect();
+    publisher
+        .publish(&Pose2D {
+            stamp_ns: 2,
+            x_m: 3.0,
+            ..Default::default()
+        })
+        .unwrap();
+    let got: Vec<u64> =
+        std::iter::from_fn(|| late.receive().unwrap().map(|s| s.stamp_ns)).collect();
     assert_eq!(got.last(), Some(&2));
     assert!(got.contains(&1), "history sample missing: {got:?}");
 }
@@ -87,7 +110,12 @@ fn latest_drops_older_samples() {
     let publisher = bus.publisher(topics::ODOMETRY).unwrap();
     let subscriber = bus.subscriber(topics::ODOMETRY).unwrap();
     for i in 0..10 {
-        publisher.publish(&Pose2D { stamp_ns: i, ..Default::default() }).unwrap();
+        publisher
+            .publish(&Pose2D {
+                stamp_ns: i,
+                ..Default::default()
+            })
+            .unwrap();
     }
     assert_eq!(subscriber.latest().unwrap().map(|s| s.stamp_ns), Some(9));
     assert!(subscriber.latest().unwrap().is_none());
@@ -97,8 +125,15 @@ fn latest_drops_older_samples() {
 fn several_monitors_can_attach_to_one_topic() {
     let bus = Bus::new(Transport::Local, &robot("many"), "test").unwrap();
     let publisher = bus.publisher(topics::ODOMETRY).unwrap();
-    let subs: Vec<_> = (0..8).map(|_| bus.subscriber(topics::ODOMETRY).unwrap()).collect();
-    publisher.publish(&Pose2D { stamp_ns: 42, ..Default::default() }).unwrap();
+    let subs: Vec<_> = (0..8)
+        .map(|_| bus.subscriber(topics::ODOMETRY).unwrap())
+        .collect();
+    publisher
+        .publish(&Pose2D {
+            stamp_ns: 42,
+            ..Default::default()
+        })
+        .unwrap();
     for s in &subs {
         assert_eq!(s.receive().unwrap().map(|p| p.stamp_ns), Some(42));
     }

@@ -22,7 +22,11 @@ impl Actor for Source {
         "source"
     }
     fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
-        self.0.publish(&Pose2D { stamp_ns: ctx.now_ns(), x_m: ctx.tick as f64, ..Default::default() })?;
+        self.0.publish(&Pose2D {
+            stamp_ns: ctx.now_ns(),
+            x_m: ctx.tick as f64,
+            ..Default::default()
+        })?;
         Ok(())
     }
 }
@@ -41,7 +45,11 @@ impl Actor for Counter {
     fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
         while self.input.receive()?.is_some() {}
         self.runs += 1;
-        self.out.publish(&Twist { stamp_ns: ctx.now_ns(), v_mps: self.runs as f32, w_radps: 0.0 })?;
+        self.out.publish(&Twist {
+            stamp_ns: ctx.now_ns(),
+            v_mps: self.runs as f32,
+            w_radps: 0.0,
+        })?;
         Ok(())
     }
 }
@@ -76,23 +84,44 @@ static FLAKY_STARTS: std::sync::OnceLock<Arc<AtomicU64>> = std::sync::OnceLock::
 
 fn registry() -> ActorRegistry {
     let mut r = ActorRegistry::default();
-    r.register("source", |ctx: &mut BuildContext| Ok(Box::new(Source(ctx.bus.publisher(topics::POSE)?))));
+    r.register("source", |ctx: &mut BuildContext| {
+        Ok(Box::new(Source(ctx.bus.publisher(topics::POSE)?)))
+    });
     r.register("counter", |ctx: &mut BuildContext| {
-        Ok(Box::new(Counter { name: "counter", runs: 0, input: ctx.bus.subscriber(topics::POSE)?, out: ctx.bus.publisher(topics::CMD_VEL)? }))
+        Ok(Box::new(Counter {
+            name: "counter",
+            runs: 0,
+            input: ctx.bus.subscriber(topics::POSE)?,
+            out: ctx.bus.publisher(topics::CMD_VEL)?,
+        }))
     });
     r.register("on_request", |ctx: &mut BuildContext| {
-        Ok(Box::new(Counter { name: "on_request", runs: 0, input: ctx.bus.subscriber(topics::GOAL)?, out: ctx.bus.publisher(REQUEST_COUNT)? }))
+        Ok(Box::new(Counter {
+            name: "on_request",
+            runs: 0,
+            input: ctx.bus.subscriber(topics::GOAL)?,
+            out: ctx.bus.publisher(REQUEST_COUNT)?,
+        }))
     });
     r.register("flaky", |ctx: &mut BuildContext| {
-        let panics = ctx.params.get("panics").and_then(|v| v.as_bool()).unwrap_or(false);
+        let panics = ctx
+            .params
+            .get("panics")
+            .and_then(|v| v.as_bool())
+            .unwrap_or(false);
         let starts = FLAKY_STARTS.get_or_init(Default::default).clone();
-        Ok(Box::new(Flaky { ticks: 0, panics, starts }))
+        Ok(Box::new(Flaky {
+            ticks: 0,
+            panics,
+            starts,
+        }))
     });
     r
 }
 
 /// Where the on-demand counter reports its runs.
-const REQUEST_COUNT: mbot_runtime::Topic<Twist> = mbot_runtime::Topic::new("test_requests", mbot_runtime::topic::Qos::STREAM);
+const REQUEST_COUNT: mbot_runtime::Topic<Twist> =
+    mbot_runtime::Topic::new("test_requests", mbot_runtime::topic::Qos::STREAM);
 
 fn schedule(text: &str) -> Schedule {
     Schedule::parse(Path::new("test.toml"), text, &registry()).unwrap()
@@ -124,7 +153,14 @@ fn lockstep_runs_fixed_rate_on_time_and_message_and_demand_executors_when_due() 
     let robot = robot("lockstep");
     let registry = registry();
     let clock = SimClock::new(0);
-    let run = RunContext { schedule: &schedule, robot: &robot, registry: &registry, clock: Clock::Simulated(clock.clone()), safety: MotorSafety::new(), seed: 1 };
+    let run = RunContext {
+        schedule: &schedule,
+        robot: &robot,
+        registry: &registry,
+        clock: Clock::Simulated(clock.clone()),
+        safety: MotorSafety::new(),
+        seed: 1,
+    };
     let bus = Bus::new(Transport::Local, &robot.name, "test").unwrap();
     let counts = bus.subscriber(topics::CMD_VEL).unwrap();
     let requests = bus.subscriber(REQUEST_COUNT).unwrap();
@@ -134,14 +170,20 @@ fn lockstep_runs_fixed_rate_on_time_and_message_and_demand_executors_when_due() 
     assert_eq!(clock.now_ns(), 1_000_000_000);
     // 50 Hz for 1 s: 50 runs, and the on-message executor ran after each one.
     assert_eq!(counts.latest().unwrap().map(|t| t.v_mps), Some(50.0));
-    assert!(requests.latest().unwrap().is_none(), "nobody asked the planner");
+    assert!(
+        requests.latest().unwrap().is_none(),
+        "nobody asked the planner"
+    );
     // Two requests before the next tick coalesce into one run.
     requester.request().unwrap();
     requester.request().unwrap();
     lockstep.step().unwrap();
     assert_eq!(requests.latest().unwrap().map(|t| t.v_mps), Some(1.0));
     let totals = lockstep.stop();
-    assert_eq!(totals.iter().map(|t| t.total_ticks).collect::<Vec<_>>(), vec![51, 51, 1]);
+    assert_eq!(
+        totals.iter().map(|t| t.total_ticks).collect::<Vec<_>>(),
+        vec![51, 51, 1]
+    );
 }
 
 fn flaky_schedule(policy: &str, panics: bool) -> Schedule {
@@ -160,7 +202,16 @@ panics = {panics}
     ))
 }
 
-fn run_flaky(tag: &str, policy: &str, panics: bool) -> (Result<(), ExecutorError>, MotorSafety, Arc<AtomicU64>, Vec<RuntimeEventKind>) {
+fn run_flaky(
+    tag: &str,
+    policy: &str,
+    panics: bool,
+) -> (
+    Result<(), ExecutorError>,
+    MotorSafety,
+    Arc<AtomicU64>,
+    Vec<RuntimeEventKind>,
+) {
     let schedule = flaky_schedule(policy, panics);
     let robot = robot(tag);
     let registry = registry();
@@ -170,7 +221,14 @@ fn run_flaky(tag: &str, policy: &str, panics: bool) -> (Result<(), ExecutorError
     safety.register_stopper(move || {
         s.fetch_add(1, Ordering::SeqCst);
     });
-    let run = RunContext { schedule: &schedule, robot: &robot, registry: &registry, clock: Clock::Simulated(SimClock::new(0)), safety: safety.clone(), seed: 1 };
+    let run = RunContext {
+        schedule: &schedule,
+        robot: &robot,
+        registry: &registry,
+        clock: Clock::Simulated(SimClock::new(0)),
+        safety: safety.clone(),
+        seed: 1,
+    };
     let bus = Bus::new(Transport::Local, &robot.name, "test").unwrap();
     let events = bus.subscriber(topics::EVENTS).unwrap();
     let mut lockstep = Lockstep::start(&run, &bus).unwrap();
@@ -188,7 +246,10 @@ fn a_failing_actor_stops_the_motors_first_then_is_restarted() {
     result.unwrap();
     assert_eq!(stops.load(Ordering::SeqCst), 1, "the stopper ran once");
     assert!(!safety.is_engaged(), "released after a successful restart");
-    let failed = kinds.iter().position(|k| *k == RuntimeEventKind::ActorFailed).unwrap();
+    let failed = kinds
+        .iter()
+        .position(|k| *k == RuntimeEventKind::ActorFailed)
+        .unwrap();
     assert_eq!(kinds[failed + 1], RuntimeEventKind::MotorsStopped);
     assert_eq!(kinds[failed + 2], RuntimeEventKind::ActorRestarted);
 }
@@ -203,18 +264,29 @@ fn a_panicking_actor_is_contained_and_stop_daemon_policy_stops_the_run() {
         }
         other => panic!("expected the run to give up, got {other:?}"),
     }
-    assert!(safety.is_engaged(), "motors stay stopped when the daemon stops");
+    assert!(
+        safety.is_engaged(),
+        "motors stay stopped when the daemon stops"
+    );
     assert_eq!(stops.load(Ordering::SeqCst), 1);
     assert!(kinds.contains(&RuntimeEventKind::MotorsStopped));
 }
 
 #[test]
 fn threaded_executors_tick_on_time_wake_on_messages_and_publish_stats() {
-    let schedule = schedule(&CHAIN.replace("name = \"chain\"", "name = \"chain\"\nstats_period_s = 0.2"));
+    let schedule =
+        schedule(&CHAIN.replace("name = \"chain\"", "name = \"chain\"\nstats_period_s = 0.2"));
     let robot = robot("threaded");
     let bus = Bus::new(Transport::Ipc, &robot.name, "test").unwrap();
     let stats = bus.subscriber(topics::EXECUTOR_STATS).unwrap();
-    let config = ThreadedConfig { schedule, robot, registry: registry(), safety: MotorSafety::new(), seed: 1, transport: Transport::Ipc };
+    let config = ThreadedConfig {
+        schedule,
+        robot,
+        registry: registry(),
+        safety: MotorSafety::new(),
+        seed: 1,
+        transport: Transport::Ipc,
+    };
     let run = ThreadedRun::start(config, StopToken::new()).unwrap();
     std::thread::sleep(Duration::from_millis(1000));
     // Read while the publishers live: a subscriber loses what a dropped publisher sent.
@@ -228,10 +300,22 @@ fn threaded_executors_tick_on_time_wake_on_messages_and_publish_stats() {
     let by_name = |n: &str| report.executors.iter().find(|e| e.name() == n).unwrap();
     let control = by_name("control");
     // About 50 ticks in 1 s; a loaded machine may lose a few, never gain.
-    assert!((30..=52).contains(&control.total_ticks), "control ran {} times", control.total_ticks);
+    assert!(
+        (30..=52).contains(&control.total_ticks),
+        "control ran {} times",
+        control.total_ticks
+    );
     // The on-message executor ran once per pose, give or take the one in flight at stop.
     let watch = by_name("watch");
-    assert!(watch.total_ticks + 2 >= control.total_ticks && watch.total_ticks <= control.total_ticks, "{} vs {}", watch.total_ticks, control.total_ticks);
+    assert!(
+        watch.total_ticks + 2 >= control.total_ticks && watch.total_ticks <= control.total_ticks,
+        "{} vs {}",
+        watch.total_ticks,
+        control.total_ticks
+    );
     assert_eq!(by_name("planner").total_ticks, 0);
-    assert_eq!(names.into_iter().collect::<Vec<_>>(), vec!["control", "planner", "watch"]);
+    assert_eq!(
+        names.into_iter().collect::<Vec<_>>(),
+        vec!["control", "planner", "watch"]
+    );
 }

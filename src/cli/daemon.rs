@@ -58,8 +58,14 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
     if cleaned > 0 {
         tracing::info!("removed the resources of {cleaned} dead node(s)");
     }
-    if let Some((_, pid)) = discovery::running_daemons()?.into_iter().find(|(r, _)| *r == robot.name) {
-        bail!("a daemon for robot '{}' is already running (pid {pid})", robot.name);
+    if let Some((_, pid)) = discovery::running_daemons()?
+        .into_iter()
+        .find(|(r, _)| *r == robot.name)
+    {
+        bail!(
+            "a daemon for robot '{}' is already running (pid {pid})",
+            robot.name
+        );
     }
     // The daemon's own node marks the robot as running for monitors, and carries lockstep.
     let bus = Bus::new(Transport::Ipc, &robot.name, "daemon")?;
@@ -71,7 +77,13 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
     } else {
         run_threaded(args, schedule.clone(), robot.clone(), registry, safety)?
     };
-    print_summary(&robot.name, &schedule.name, args.lockstep, started.elapsed(), &totals);
+    print_summary(
+        &robot.name,
+        &schedule.name,
+        args.lockstep,
+        started.elapsed(),
+        &totals,
+    );
     Ok(())
 }
 
@@ -85,19 +97,36 @@ fn run_lockstep(
 ) -> anyhow::Result<Vec<ExecutorStats>> {
     let duration_ns = (args.duration_s.unwrap_or(60.0) * 1e9) as u64;
     let clock = SimClock::new(0);
-    let run = RunContext { schedule, robot, registry, clock: Clock::Simulated(clock.clone()), safety, seed: args.seed };
+    let run = RunContext {
+        schedule,
+        robot,
+        registry,
+        clock: Clock::Simulated(clock.clone()),
+        safety,
+        seed: args.seed,
+    };
     let truth = bus.subscriber(topics::TRUE_POSE)?;
     let mut lockstep = Lockstep::start(&run, bus)?;
     tracing::info!(robot = %robot.name, schedule = %schedule.name, "lockstep run of {:.1} s simulated", duration_ns as f64 * 1e-9);
     let wall = Instant::now();
-    while !shutdown::requested() && lockstep.next_deadline_ns().is_some_and(|t| t <= duration_ns) {
+    while !shutdown::requested()
+        && lockstep
+            .next_deadline_ns()
+            .is_some_and(|t| t <= duration_ns)
+    {
         lockstep.step()?;
     }
     let sim_s = clock.now_ns() as f64 * 1e-9;
     let wall_s = wall.elapsed().as_secs_f64();
-    println!("simulated {sim_s:.2} s in {wall_s:.3} s of wall time ({:.0}x real time)", sim_s / wall_s.max(1e-9));
+    println!(
+        "simulated {sim_s:.2} s in {wall_s:.3} s of wall time ({:.0}x real time)",
+        sim_s / wall_s.max(1e-9)
+    );
     if let Some(p) = truth.latest()? {
-        println!("final true pose: x {:.3} m, y {:.3} m, theta {:.3} rad", p.x_m, p.y_m, p.theta_rad);
+        println!(
+            "final true pose: x {:.3} m, y {:.3} m, theta {:.3} rad",
+            p.x_m, p.y_m, p.theta_rad
+        );
     }
     Ok(lockstep.stop())
 }
@@ -112,13 +141,25 @@ fn run_threaded(
     if schedule.lock_memory {
         mbot_runtime::rt::lock_memory();
     }
-    let config = ThreadedConfig { schedule, robot, registry, safety, seed: args.seed, transport: Transport::Ipc };
+    let config = ThreadedConfig {
+        schedule,
+        robot,
+        registry,
+        safety,
+        seed: args.seed,
+        transport: Transport::Ipc,
+    };
     let name = config.robot.name.clone();
     let stop = StopToken::new();
     let threads = ThreadedRun::start(config, stop.clone())?;
     tracing::info!(robot = %name, pid = std::process::id(), "daemon running; SIGINT or SIGTERM stops it");
-    let deadline = args.duration_s.map(|d| Instant::now() + Duration::from_secs_f64(d));
-    while !shutdown::requested() && !threads.any_finished() && deadline.is_none_or(|d| Instant::now() < d) {
+    let deadline = args
+        .duration_s
+        .map(|d| Instant::now() + Duration::from_secs_f64(d));
+    while !shutdown::requested()
+        && !threads.any_finished()
+        && deadline.is_none_or(|d| Instant::now() < d)
+    {
         std::thread::sleep(Duration::from_millis(20));
     }
     let report = threads.stop_and_join();
@@ -128,9 +169,21 @@ fn run_threaded(
     Ok(report.executors)
 }
 
-fn print_summary(robot: &str, schedule: &str, lockstep: bool, wall: Duration, totals: &[ExecutorStats]) {
-    println!("robot {robot}, schedule {schedule}, {}", if lockstep { "lockstep" } else { "real time" });
-    println!("{:<12} {:>10} {:>8} {:>9} {:>9} {:>14}", "executor", "runs", "missed", "failures", "restarts", "worst_late_us");
+fn print_summary(
+    robot: &str,
+    schedule: &str,
+    lockstep: bool,
+    wall: Duration,
+    totals: &[ExecutorStats],
+) {
+    println!(
+        "robot {robot}, schedule {schedule}, {}",
+        if lockstep { "lockstep" } else { "real time" }
+    );
+    println!(
+        "{:<12} {:>10} {:>8} {:>9} {:>9} {:>14}",
+        "executor", "runs", "missed", "failures", "restarts", "worst_late_us"
+    );
     for t in totals {
         println!(
             "{:<12} {:>10} {:>8} {:>9} {:>9} {:>14.1}",

@@ -20,7 +20,8 @@ pub fn resolve_robot(named: Option<&str>) -> anyhow::Result<String> {
     if let Some(name) = named {
         return Ok(name.to_string());
     }
-    let daemons = mbot_runtime::discovery::running_daemons().context("looking for running daemons")?;
+    let daemons =
+        mbot_runtime::discovery::running_daemons().context("looking for running daemons")?;
     match daemons.as_slice() {
         [] => bail!("no mbot daemon is running (start one with `mbot daemon`, or name a robot with --robot)"),
         [(robot, _)] => Ok(robot.clone()),

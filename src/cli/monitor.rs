@@ -80,10 +80,18 @@ fn list() -> anyhow::Result<()> {
     }
     println!("\nnodes:");
     for n in discovery::list_nodes()? {
-        println!("  {:<40} pid {:<8} {}", n.name, n.pid, if n.alive { "alive" } else { "dead" });
+        println!(
+            "  {:<40} pid {:<8} {}",
+            n.name,
+            n.pid,
+            if n.alive { "alive" } else { "dead" }
+        );
     }
     println!("\ntopics:");
-    for s in discovery::list_services()?.iter().filter(|s| s.pattern == "publish_subscribe") {
+    for s in discovery::list_services()?
+        .iter()
+        .filter(|s| s.pattern == "publish_subscribe")
+    {
         let short = s.name.rsplit('/').next().unwrap_or(&s.name);
         let ty = topics::find(short).map_or("?", |t| t.type_name);
         println!("  {:<40} {:<14} {} node(s)", s.name, ty, s.nodes);
@@ -94,7 +102,11 @@ fn list() -> anyhow::Result<()> {
 fn echo(args: &EchoArgs) -> anyhow::Result<()> {
     let Some(info) = topics::find(&args.topic) else {
         let known: Vec<_> = topics::ALL.iter().map(|t| t.name).collect();
-        bail!("unknown topic '{}' (known: {})", args.topic, known.join(", "));
+        bail!(
+            "unknown topic '{}' (known: {})",
+            args.topic,
+            known.join(", ")
+        );
     };
     let robot = resolve_robot(args.robot.as_deref())?;
     let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("echo"))?;
@@ -117,7 +129,11 @@ fn echo(args: &EchoArgs) -> anyhow::Result<()> {
             continue;
         }
         if last.elapsed() >= timeout {
-            bail!("no sample on mbot/{robot}/{} for {:.1} s", info.name, args.timeout_s);
+            bail!(
+                "no sample on mbot/{robot}/{} for {:.1} s",
+                info.name,
+                args.timeout_s
+            );
         }
         listener.wait(Duration::from_millis(100))?;
     }
@@ -151,23 +167,47 @@ fn stats(args: &StatsArgs) -> anyhow::Result<()> {
         }
         if live && updated {
             // Home and clear: the table is redrawn in place.
-            print!("\x1b[H\x1b[2J{}\n{}", stats_header(&robot), latest.values().map(stats_row).collect::<Vec<_>>().join("\n"));
+            print!(
+                "\x1b[H\x1b[2J{}\n{}",
+                stats_header(&robot),
+                latest
+                    .values()
+                    .map(stats_row)
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            );
             println!();
         }
         if args.count.is_some_and(|c| seen >= c) {
             return Ok(());
         }
         if last.elapsed() >= timeout {
-            bail!("no executor stats from robot '{robot}' for {:.1} s", args.timeout_s);
+            bail!(
+                "no executor stats from robot '{robot}' for {:.1} s",
+                args.timeout_s
+            );
         }
-        listener.wait(Duration::from_millis(200)).context("waiting for stats")?;
+        listener
+            .wait(Duration::from_millis(200))
+            .context("waiting for stats")?;
     }
 }
 
 fn stats_header(robot: &str) -> String {
     format!(
         "robot {robot}\n{:<12} {:<10} {:>4} {:>4} {:>9} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9}",
-        "executor", "trigger", "fifo", "core", "runs", "missed", "failures", "run_p50us", "run_p99us", "late_p50", "late_p99", "late_max"
+        "executor",
+        "trigger",
+        "fifo",
+        "core",
+        "runs",
+        "missed",
+        "failures",
+        "run_p50us",
+        "run_p99us",
+        "late_p50",
+        "late_p99",
+        "late_max"
     )
 }
 
@@ -178,7 +218,11 @@ fn stats_row(s: &ExecutorStats) -> String {
         s.name(),
         s.trigger_kind().map_or("?", |t| t.as_str()),
         if s.fifo == 1 { "yes" } else { "no" },
-        if s.core < 0 { "-".to_string() } else { s.core.to_string() },
+        if s.core < 0 {
+            "-".to_string()
+        } else {
+            s.core.to_string()
+        },
         s.total_ticks,
         s.total_missed,
         s.total_failures,
@@ -219,6 +263,9 @@ fn request(args: &RequestArgs) -> anyhow::Result<()> {
     let robot = resolve_robot(args.robot.as_deref())?;
     let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("request"))?;
     bus.requester(&args.executor)?.request()?;
-    println!("asked executor '{}' of robot '{robot}' to run", args.executor);
+    println!(
+        "asked executor '{}' of robot '{robot}' to run",
+        args.executor
+    );
     Ok(())
 }

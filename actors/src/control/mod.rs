@@ -9,12 +9,18 @@ use serde::Deserialize;
 
 /// Left and right wheel ground speeds for a forward speed `v` and turn rate `w`.
 pub fn wheel_speeds(v_mps: f64, w_radps: f64, wheelbase_m: f64) -> (f64, f64) {
-    (v_mps - w_radps * wheelbase_m / 2.0, v_mps + w_radps * wheelbase_m / 2.0)
+    (
+        v_mps - w_radps * wheelbase_m / 2.0,
+        v_mps + w_radps * wheelbase_m / 2.0,
+    )
 }
 
 /// Duty cycles for wheel speeds, clamped to [-1, 1].
 pub fn open_loop_duty(cal: &MotorCalibration, left_mps: f64, right_mps: f64) -> (f64, f64) {
-    (cal.left.duty_for(left_mps).clamp(-1.0, 1.0), cal.right.duty_for(right_mps).clamp(-1.0, 1.0))
+    (
+        cal.left.duty_for(left_mps).clamp(-1.0, 1.0),
+        cal.right.duty_for(right_mps).clamp(-1.0, 1.0),
+    )
 }
 
 struct DiffDrive {
@@ -63,13 +69,23 @@ impl Actor for DiffDrive {
         }
         let now = ctx.now_ns();
         let (v, w) = match self.last {
-            Some(c) if now.saturating_sub(c.stamp_ns) <= self.timeout_ns => (f64::from(c.v_mps), f64::from(c.w_radps)),
+            Some(c) if now.saturating_sub(c.stamp_ns) <= self.timeout_ns => {
+                (f64::from(c.v_mps), f64::from(c.w_radps))
+            }
             _ => (0.0, 0.0),
         };
         let (l, r) = wheel_speeds(v, w, self.wheelbase_m);
         let (dl, dr) = open_loop_duty(&self.motors, l, r);
-        self.setpoints.publish(&WheelSpeeds { stamp_ns: now, left_mps: l as f32, right_mps: r as f32 })?;
-        self.pwm.publish(&MotorPwm { stamp_ns: now, left_duty: dl as f32, right_duty: dr as f32 })?;
+        self.setpoints.publish(&WheelSpeeds {
+            stamp_ns: now,
+            left_mps: l as f32,
+            right_mps: r as f32,
+        })?;
+        self.pwm.publish(&MotorPwm {
+            stamp_ns: now,
+            left_duty: dl as f32,
+            right_duty: dr as f32,
+        })?;
         Ok(())
     }
 }

@@ -14,8 +14,14 @@ pub struct TwistPattern {
 
 impl TwistPattern {
     pub fn new(segments: Vec<[f64; 3]>) -> Result<Self, String> {
-        if segments.is_empty() || segments.iter().any(|s| !(s[2] > 0.0) || !s[0].is_finite() || !s[1].is_finite()) {
-            return Err("segments must be non-empty [v_mps, w_radps, duration_s] with duration > 0".into());
+        if segments.is_empty()
+            || segments
+                .iter()
+                .any(|s| !(s[2].is_finite() && s[2] > 0.0 && s[0].is_finite() && s[1].is_finite()))
+        {
+            return Err(
+                "segments must be non-empty [v_mps, w_radps, duration_s] with duration > 0".into(),
+            );
         }
         let cycle_s = segments.iter().map(|s| s[2]).sum();
         Ok(Self { segments, cycle_s })
@@ -49,9 +55,15 @@ struct Params {
 
 pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
-    let pattern = TwistPattern::new(p.segments)
-        .map_err(|reason| ActorError::Params { actor: ctx.actor.to_string(), reason })?;
-    Ok(Box::new(TwistPatternActor { pattern, start_ns: None, out: ctx.bus.publisher(topics::CMD_VEL)? }))
+    let pattern = TwistPattern::new(p.segments).map_err(|reason| ActorError::Params {
+        actor: ctx.actor.to_string(),
+        reason,
+    })?;
+    Ok(Box::new(TwistPatternActor {
+        pattern,
+        start_ns: None,
+        out: ctx.bus.publisher(topics::CMD_VEL)?,
+    }))
 }
 
 impl Actor for TwistPatternActor {
@@ -63,7 +75,11 @@ impl Actor for TwistPatternActor {
         let now = ctx.now_ns();
         let start = *self.start_ns.get_or_insert(now);
         let (v, w) = self.pattern.at((now - start) as f64 * 1e-9);
-        self.out.publish(&Twist { stamp_ns: now, v_mps: v as f32, w_radps: w as f32 })?;
+        self.out.publish(&Twist {
+            stamp_ns: now,
+            v_mps: v as f32,
+            w_radps: w as f32,
+        })?;
         Ok(())
     }
 }

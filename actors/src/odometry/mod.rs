@@ -17,7 +17,13 @@ pub struct Odometry {
 
 impl Odometry {
     pub fn new(meters_per_tick: f64, wheelbase_m: f64) -> Self {
-        Self { meters_per_tick, wheelbase_m, x_m: 0.0, y_m: 0.0, theta_rad: 0.0 }
+        Self {
+            meters_per_tick,
+            wheelbase_m,
+            x_m: 0.0,
+            y_m: 0.0,
+            theta_rad: 0.0,
+        }
     }
 
     /// Applies one encoder reading; returns the heading change.
@@ -65,7 +71,11 @@ pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
         odometry: Odometry::new(g.meters_per_tick(), g.wheelbase_m),
         encoders: ctx.bus.subscriber(topics::ENCODERS)?,
         odometry_out: ctx.bus.publisher(topics::ODOMETRY)?,
-        pose_out: if p.publish_pose { Some(ctx.bus.publisher(topics::POSE)?) } else { None },
+        pose_out: if p.publish_pose {
+            Some(ctx.bus.publisher(topics::POSE)?)
+        } else {
+            None
+        },
     }))
 }
 
@@ -82,7 +92,13 @@ impl Actor for OdometryActor {
         }
         let Some(stamp_ns) = stamp else { return Ok(()) };
         let o = &self.odometry;
-        let pose = Pose2D { stamp_ns, x_m: o.x_m, y_m: o.y_m, theta_rad: o.theta_rad, utime_ref_ns: stamp_ns };
+        let pose = Pose2D {
+            stamp_ns,
+            x_m: o.x_m,
+            y_m: o.y_m,
+            theta_rad: o.theta_rad,
+            utime_ref_ns: stamp_ns,
+        };
         self.odometry_out.publish(&pose)?;
         if let Some(out) = &self.pose_out {
             out.publish(&pose)?;
@@ -112,7 +128,10 @@ mod tests {
         // dtheta = 2 s / b: each wheel travelling pi b / 4 makes a quarter turn.
         let quarter = (core::f64::consts::PI * 0.16 / 4.0 / 0.001) as i32;
         let dtheta = o.update(-quarter, quarter);
-        assert!((dtheta - core::f64::consts::FRAC_PI_2).abs() < 0.01, "{dtheta}");
+        assert!(
+            (dtheta - core::f64::consts::FRAC_PI_2).abs() < 0.01,
+            "{dtheta}"
+        );
         assert!(o.x_m.abs() < 1e-12 && o.y_m.abs() < 1e-12);
     }
 

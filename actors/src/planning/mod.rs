@@ -13,7 +13,11 @@ pub fn straight_line(from: [f64; 2], to: [f64; 2], spacing_m: f64, out: &mut [[f
     let steps = ((dx.hypot(dy) / spacing_m).ceil() as usize).clamp(1, out.len());
     for (i, slot) in out.iter_mut().take(steps).enumerate() {
         let f = (i + 1) as f64 / steps as f64;
-        *slot = [(from[0] + f * dx) as f32, (from[1] + f * dy) as f32, heading as f32];
+        *slot = [
+            (from[0] + f * dx) as f32,
+            (from[1] + f * dy) as f32,
+            heading as f32,
+        ];
     }
     steps
 }
@@ -40,8 +44,11 @@ fn default_spacing() -> f64 {
 
 pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
-    if !(p.spacing_m > 0.0) {
-        return Err(ActorError::Params { actor: ctx.actor.into(), reason: "spacing_m must be positive".into() });
+    if !(p.spacing_m.is_finite() && p.spacing_m > 0.0) {
+        return Err(ActorError::Params {
+            actor: ctx.actor.into(),
+            reason: "spacing_m must be positive".into(),
+        });
     }
     Ok(Box::new(LinePlanner {
         spacing_m: p.spacing_m,
@@ -65,13 +72,20 @@ impl Actor for LinePlanner {
         if let Some(p) = self.poses.latest()? {
             self.pose = Some(*p);
         }
-        let (Some(goal), Some(pose)) = (self.goal, self.pose) else { return Ok(()) };
+        let (Some(goal), Some(pose)) = (self.goal, self.pose) else {
+            return Ok(());
+        };
         let spacing = self.spacing_m;
         let now = ctx.now_ns();
         self.out.publish_with(|path| {
             path.stamp_ns = now;
             path._reserved = 0;
-            let n = straight_line([pose.x_m, pose.y_m], [goal.x_m, goal.y_m], spacing, &mut path.poses[..MAX_PATH_POSES]);
+            let n = straight_line(
+                [pose.x_m, pose.y_m],
+                [goal.x_m, goal.y_m],
+                spacing,
+                &mut path.poses[..MAX_PATH_POSES],
+            );
             path.pose_count = n as u32;
         })?;
         Ok(())

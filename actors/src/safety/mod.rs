@@ -32,9 +32,17 @@ struct Geofence {
 pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let fence: Fence = ctx.params()?;
     if !(fence.min_x_m < fence.max_x_m && fence.min_y_m < fence.max_y_m) {
-        return Err(ActorError::Params { actor: ctx.actor.into(), reason: "the fence needs min < max on both axes".into() });
+        return Err(ActorError::Params {
+            actor: ctx.actor.into(),
+            reason: "the fence needs min < max on both axes".into(),
+        });
     }
-    Ok(Box::new(Geofence { fence, poses: ctx.bus.subscriber(topics::POSE)?, safety: ctx.safety.clone(), tripped: false }))
+    Ok(Box::new(Geofence {
+        fence,
+        poses: ctx.bus.subscriber(topics::POSE)?,
+        safety: ctx.safety.clone(),
+        tripped: false,
+    }))
 }
 
 impl Actor for Geofence {
@@ -43,7 +51,9 @@ impl Actor for Geofence {
     }
 
     fn tick(&mut self, _ctx: &TickContext) -> Result<(), ActorError> {
-        let Some(pose) = self.poses.latest()? else { return Ok(()) };
+        let Some(pose) = self.poses.latest()? else {
+            return Ok(());
+        };
         if !self.tripped && !self.fence.contains(pose.x_m, pose.y_m) {
             self.tripped = true;
             self.safety.engage();
@@ -62,7 +72,12 @@ mod tests {
 
     #[test]
     fn the_fence_includes_its_border() {
-        let f = Fence { min_x_m: -1.0, max_x_m: 1.0, min_y_m: -2.0, max_y_m: 2.0 };
+        let f = Fence {
+            min_x_m: -1.0,
+            max_x_m: 1.0,
+            min_y_m: -2.0,
+            max_y_m: 2.0,
+        };
         assert!(f.contains(0.0, 0.0) && f.contains(1.0, 2.0));
         assert!(!f.contains(1.01, 0.0) && !f.contains(0.0, -2.5));
     }

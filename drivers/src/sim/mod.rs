@@ -97,15 +97,24 @@ impl SimRobot {
 
     fn step(&mut self, dt_s: f64) {
         let p = &self.params;
-        let duty = if self.halted.load(Ordering::Relaxed) { [0.0; 2] } else { self.duty };
+        let duty = if self.halted.load(Ordering::Relaxed) {
+            [0.0; 2]
+        } else {
+            self.duty
+        };
         let target = [
             steady_speed(&p.left, duty[0]) * p.left_gain,
             steady_speed(&p.right, duty[1]) * p.right_gain,
         ];
         let alpha = dt_s / (p.motor_tau_s + dt_s);
-        for i in 0..2 {
-            self.wheel_mps[i] += alpha * (target[i] - self.wheel_mps[i]);
-            self.travel_m[i] += self.wheel_mps[i] * dt_s;
+        for ((speed, travel), target) in self
+            .wheel_mps
+            .iter_mut()
+            .zip(&mut self.travel_m)
+            .zip(target)
+        {
+            *speed += alpha * (target - *speed);
+            *travel += *speed * dt_s;
         }
         let v = 0.5 * (self.wheel_mps[0] + self.wheel_mps[1]);
         let w = (self.wheel_mps[1] - self.wheel_mps[0]) / p.wheelbase_m;
@@ -135,13 +144,17 @@ impl MotorPwm for SimRobot {
 impl Encoders for SimRobot {
     fn read_ticks(&mut self) -> Result<(i64, i64), DriverError> {
         let t = self.params.meters_per_tick;
-        Ok(((self.travel_m[0] / t).floor() as i64, (self.travel_m[1] / t).floor() as i64))
+        Ok((
+            (self.travel_m[0] / t).floor() as i64,
+            (self.travel_m[1] / t).floor() as i64,
+        ))
     }
 }
 
 impl Imu for SimRobot {
     fn read_imu(&mut self) -> Result<ImuReading, DriverError> {
-        let measured = self.gyro_radps + self.params.gyro_bias_radps + self.noise.sample(&mut self.rng);
+        let measured =
+            self.gyro_radps + self.params.gyro_bias_radps + self.noise.sample(&mut self.rng);
         Ok(ImuReading {
             gyro_radps: [0.0, 0.0, measured as f32],
             accel_mps2: [0.0, 0.0, 9.81],
@@ -212,7 +225,10 @@ mod tests {
         r.advance_to(2_000_000_000).unwrap();
         let [x, _, theta] = r.pose();
         assert!(x > 0.8 && x < 1.0, "x = {x}");
-        assert!(theta < 0.0, "a slower right wheel turns clockwise, theta = {theta}");
+        assert!(
+            theta < 0.0,
+            "a slower right wheel turns clockwise, theta = {theta}"
+        );
         let (l, rt) = r.read_ticks().unwrap();
         assert!(l > rt && rt > 4000, "ticks {l} {rt}");
     }

@@ -6,8 +6,8 @@
 mod robot;
 
 pub use robot::{
-    GeometryConfig, MotorCalibration, OdometryConfig, RobotConfig, VelocityConfig, WheelCalibration,
-    WheelPidConfig,
+    GeometryConfig, MotorCalibration, OdometryConfig, RobotConfig, VelocityConfig,
+    WheelCalibration, WheelPidConfig,
 };
 
 use std::path::{Path, PathBuf};
@@ -16,11 +16,25 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("{path}: cannot read: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}:{line}:{column}: {}{message}", key.as_deref().map(|k| format!("key '{k}': ")).unwrap_or_default())]
-    Parse { path: PathBuf, line: usize, column: usize, key: Option<String>, message: String },
+    Parse {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        key: Option<String>,
+        message: String,
+    },
     #[error("{path}:{line}: key '{key}': {message}")]
-    Invalid { path: PathBuf, line: usize, key: String, message: String },
+    Invalid {
+        path: PathBuf,
+        line: usize,
+        key: String,
+        message: String,
+    },
 }
 
 impl ConfigError {
@@ -44,20 +58,31 @@ impl ConfigError {
 
 /// Reads and deserializes a TOML file.
 pub fn load_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<(T, String), ConfigError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let value = parse_toml(path, &text)?;
     Ok((value, text))
 }
 
 /// Deserializes TOML text that came from `path`.
-pub fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, ConfigError> {
+pub fn parse_toml<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    text: &str,
+) -> Result<T, ConfigError> {
     toml::from_str(text).map_err(|e| {
         let offset = e.span().map_or(0, |s| s.start);
         let (line, column) = line_column(text, offset);
         let message = e.message().to_string();
         let key = unknown_field(&message).or_else(|| key_on_line(text, line));
-        ConfigError::Parse { path: path.to_path_buf(), line, column, key, message }
+        ConfigError::Parse {
+            path: path.to_path_buf(),
+            line,
+            column,
+            key,
+            message,
+        }
     })
 }
 
@@ -140,7 +165,8 @@ mod tests {
 
     #[test]
     fn syntax_error_gives_line_and_column() {
-        let err = parse_toml::<Sample>(Path::new("x.toml"), "name = \"a\"\nrate_hz = = 2\n").unwrap_err();
+        let err =
+            parse_toml::<Sample>(Path::new("x.toml"), "name = \"a\"\nrate_hz = = 2\n").unwrap_err();
         assert_eq!(err.line(), Some(2));
     }
 

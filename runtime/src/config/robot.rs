@@ -35,14 +35,20 @@ pub struct GeometryConfig {
 
 impl Default for GeometryConfig {
     fn default() -> Self {
-        Self { wheelbase_m: 0.1584, wheel_diameter_m: 0.084, gear_ratio: 78.0, encoder_counts_per_rev: 20.0 }
+        Self {
+            wheelbase_m: 0.1584,
+            wheel_diameter_m: 0.084,
+            gear_ratio: 78.0,
+            encoder_counts_per_rev: 20.0,
+        }
     }
 }
 
 impl GeometryConfig {
     /// Wheel travel per encoder count.
     pub fn meters_per_tick(&self) -> f64 {
-        core::f64::consts::PI * self.wheel_diameter_m / (self.gear_ratio * self.encoder_counts_per_rev)
+        core::f64::consts::PI * self.wheel_diameter_m
+            / (self.gear_ratio * self.encoder_counts_per_rev)
     }
 }
 
@@ -59,7 +65,12 @@ pub struct WheelCalibration {
 impl WheelCalibration {
     /// Symmetric about the speed axis, as the seed's calibration curves are.
     pub const fn symmetric(slope: f64, intercept: f64) -> Self {
-        Self { slope_fwd: slope, intercept_fwd: intercept, slope_rev: slope, intercept_rev: -intercept }
+        Self {
+            slope_fwd: slope,
+            intercept_fwd: intercept,
+            slope_rev: slope,
+            intercept_rev: -intercept,
+        }
     }
 
     /// The duty that drives the wheel at `v_mps` (0 for 0: the deadband is never commanded).
@@ -104,7 +115,13 @@ pub struct WheelPidConfig {
 
 impl Default for WheelPidConfig {
     fn default() -> Self {
-        Self { kp: 2.0, ki: 0.05, kd: 0.05, integrator_limit: 1.0, filter_tau_s: 0.5 }
+        Self {
+            kp: 2.0,
+            ki: 0.05,
+            kd: 0.05,
+            integrator_limit: 1.0,
+            filter_tau_s: 0.5,
+        }
     }
 }
 
@@ -118,7 +135,10 @@ pub struct VelocityConfig {
 
 impl Default for VelocityConfig {
     fn default() -> Self {
-        Self { turn_kp: 0.7, fwd_filter_tau_s: 0.5 }
+        Self {
+            turn_kp: 0.7,
+            fwd_filter_tau_s: 0.5,
+        }
     }
 }
 
@@ -131,7 +151,9 @@ pub struct OdometryConfig {
 
 impl Default for OdometryConfig {
     fn default() -> Self {
-        Self { gyro_threshold_rad: 0.105 }
+        Self {
+            gyro_threshold_rad: 0.105,
+        }
     }
 }
 
@@ -159,7 +181,11 @@ impl RobotConfig {
         let invalid = |table: &str, key: &str, message: String| ConfigError::Invalid {
             path: path.to_path_buf(),
             line: find_key_line(text, table, key),
-            key: if table.is_empty() { key.to_string() } else { format!("{table}.{key}") },
+            key: if table.is_empty() {
+                key.to_string()
+            } else {
+                format!("{table}.{key}")
+            },
             message,
         };
         if let Err(e) = crate::bus::validate_name(&self.name) {
@@ -173,15 +199,27 @@ impl RobotConfig {
             ("encoder_counts_per_rev", g.encoder_counts_per_rev),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(invalid("geometry", key, format!("must be a positive number, got {v}")));
+                return Err(invalid(
+                    "geometry",
+                    key,
+                    format!("must be a positive number, got {v}"),
+                ));
             }
         }
         let p = &self.wheel_pid;
-        if !(p.filter_tau_s > 0.0) {
-            return Err(invalid("wheel_pid", "filter_tau_s", "must be positive".into()));
+        if !(p.filter_tau_s.is_finite() && p.filter_tau_s > 0.0) {
+            return Err(invalid(
+                "wheel_pid",
+                "filter_tau_s",
+                "must be positive".into(),
+            ));
         }
-        if !(p.integrator_limit >= 0.0) {
-            return Err(invalid("wheel_pid", "integrator_limit", "must not be negative".into()));
+        if !(p.integrator_limit.is_finite() && p.integrator_limit >= 0.0) {
+            return Err(invalid(
+                "wheel_pid",
+                "integrator_limit",
+                "must not be negative".into(),
+            ));
         }
         Ok(())
     }

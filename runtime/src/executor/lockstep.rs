@@ -15,6 +15,7 @@ use crate::topic::topics;
 /// Bound on cascaded runs after one tick, so executors that trigger each other cannot hang.
 const MAX_CASCADE: usize = 64;
 
+#[allow(clippy::large_enum_variant)] // one per executor, built once
 enum Due {
     Rate { period_ns: u64, next_ns: u64 },
     Message { probe: Box<dyn AnySubscriber> },
@@ -41,18 +42,28 @@ impl Lockstep {
         };
         let mut slots = Vec::new();
         for spec in &run.schedule.executors {
-            let bus_err = |source| ExecutorError::Bus { executor: spec.name.clone(), source };
+            let bus_err = |source| ExecutorError::Bus {
+                executor: spec.name.clone(),
+                source,
+            };
             let exec = Executor::build(spec, run, bus)?;
             let due = match &spec.trigger {
                 TriggerSpec::FixedRate { .. } => {
                     let period_ns = spec.trigger.period_ns();
-                    Due::Rate { period_ns, next_ns: clock.now_ns() + period_ns }
+                    Due::Rate {
+                        period_ns,
+                        next_ns: clock.now_ns() + period_ns,
+                    }
                 }
                 TriggerSpec::OnMessage { topic } => {
                     let info = topics::find(topic).expect("schedule validation checked the topic");
-                    Due::Message { probe: (info.open)(bus).map_err(bus_err)? }
+                    Due::Message {
+                        probe: (info.open)(bus).map_err(bus_err)?,
+                    }
                 }
-                TriggerSpec::OnDemand => Due::Demand { listener: bus.request_listener(&spec.name).map_err(bus_err)? },
+                TriggerSpec::OnDemand => Due::Demand {
+                    listener: bus.request_listener(&spec.name).map_err(bus_err)?,
+                },
             };
             slots.push(Slot { exec, due });
         }
@@ -113,7 +124,10 @@ impl Lockstep {
         for _ in 0..MAX_CASCADE {
             let mut ran = false;
             for slot in &mut self.slots {
-                let bus_err = |source| ExecutorError::Bus { executor: slot.exec.name().to_string(), source };
+                let bus_err = |source| ExecutorError::Bus {
+                    executor: slot.exec.name().to_string(),
+                    source,
+                };
                 let due = match &mut slot.due {
                     Due::Rate { .. } => false,
                     Due::Message { probe } => probe.latest_stamp_ns().map_err(bus_err)?.is_some(),
@@ -150,8 +164,10 @@ impl Lockstep {
 fn check(exec: &Executor, outcome: RunOutcome) -> Result<(), ExecutorError> {
     match outcome {
         RunOutcome::Continue => Ok(()),
-        RunOutcome::StopDaemon { actor, reason } => {
-            Err(ExecutorError::GaveUp { executor: exec.name().to_string(), actor, reason })
-        }
+        RunOutcome::StopDaemon { actor, reason } => Err(ExecutorError::GaveUp {
+            executor: exec.name().to_string(),
+            actor,
+            reason,
+        }),
     }
 }

@@ -22,15 +22,30 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 #[derive(Debug, thiserror::Error)]
 pub enum ExecutorError {
     #[error("executor '{executor}': cannot build actor '{actor}': {source}")]
-    Build { executor: String, actor: String, source: ActorError },
+    Build {
+        executor: String,
+        actor: String,
+        source: ActorError,
+    },
     #[error("executor '{executor}': actor '{actor}' failed to start: {reason}")]
-    Start { executor: String, actor: String, reason: String },
+    Start {
+        executor: String,
+        actor: String,
+        reason: String,
+    },
     #[error("executor '{executor}': {source}")]
     Bus { executor: String, source: BusError },
     #[error("executor '{executor}': cannot start its thread: {source}")]
-    Spawn { executor: String, source: std::io::Error },
+    Spawn {
+        executor: String,
+        source: std::io::Error,
+    },
     #[error("executor '{executor}' gave up after actor '{actor}' failed: {reason}")]
-    GaveUp { executor: String, actor: String, reason: String },
+    GaveUp {
+        executor: String,
+        actor: String,
+        reason: String,
+    },
 }
 
 /// What the caller should do after a run.
@@ -38,7 +53,10 @@ pub enum ExecutorError {
 pub enum RunOutcome {
     Continue,
     /// The failure policy asks to stop the daemon.
-    StopDaemon { actor: String, reason: String },
+    StopDaemon {
+        actor: String,
+        reason: String,
+    },
 }
 
 /// Everything an executor needs from the run it belongs to.
@@ -83,7 +101,10 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
 impl Executor {
     /// Builds the executor `spec` and its actors on `bus`.
     pub fn build(spec: &ExecutorSpec, run: &RunContext, bus: &Bus) -> Result<Self, ExecutorError> {
-        let bus_err = |source| ExecutorError::Bus { executor: spec.name.clone(), source };
+        let bus_err = |source| ExecutorError::Bus {
+            executor: spec.name.clone(),
+            source,
+        };
         let mut resources = Resources::default();
         let mut actors = Vec::with_capacity(spec.actors.len());
         for kind in &spec.actors {
@@ -93,7 +114,9 @@ impl Executor {
                 source,
             };
             let factory = run.registry.get(kind).ok_or_else(|| {
-                build_err(ActorError::Failed(format!("no actor kind '{kind}' is registered")))
+                build_err(ActorError::Failed(format!(
+                    "no actor kind '{kind}' is registered"
+                )))
             })?;
             let params = run.schedule.params_of(kind);
             let mut ctx = BuildContext {
@@ -150,7 +173,12 @@ impl Executor {
     /// Starts every actor in order. A failure here stops nothing that was not started.
     pub fn start(&mut self) -> Result<(), ExecutorError> {
         let now = self.clock.now_ns();
-        let ctx = TickContext { clock: &self.clock, scheduled_ns: now, tick: 0, period_ns: self.timer.totals().period_ns };
+        let ctx = TickContext {
+            clock: &self.clock,
+            scheduled_ns: now,
+            tick: 0,
+            period_ns: self.timer.totals().period_ns,
+        };
         for actor in &mut self.actors {
             let result = catch_unwind(AssertUnwindSafe(|| actor.start(&ctx)));
             let reason = match result {
@@ -158,11 +186,19 @@ impl Executor {
                 Ok(Err(e)) => e.to_string(),
                 Err(p) => panic_text(p.as_ref()),
             };
-            return Err(ExecutorError::Start { executor: self.name.clone(), actor: actor.name().to_string(), reason });
+            return Err(ExecutorError::Start {
+                executor: self.name.clone(),
+                actor: actor.name().to_string(),
+                reason,
+            });
         }
         self.timer.start_window(now);
         self.next_stats_ns = now + self.stats_period_ns;
-        self.event(RuntimeEventKind::Started, "", format_args!("{} actors", self.actors.len()));
+        self.event(
+            RuntimeEventKind::Started,
+            "",
+            format_args!("{} actors", self.actors.len()),
+        );
         Ok(())
     }
 
@@ -192,7 +228,8 @@ impl Executor {
             }
         }
         self.tick += 1;
-        self.timer.record(late_ns, monotonic_ns().saturating_sub(started));
+        self.timer
+            .record(late_ns, monotonic_ns().saturating_sub(started));
         outcome
     }
 
@@ -203,9 +240,20 @@ impl Executor {
         self.timer.record_failure();
         let actor = self.actors[index].name().to_string();
         tracing::error!(executor = %self.name, actor = %actor, "actor failed: {reason}; motors stopped");
-        self.event(RuntimeEventKind::ActorFailed, &actor, format_args!("{reason}"));
-        self.event(RuntimeEventKind::MotorsStopped, &actor, format_args!("after failure of {actor}"));
-        let give_up = |why: String| RunOutcome::StopDaemon { actor: actor.clone(), reason: why };
+        self.event(
+            RuntimeEventKind::ActorFailed,
+            &actor,
+            format_args!("{reason}"),
+        );
+        self.event(
+            RuntimeEventKind::MotorsStopped,
+            &actor,
+            format_args!("after failure of {actor}"),
+        );
+        let give_up = |why: String| RunOutcome::StopDaemon {
+            actor: actor.clone(),
+            reason: why,
+        };
         if self.policy == FailurePolicy::StopDaemon {
             return give_up(reason);
         }
@@ -222,7 +270,11 @@ impl Executor {
             Ok(Ok(())) => {
                 self.restarts += 1;
                 self.timer.record_restart();
-                self.event(RuntimeEventKind::ActorRestarted, &actor, format_args!("restart {}", self.restarts));
+                self.event(
+                    RuntimeEventKind::ActorRestarted,
+                    &actor,
+                    format_args!("restart {}", self.restarts),
+                );
                 if self.holds_safety {
                     self.safety.release();
                     self.holds_safety = false;
@@ -239,7 +291,9 @@ impl Executor {
         if now_ns >= self.next_stats_ns {
             let timer = &mut self.timer;
             // A monitor's absence is no failure of the executor: a send error is ignored.
-            let _ = self.stats_out.publish_with(|out| timer.finish_window(now_ns, out));
+            let _ = self
+                .stats_out
+                .publish_with(|out| timer.finish_window(now_ns, out));
             self.next_stats_ns = now_ns + self.stats_period_ns;
         }
         self.next_stats_ns
@@ -263,15 +317,28 @@ impl Executor {
     /// Stops every actor, in reverse order.
     pub fn stop(&mut self) {
         let now = self.clock.now_ns();
-        let ctx = TickContext { clock: &self.clock, scheduled_ns: now, tick: self.tick, period_ns: 0 };
+        let ctx = TickContext {
+            clock: &self.clock,
+            scheduled_ns: now,
+            tick: self.tick,
+            period_ns: 0,
+        };
         for actor in self.actors.iter_mut().rev() {
             match catch_unwind(AssertUnwindSafe(|| actor.stop(&ctx))) {
                 Ok(Ok(())) => {}
-                Ok(Err(e)) => tracing::warn!(executor = %self.name, actor = actor.name(), "stop failed: {e}"),
-                Err(p) => tracing::warn!(executor = %self.name, actor = actor.name(), "stop {}", panic_text(p.as_ref())),
+                Ok(Err(e)) => {
+                    tracing::warn!(executor = %self.name, actor = actor.name(), "stop failed: {e}")
+                }
+                Err(p) => {
+                    tracing::warn!(executor = %self.name, actor = actor.name(), "stop {}", panic_text(p.as_ref()))
+                }
             }
         }
-        self.event(RuntimeEventKind::Stopping, "", format_args!("after {} runs", self.tick));
+        self.event(
+            RuntimeEventKind::Stopping,
+            "",
+            format_args!("after {} runs", self.tick),
+        );
     }
 
     fn event(&self, kind: RuntimeEventKind, actor: &str, detail: core::fmt::Arguments<'_>) {

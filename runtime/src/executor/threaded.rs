@@ -49,7 +49,10 @@ impl ThreadedRun {
     /// No executor begins its loop before every one is built: opening services maps and
     /// locks shared memory, which would otherwise stall an executor that already runs.
     pub fn start(config: ThreadedConfig, stop: StopToken) -> Result<Self, ExecutorError> {
-        let mut run = ThreadedRun { handles: Vec::new(), stop: stop.clone() };
+        let mut run = ThreadedRun {
+            handles: Vec::new(),
+            stop: stop.clone(),
+        };
         let mut go_senders = Vec::new();
         for spec in &config.schedule.executors {
             let (ready_tx, ready_rx) = mpsc::channel();
@@ -61,7 +64,10 @@ impl ThreadedRun {
             let handle = std::thread::Builder::new()
                 .name(format!("exec-{name}"))
                 .spawn(move || executor_thread(&config, &name, stop, ready_tx, go_rx))
-                .map_err(|source| ExecutorError::Spawn { executor: spec.name.clone(), source })?;
+                .map_err(|source| ExecutorError::Spawn {
+                    executor: spec.name.clone(),
+                    source,
+                })?;
             run.handles.push((spec.name.clone(), handle));
             match ready_rx.recv() {
                 Ok(Ok(())) => {}
@@ -95,7 +101,10 @@ impl ThreadedRun {
     /// Stops every executor and waits for its thread.
     pub fn stop_and_join(self) -> ThreadedReport {
         self.stop.stop();
-        let mut report = ThreadedReport { executors: Vec::new(), failure: None };
+        let mut report = ThreadedReport {
+            executors: Vec::new(),
+            failure: None,
+        };
         for (name, handle) in self.handles {
             match handle.join() {
                 Ok(Ok(stats)) => report.executors.push(stats),
@@ -116,9 +125,16 @@ impl ThreadedRun {
 }
 
 enum Wake {
-    Rate { period_ns: u64 },
-    Message { listener: Listener, probe: Box<dyn AnySubscriber> },
-    Demand { listener: Listener },
+    Rate {
+        period_ns: u64,
+    },
+    Message {
+        listener: Listener,
+        probe: Box<dyn AnySubscriber>,
+    },
+    Demand {
+        listener: Listener,
+    },
 }
 
 fn executor_thread(
@@ -128,10 +144,17 @@ fn executor_thread(
     ready: mpsc::Sender<Result<(), ExecutorError>>,
     go: mpsc::Receiver<()>,
 ) -> Result<ExecutorStats, ExecutorError> {
-    let spec = config.schedule.executor(name).expect("executor exists in its own schedule");
-    let granted = rt::apply_to_current_thread(&format!("executor '{name}'"), spec.priority, spec.core);
+    let spec = config
+        .schedule
+        .executor(name)
+        .expect("executor exists in its own schedule");
+    let granted =
+        rt::apply_to_current_thread(&format!("executor '{name}'"), spec.priority, spec.core);
     let setup = || -> Result<(Executor, Wake, Bus), ExecutorError> {
-        let bus_err = |source| ExecutorError::Bus { executor: name.to_string(), source };
+        let bus_err = |source| ExecutorError::Bus {
+            executor: name.to_string(),
+            source,
+        };
         let bus = Bus::new(config.transport, &config.robot.name, name).map_err(bus_err)?;
         let run = RunContext {
             schedule: &config.schedule,
@@ -144,14 +167,18 @@ fn executor_thread(
         let mut exec = Executor::build(spec, &run, &bus)?;
         exec.set_rt(granted.fifo, granted.core);
         let wake = match &spec.trigger {
-            TriggerSpec::FixedRate { .. } => Wake::Rate { period_ns: spec.trigger.period_ns() },
+            TriggerSpec::FixedRate { .. } => Wake::Rate {
+                period_ns: spec.trigger.period_ns(),
+            },
             TriggerSpec::OnMessage { topic } => {
                 let info = topics::find(topic).expect("schedule validation checked the topic");
                 let probe = (info.open)(&bus).map_err(bus_err)?;
                 let listener = (info.open_listener)(&bus).map_err(bus_err)?;
                 Wake::Message { listener, probe }
             }
-            TriggerSpec::OnDemand => Wake::Demand { listener: bus.request_listener(name).map_err(bus_err)? },
+            TriggerSpec::OnDemand => Wake::Demand {
+                listener: bus.request_listener(name).map_err(bus_err)?,
+            },
         };
         exec.start()?;
         Ok((exec, wake, bus))
@@ -174,7 +201,10 @@ fn executor_thread(
     let _ = go.recv();
     let outcome = match wake {
         Wake::Rate { period_ns } => run_fixed_rate(&mut exec, period_ns, &stop),
-        Wake::Message { listener, mut probe } => run_woken(&mut exec, &listener, Some(probe.as_mut()), &stop),
+        Wake::Message {
+            listener,
+            mut probe,
+        } => run_woken(&mut exec, &listener, Some(probe.as_mut()), &stop),
         Wake::Demand { listener } => run_woken(&mut exec, &listener, None, &stop),
     };
     exec.stop();
@@ -183,7 +213,11 @@ fn executor_thread(
         RunOutcome::Continue => Ok(exec.totals()),
         RunOutcome::StopDaemon { actor, reason } => {
             stop.stop();
-            Err(ExecutorError::GaveUp { executor: name.to_string(), actor, reason })
+            Err(ExecutorError::GaveUp {
+                executor: name.to_string(),
+                actor,
+                reason,
+            })
         }
     }
 }
@@ -224,12 +258,17 @@ fn run_woken(
         let notified = match listener.wait(wait) {
             Ok(n) => n,
             Err(e) => {
-                return RunOutcome::StopDaemon { actor: String::new(), reason: e.to_string() };
+                return RunOutcome::StopDaemon {
+                    actor: String::new(),
+                    reason: e.to_string(),
+                };
             }
         };
         let woke = monotonic_ns();
         if notified > 0 {
-            let stamp = probe.as_mut().and_then(|p| p.latest_stamp_ns().ok().flatten());
+            let stamp = probe
+                .as_mut()
+                .and_then(|p| p.latest_stamp_ns().ok().flatten());
             let late = stamp.map_or(0, |s| woke.saturating_sub(s));
             let outcome = exec.run(woke, late);
             if outcome != RunOutcome::Continue {

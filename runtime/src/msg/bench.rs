@@ -24,7 +24,10 @@ macro_rules! bench_payload {
 
         unsafe impl Message for $name {
             fn describe(&self, out: &mut String) {
-                describe_fmt(out, format_args!("seq={} sent_ns={}", self.seq, self.sent_ns));
+                describe_fmt(
+                    out,
+                    format_args!("seq={} sent_ns={}", self.seq, self.sent_ns),
+                );
             }
             fn stamp_ns(&self) -> u64 {
                 self.sent_ns

@@ -26,7 +26,9 @@ use core::fmt::Write;
 /// # Safety
 /// Implementors must be `#[repr(C)]`, contain no padding, no pointers and no references, and
 /// accept every bit pattern as a valid value (integers, floats and arrays of them only).
-pub unsafe trait Message: iceoryx2::prelude::ZeroCopySend + Copy + core::fmt::Debug + 'static {
+pub unsafe trait Message:
+    iceoryx2::prelude::ZeroCopySend + Copy + core::fmt::Debug + 'static
+{
     /// Writes a one-line human summary (for `mbot monitor echo`), without the bulk arrays.
     fn describe(&self, out: &mut String);
 

@@ -106,7 +106,10 @@ unsafe impl Message for Twist {
     fn describe(&self, out: &mut String) {
         describe_fmt(
             out,
-            format_args!("t={} v_mps={:.4} w_radps={:.4}", self.stamp_ns, self.v_mps, self.w_radps),
+            format_args!(
+                "t={} v_mps={:.4} w_radps={:.4}",
+                self.stamp_ns, self.v_mps, self.w_radps
+            ),
         );
     }
     fn stamp_ns(&self) -> u64 {
@@ -131,7 +134,10 @@ unsafe impl Message for Pose2D {
 
 unsafe impl Message for Path {
     fn describe(&self, out: &mut String) {
-        describe_fmt(out, format_args!("t={} poses={}", self.stamp_ns, self.pose_count));
+        describe_fmt(
+            out,
+            format_args!("t={} poses={}", self.stamp_ns, self.pose_count),
+        );
         for [x, y, th] in self.waypoints().iter().take(8) {
             describe_fmt(out, format_args!(" ({x:.2},{y:.2},{th:.2})"));
         }
