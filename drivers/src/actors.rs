@@ -6,15 +6,29 @@ use mbot_runtime::msg::{EncoderTicks, ImuSample, MotorPwm, Pose2D};
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
+
 use std::cell::RefCell;
 use std::rc::Rc;
 
 type Shared<H> = Rc<RefCell<H>>;
 
-fn hardware<H: Hardware>(ctx: &mut BuildContext) -> Result<Shared<H>, ActorError> {
-    let (robot, seed, safety) = (ctx.robot, ctx.seed_for("hardware"), ctx.safety);
+/// The executor's hardware handle. `driver_read` opens it with its parameters (the driver's
+/// settings); `driver_write` must come after it in the same executor.
+fn hardware<H: Hardware>(
+    ctx: &mut BuildContext,
+    settings: Option<&toml::Table>,
+) -> Result<Shared<H>, ActorError> {
+    let (robot, seed, safety, actor) = (ctx.robot, ctx.seed_for("hardware"), ctx.safety, ctx.actor);
     ctx.resources.get_or_try_insert("hardware", || {
-        let hw = H::open(robot, seed).map_err(|e| ActorError::Hardware(e.to_string()))?;
+        let Some(settings) = settings else {
+            return Err(ActorError::Params {
+                actor: actor.to_string(),
+                reason:
+                    "driver_read must come before it in the same executor (it opens the hardware)"
+                        .into(),
+            });
+        };
+        let hw = H::open(robot, settings, seed).map_err(|e| ActorError::Hardware(e.to_string()))?;
         let stop = hw.emergency_stopper();
         safety.register_stopper(stop);
         Ok(Rc::new(RefCell::new(hw)))
@@ -36,12 +50,10 @@ pub struct DriverRead<H: Hardware> {
 }
 
 pub fn build_read<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
-    #[derive(Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct Params {}
-    let _: Params = ctx.params()?;
+    // The parameters are the hardware's settings, checked by `Hardware::open`.
+    let settings = ctx.params.clone();
     Ok(Box::new(DriverRead::<H> {
-        hw: hardware(ctx)?,
+        hw: hardware(ctx, Some(&settings))?,
         encoders: ctx.bus.publisher(topics::ENCODERS)?,
         imu: ctx.bus.publisher(topics::IMU)?,
         scan: ctx.bus.publisher(topics::SCAN)?,
@@ -125,7 +137,7 @@ pub fn build_write<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>
     }
     let p: Params = ctx.params()?;
     Ok(Box::new(DriverWrite::<H> {
-        hw: hardware(ctx)?,
+        hw: hardware(ctx, None)?,
         commands: ctx.bus.subscriber(topics::MOTOR_PWM)?,
         safety: ctx.safety.clone(),
         watchdog_periods: p.watchdog_periods,

@@ -40,8 +40,13 @@ pub trait Lidar {
 
 /// One platform: all four devices, plus what a simulator adds.
 pub trait Hardware: MotorPwm + Encoders + Imu + Lidar + 'static {
-    /// Makes the hardware for a robot config and a seed.
-    fn open(robot: &mbot_runtime::RobotConfig, seed: u64) -> Result<Self, DriverError>
+    /// Makes the hardware for a robot config, the driver's settings (the schedule's
+    /// `[params.driver_read]` table, e.g. the simulator's world) and a seed.
+    fn open(
+        robot: &mbot_runtime::RobotConfig,
+        settings: &toml::Table,
+        seed: u64,
+    ) -> Result<Self, DriverError>
     where
         Self: Sized;
 

@@ -171,7 +171,13 @@ impl Lidar for SimRobot {
 }
 
 impl Hardware for SimRobot {
-    fn open(robot: &RobotConfig, seed: u64) -> Result<Self, DriverError> {
+    fn open(robot: &RobotConfig, settings: &toml::Table, seed: u64) -> Result<Self, DriverError> {
+        if let Some(key) = settings.keys().next() {
+            return Err(DriverError::Device {
+                device: "simulator",
+                reason: format!("unknown setting '{key}'"),
+            });
+        }
         Ok(Self::new(SimParams::from_robot(robot), seed))
     }
 
@@ -204,7 +210,7 @@ mod tests {
     use super::*;
 
     fn robot() -> SimRobot {
-        SimRobot::open(&RobotConfig::with_name("sim-test"), 1).unwrap()
+        SimRobot::open(&RobotConfig::with_name("sim-test"), &toml::Table::new(), 1).unwrap()
     }
 
     #[test]
