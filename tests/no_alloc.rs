@@ -94,7 +94,7 @@ fn the_control_chain_allocates_nothing_but_iceoryx2s_per_loan_handle() {
         "{other} allocations of our own on the control path"
     );
     assert_eq!(loans, frees, "every loan handle is freed in its tick");
-    // Nine loans a tick: encoders, IMU, scan (loaned, not sent), true pose, odometry, pose,
-    // command, set points, PWM; plus the stats windows.
-    assert!((9000..=9100).contains(&loans), "{loans} loan handles");
+    // Ten loans a tick: encoders, IMU, scan (loaned, not sent), true pose, odometry, pose,
+    // wheel speeds, command, set points, PWM; plus the stats windows.
+    assert!((10_000..=10_100).contains(&loans), "{loans} loan handles");
 }

@@ -69,7 +69,14 @@ pub fn lock_memory() -> bool {
     rc == 0
 }
 
-/// CPUs this process may run on.
+/// CPUs online on this machine (not only those this thread may run on now: a process
+/// started from a pinned thread inherits its mask, and may still pin itself elsewhere).
 pub fn available_cores() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
+    // SAFETY: sysconf takes a constant and has no side effects.
+    let online = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    if online > 0 {
+        online as usize
+    } else {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    }
 }

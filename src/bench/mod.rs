@@ -1,3 +1,9 @@
 //! `mbot bench ...`: measurements, printed as text or one JSON object.
 
+mod ipc;
 pub mod latency;
+mod peer;
+mod pm_qos;
+mod scheduler;
+mod summary;
+mod wire;

@@ -6,7 +6,7 @@
 mod robot;
 
 pub use robot::{
-    GeometryConfig, MotorCalibration, OdometryConfig, RobotConfig, VelocityConfig,
+    GeometryConfig, MotionConfig, MotorCalibration, OdometryConfig, RobotConfig, VelocityConfig,
     WheelCalibration, WheelPidConfig,
 };
 

@@ -21,6 +21,8 @@ pub struct RobotConfig {
     pub velocity: VelocityConfig,
     #[serde(default)]
     pub odometry: OdometryConfig,
+    #[serde(default)]
+    pub motion: MotionConfig,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -110,7 +112,10 @@ pub struct WheelPidConfig {
     pub ki: f64,
     pub kd: f64,
     pub integrator_limit: f64,
-    pub filter_tau_s: f64,
+    /// Low-pass time constant on the measured wheel speed.
+    pub measured_filter_tau_s: f64,
+    /// Low-pass time constant on the controller's output.
+    pub output_filter_tau_s: f64,
 }
 
 impl Default for WheelPidConfig {
@@ -120,7 +125,8 @@ impl Default for WheelPidConfig {
             ki: 0.05,
             kd: 0.05,
             integrator_limit: 1.0,
-            filter_tau_s: 0.5,
+            measured_filter_tau_s: 0.5,
+            output_filter_tau_s: 0.5,
         }
     }
 }
@@ -129,7 +135,11 @@ impl Default for WheelPidConfig {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VelocityConfig {
+    /// Proportional gain on the turn-rate error (measured by odometry), on top of the command.
     pub turn_kp: f64,
+    /// Proportional gain on the forward-speed error; Table III leaves it at 0.
+    pub fwd_kp: f64,
+    /// Low-pass time constant on the forward command (bypassed when the command drops).
     pub fwd_filter_tau_s: f64,
 }
 
@@ -137,7 +147,40 @@ impl Default for VelocityConfig {
     fn default() -> Self {
         Self {
             turn_kp: 0.7,
+            fwd_kp: 0.0,
             fwd_filter_tau_s: 0.5,
+        }
+    }
+}
+
+/// The waypoint motion controller (the seed's section II-F, eqs. 8-12).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotionConfig {
+    pub max_speed_mps: f64,
+    pub max_turn_radps: f64,
+    /// Heading gain k_w of eq. 12 (also used by the turn-in-place state).
+    pub k_w: f64,
+    /// Distance at which the speed command saturates (eq. 10).
+    pub saturation_distance_m: f64,
+    /// Trapezoidal ramp: the speed command rises at most this fast.
+    pub max_accel_mps2: f64,
+    /// STRAIGHT ends when |x - x_T| and |y - y_T| are both within this.
+    pub arrive_radius_m: f64,
+    /// TURN ends when the heading error is within this.
+    pub turn_tolerance_rad: f64,
+}
+
+impl Default for MotionConfig {
+    fn default() -> Self {
+        Self {
+            max_speed_mps: 0.25,
+            max_turn_radps: core::f64::consts::FRAC_PI_2,
+            k_w: 2.0,
+            saturation_distance_m: 1.0,
+            max_accel_mps2: 0.5,
+            arrive_radius_m: 0.10,
+            turn_tolerance_rad: 0.05,
         }
     }
 }
@@ -174,6 +217,7 @@ impl RobotConfig {
             wheel_pid: WheelPidConfig::default(),
             velocity: VelocityConfig::default(),
             odometry: OdometryConfig::default(),
+            motion: MotionConfig::default(),
         }
     }
 
@@ -207,12 +251,14 @@ impl RobotConfig {
             }
         }
         let p = &self.wheel_pid;
-        if !(p.filter_tau_s.is_finite() && p.filter_tau_s > 0.0) {
-            return Err(invalid(
-                "wheel_pid",
-                "filter_tau_s",
-                "must be positive".into(),
-            ));
+        for (key, v) in [
+            ("measured_filter_tau_s", p.measured_filter_tau_s),
+            ("output_filter_tau_s", p.output_filter_tau_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                let message = format!("must be 0 or more seconds, got {v}");
+                return Err(invalid("wheel_pid", key, message));
+            }
         }
         if !(p.integrator_limit.is_finite() && p.integrator_limit >= 0.0) {
             return Err(invalid(

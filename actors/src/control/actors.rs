@@ -1,0 +1,204 @@
+//! Thin actor wrappers of the controllers: read topics, call, publish.
+
+use super::motion::MotionController;
+use super::velocity::VelocityController;
+use super::wheel::{WheelController, WheelMode};
+use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::msg::{MotorPwm, Path, Pose2D, Twist, WheelSpeeds};
+use mbot_runtime::{topics, Publisher, Subscriber};
+use serde::Deserialize;
+
+/// The step the controllers are discretized for: the executor's period.
+fn period_s(ctx: &TickContext) -> f64 {
+    if ctx.period_ns > 0 {
+        ctx.period_ns as f64 * 1e-9
+    } else {
+        0.02
+    }
+}
+
+fn no_params(ctx: &BuildContext) -> Result<(), ActorError> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Empty {}
+    ctx.params::<Empty>().map(|_| ())
+}
+
+/// Nominal step for building filters; the actors assume the schedule's 50 Hz chain.
+const NOMINAL_DT_S: f64 = 0.02;
+
+struct MotionControl {
+    controller: MotionController,
+    paths: Subscriber<Path>,
+    poses: Subscriber<Pose2D>,
+    pose: Option<[f64; 3]>,
+    out: Publisher<Twist>,
+}
+
+pub fn build_motion_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    no_params(ctx)?;
+    Ok(Box::new(MotionControl {
+        controller: MotionController::new(&ctx.robot.motion),
+        paths: ctx.bus.subscriber(topics::PATH)?,
+        poses: ctx.bus.subscriber(topics::POSE)?,
+        pose: None,
+        out: ctx.bus.publisher(topics::CMD_VEL)?,
+    }))
+}
+
+impl Actor for MotionControl {
+    fn name(&self) -> &str {
+        "motion_control"
+    }
+
+    fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        if let Some(p) = self.poses.latest()? {
+            self.pose = Some([p.x_m, p.y_m, p.theta_rad]);
+        }
+        let Some(pose) = self.pose else { return Ok(()) };
+        if let Some(path) = self.paths.latest()? {
+            self.controller.set_path(path.waypoints(), pose);
+        }
+        let (v, w) = self.controller.update(pose, period_s(ctx));
+        let now = ctx.now_ns();
+        self.out.publish(&Twist {
+            stamp_ns: now,
+            v_mps: v as f32,
+            w_radps: w as f32,
+        })?;
+        Ok(())
+    }
+}
+
+struct VelocityControl {
+    controller: VelocityController,
+    timeout_ns: u64,
+    commands: Subscriber<Twist>,
+    measured: Subscriber<WheelSpeeds>,
+    wheelbase_m: f64,
+    last_command: Option<Twist>,
+    last_measured: (f64, f64),
+    out: Publisher<WheelSpeeds>,
+}
+
+pub fn build_velocity_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Params {
+        /// A command older than this is a stop.
+        #[serde(default = "default_timeout_s")]
+        command_timeout_s: f64,
+    }
+    fn default_timeout_s() -> f64 {
+        0.5
+    }
+    let p: Params = ctx.params()?;
+    let wheelbase_m = ctx.robot.geometry.wheelbase_m;
+    Ok(Box::new(VelocityControl {
+        controller: VelocityController::new(&ctx.robot.velocity, wheelbase_m, NOMINAL_DT_S),
+        timeout_ns: (p.command_timeout_s * 1e9) as u64,
+        commands: ctx.bus.subscriber(topics::CMD_VEL)?,
+        measured: ctx.bus.subscriber(topics::WHEEL_SPEEDS)?,
+        wheelbase_m,
+        last_command: None,
+        last_measured: (0.0, 0.0),
+        out: ctx.bus.publisher(topics::WHEEL_SPEED_CMD)?,
+    }))
+}
+
+impl Actor for VelocityControl {
+    fn name(&self) -> &str {
+        "velocity_control"
+    }
+
+    fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        if let Some(c) = self.commands.latest()? {
+            self.last_command = Some(*c);
+        }
+        if let Some(m) = self.measured.latest()? {
+            self.last_measured = (f64::from(m.left_mps), f64::from(m.right_mps));
+        }
+        let now = ctx.now_ns();
+        let (v, w) = match self.last_command {
+            Some(c) if now.saturating_sub(c.stamp_ns) <= self.timeout_ns => {
+                (f64::from(c.v_mps), f64::from(c.w_radps))
+            }
+            _ => (0.0, 0.0),
+        };
+        let (ml, mr) = self.last_measured;
+        let (mv, mw) = (0.5 * (ml + mr), (mr - ml) / self.wheelbase_m);
+        let (l, r) = if v == 0.0 && w == 0.0 {
+            self.controller.reset();
+            (0.0, 0.0)
+        } else {
+            self.controller.update(v, w, mv, mw)
+        };
+        self.out.publish(&WheelSpeeds {
+            stamp_ns: now,
+            left_mps: l as f32,
+            right_mps: r as f32,
+        })?;
+        Ok(())
+    }
+}
+
+struct WheelControl {
+    controller: WheelController,
+    setpoints: Subscriber<WheelSpeeds>,
+    measured: Subscriber<WheelSpeeds>,
+    setpoint: (f64, f64),
+    last_measured: (f64, f64),
+    out: Publisher<MotorPwm>,
+}
+
+pub fn build_wheel_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Params {
+        #[serde(default = "closed")]
+        mode: WheelMode,
+    }
+    fn closed() -> WheelMode {
+        WheelMode::Closed
+    }
+    let p: Params = ctx.params()?;
+    let r = ctx.robot;
+    Ok(Box::new(WheelControl {
+        controller: WheelController::new(p.mode, &r.motors, &r.wheel_pid, NOMINAL_DT_S),
+        setpoints: ctx.bus.subscriber(topics::WHEEL_SPEED_CMD)?,
+        measured: ctx.bus.subscriber(topics::WHEEL_SPEEDS)?,
+        setpoint: (0.0, 0.0),
+        last_measured: (0.0, 0.0),
+        out: ctx.bus.publisher(topics::MOTOR_PWM)?,
+    }))
+}
+
+impl Actor for WheelControl {
+    fn name(&self) -> &str {
+        "wheel_control"
+    }
+
+    fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        if let Some(s) = self.setpoints.latest()? {
+            self.setpoint = (f64::from(s.left_mps), f64::from(s.right_mps));
+        }
+        if let Some(m) = self.measured.latest()? {
+            self.last_measured = (f64::from(m.left_mps), f64::from(m.right_mps));
+        }
+        let (l, r) = self
+            .controller
+            .update(self.setpoint, self.last_measured, period_s(ctx));
+        let now = ctx.now_ns();
+        self.out.publish(&MotorPwm {
+            stamp_ns: now,
+            left_duty: l as f32,
+            right_duty: r as f32,
+        })?;
+        Ok(())
+    }
+
+    fn start(&mut self, _ctx: &TickContext) -> Result<(), ActorError> {
+        self.controller.reset();
+        Ok(())
+    }
+}
