@@ -25,6 +25,7 @@ pub fn register(registry: &mut ActorRegistry) {
     registry.register("motion_control", control::build_motion_control);
     registry.register("velocity_control", control::build_velocity_control);
     registry.register("wheel_control", control::build_wheel_control);
+    registry.register("pwm_sweep", control::sweep::build);
     registry.register("twist_pattern", demo::build);
     registry.register("geofence", safety::build);
     registry.register("line_planner", planning::build);

@@ -5,9 +5,11 @@
 //! - [`wheel::WheelController`]: set points to duty, open loop (eq. 3) or with the wheel PID
 //!   of Table II on top (`wheel_control`).
 
+pub mod calibration;
 pub mod filter;
 pub mod motion;
 pub mod pid;
+pub mod sweep;
 pub mod velocity;
 pub mod wheel;
 
