@@ -23,6 +23,9 @@ enum Command {
     /// Attach to a running daemon.
     #[command(subcommand)]
     Monitor(cli::monitor::MonitorCommand),
+    /// Recorded logs.
+    #[command(subcommand)]
+    Log(cli::log::LogCommand),
     /// Measurements.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -51,6 +54,7 @@ fn main() -> std::process::ExitCode {
     let result = match &cli.command {
         Command::Daemon(args) => cli::daemon::run(args),
         Command::Monitor(cmd) => cli::monitor::run(cmd),
+        Command::Log(cmd) => cli::log::run(cmd),
         Command::Bench(BenchCommand::Latency(args)) => bench::latency::run(args),
         Command::Bench(BenchCommand::LatencyPeer(args)) => bench::latency::peer(args),
     };

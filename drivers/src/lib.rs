@@ -12,6 +12,7 @@
 
 pub mod actors;
 pub mod hardware;
+pub mod replay;
 pub mod sim;
 
 pub use hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};

@@ -1,6 +1,7 @@
 //! Subcommands of the `mbot` binary.
 
 pub mod daemon;
+pub mod log;
 pub mod monitor;
 
 use anyhow::{bail, Context};
@@ -12,6 +13,7 @@ pub fn registry(driver: DriverKind) -> ActorRegistry {
     let mut registry = ActorRegistry::default();
     mbot_actors::register(&mut registry);
     mbot_drivers::register(&mut registry, driver);
+    mbot_drivers::replay::register(&mut registry);
     registry
 }
 

@@ -1,0 +1,257 @@
+//! The `replay` actor: publishes a log's messages on the stack's topics at their recorded
+//! times, as a driver would publish live readings.
+
+use super::source::{ReplaySource, Replayed};
+use super::types::{MbotEncoder, MbotImu, Message, PoseXyt};
+use super::views::LidarView;
+use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::msg::{EncoderTicks, ImuSample, LidarScan, Pose2D, MAX_SCAN_BEAMS};
+use mbot_runtime::{topics, Publisher};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// `[params.replay]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Params {
+    /// The log file; a leading `$MBOT_DATA/` is replaced by that variable (default
+    /// `../shared/data`).
+    log: PathBuf,
+}
+
+/// The log path with a leading `$MBOT_DATA/` replaced by the variable (or its default).
+pub fn resolve_log_path(path: &Path) -> PathBuf {
+    match path.strip_prefix("$MBOT_DATA") {
+        Ok(rest) => {
+            let data = std::env::var_os("MBOT_DATA").unwrap_or_else(|| "../shared/data".into());
+            PathBuf::from(data).join(rest)
+        }
+        Err(_) => path.to_path_buf(),
+    }
+}
+
+/// A recorded LIDAR angle (clockwise from straight ahead, in [0, 2pi)) as the runtime's
+/// (counter-clockwise from straight ahead), wrapped to (-pi, pi].
+pub fn ccw_angle(theta_cw: f32) -> f32 {
+    use std::f64::consts::{PI, TAU};
+    let a = -f64::from(theta_cw);
+    let mut w = a - TAU * ((a + PI) / TAU).floor();
+    if w <= -PI {
+        w += TAU;
+    }
+    w as f32
+}
+
+/// Writes a recorded scan into a (loaned) [`LidarScan`]: ranges, angles converted to the
+/// runtime's convention, beam times relative to the first beam, intensities. Beams beyond
+/// [`MAX_SCAN_BEAMS`] are dropped.
+pub fn fill_scan(scan: &LidarView, stamp_ns: u64, out: &mut LidarScan) {
+    let n = scan.len().min(MAX_SCAN_BEAMS);
+    let t0 = if n > 0 { scan.time_us(0) } else { 0 };
+    out.stamp_ns = stamp_ns;
+    out.beam_count = n as u32;
+    out._reserved = 0;
+    for i in 0..n {
+        out.range_m[i] = scan.range(i);
+        out.angle_rad[i] = ccw_angle(scan.theta(i));
+        let dt_us = scan.time_us(i).saturating_sub(t0).max(0);
+        out.time_offset_ns[i] = dt_us.saturating_mul(1000).min(i64::from(u32::MAX)) as u32;
+        out.intensity[i] = scan.intensity(i);
+    }
+}
+
+/// A recorded IMU message as the runtime's: the gyro from degrees to radians per second,
+/// the yaw from the Tait-Bryan angles.
+pub fn imu_sample(imu: &MbotImu, stamp_ns: u64) -> ImuSample {
+    ImuSample {
+        stamp_ns,
+        gyro_radps: imu.gyro.map(f32::to_radians),
+        accel_mps2: imu.accel,
+        yaw_rad: imu.tb_angles[2],
+        _reserved: 0,
+    }
+}
+
+/// A recorded pose as the runtime's.
+pub fn pose2d(pose: &PoseXyt, stamp_ns: u64) -> Pose2D {
+    Pose2D {
+        stamp_ns,
+        x_m: pose.x.into(),
+        y_m: pose.y.into(),
+        theta_rad: pose.theta.into(),
+        utime_ref_ns: stamp_ns,
+    }
+}
+
+/// A recorded encoder message as the runtime's; `dt_ns` is the time since the previous
+/// encoder message by the robot's own `utime` (0 for the first).
+pub fn encoder_ticks(
+    enc: &MbotEncoder,
+    stamp_ns: u64,
+    previous_utime: Option<i64>,
+) -> EncoderTicks {
+    let dt_us = previous_utime.map_or(0, |p| enc.utime.saturating_sub(p).max(0));
+    EncoderTicks {
+        stamp_ns,
+        left_ticks: enc.left_ticks,
+        right_ticks: enc.right_ticks,
+        left_delta: enc.left_delta.into(),
+        right_delta: enc.right_delta.into(),
+        dt_ns: (dt_us as u64).saturating_mul(1000),
+    }
+}
+
+struct Outputs {
+    scan: Publisher<LidarScan>,
+    odometry: Publisher<Pose2D>,
+    encoders: Publisher<EncoderTicks>,
+    imu: Publisher<ImuSample>,
+    true_pose: Publisher<Pose2D>,
+    last_encoder_utime: Option<i64>,
+}
+
+impl Outputs {
+    fn publish(&mut self, m: &Replayed, stamp_ns: u64) -> Result<(), ActorError> {
+        match (m.channel, &m.message) {
+            ("LIDAR", Message::Lidar(scan)) => self
+                .scan
+                .publish_with(|out| fill_scan(scan, stamp_ns, out))?,
+            ("ODOMETRY", Message::Pose(p)) => self.odometry.publish(&pose2d(p, stamp_ns))?,
+            ("TRUE_POSE", Message::Pose(p)) => self.true_pose.publish(&pose2d(p, stamp_ns))?,
+            ("MBOT_IMU", Message::Imu(imu)) => self.imu.publish(&imu_sample(imu, stamp_ns))?,
+            ("MBOT_ENCODERS", Message::Encoder(enc)) => {
+                let ticks = encoder_ticks(enc, stamp_ns, self.last_encoder_utime);
+                self.last_encoder_utime = Some(enc.utime);
+                self.encoders.publish(&ticks)?
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// Publishes LIDAR, ODOMETRY, MBOT_ENCODERS, MBOT_IMU and TRUE_POSE of a log.
+///
+/// Its replay clock starts at its first tick: each tick publishes every message whose time
+/// since the log's first event is at most the time since that tick, stamped with the first
+/// tick's time plus the message's log offset. After a restart it continues where it was.
+pub struct ReplayActor {
+    source: ReplaySource,
+    out: Outputs,
+    epoch_ns: Option<u64>,
+    finished: bool,
+}
+
+impl ReplayActor {
+    /// The replay clock's start (the first tick's time), once it ticked.
+    pub fn epoch_ns(&self) -> Option<u64> {
+        self.epoch_ns
+    }
+}
+
+/// Makes the `replay` actor: reads and checks the whole log, opens the five publishers.
+pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    let params: Params = ctx.params()?;
+    let path = resolve_log_path(&params.log);
+    let source = ReplaySource::open(&path)
+        .map_err(|e| ActorError::Hardware(format!("replay log {}: {e}", path.display())))?;
+    if source.skipped_bytes() > 0 {
+        tracing::warn!(
+            log = %path.display(),
+            skipped = source.skipped_bytes(),
+            "replay log has bad sync words; skipped bytes"
+        );
+    }
+    tracing::info!(
+        log = %path.display(),
+        messages = source.len(),
+        duration_s = source.duration_ns() as f64 * 1e-9,
+        "replaying"
+    );
+    Ok(Box::new(ReplayActor {
+        source,
+        out: Outputs {
+            scan: ctx.bus.publisher(topics::SCAN)?,
+            odometry: ctx.bus.publisher(topics::ODOMETRY)?,
+            encoders: ctx.bus.publisher(topics::ENCODERS)?,
+            imu: ctx.bus.publisher(topics::IMU)?,
+            true_pose: ctx.bus.publisher(topics::TRUE_POSE)?,
+            last_encoder_utime: None,
+        },
+        epoch_ns: None,
+        finished: false,
+    }))
+}
+
+impl Actor for ReplayActor {
+    fn name(&self) -> &str {
+        "replay"
+    }
+
+    fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        let now = ctx.now_ns();
+        let epoch = *self.epoch_ns.get_or_insert(now);
+        let elapsed = now.saturating_sub(epoch);
+        while let Some(m) = self.source.next_due(elapsed) {
+            self.out.publish(&m, epoch.saturating_add(m.offset_ns))?;
+        }
+        if !self.finished && self.source.remaining() == 0 {
+            self.finished = true;
+            tracing::info!("replay: end of log");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f32::consts::PI;
+
+    #[test]
+    fn clockwise_angles_become_counter_clockwise_in_range() {
+        for (cw, ccw) in [
+            (0.0, 0.0),
+            (0.5, -0.5),
+            (PI / 2.0, -PI / 2.0),
+            (3.0 * PI / 2.0, PI / 2.0),
+            (2.0 * PI - 0.01, 0.01),
+            (PI, PI),
+        ] {
+            let got = ccw_angle(cw);
+            assert!((got - ccw).abs() < 1e-5, "{cw} -> {got}, expected {ccw}");
+            assert!(got > -PI && got <= PI);
+        }
+    }
+
+    #[test]
+    fn the_gyro_is_converted_to_radians_and_encoder_dt_comes_from_utime() {
+        let imu = MbotImu {
+            gyro: [0.0, 0.0, 180.0],
+            tb_angles: [0.0, 0.0, 1.25],
+            ..Default::default()
+        };
+        let s = imu_sample(&imu, 7);
+        assert!((s.gyro_radps[2] - std::f32::consts::PI).abs() < 1e-6);
+        assert_eq!((s.yaw_rad, s.stamp_ns), (1.25, 7));
+        let enc = MbotEncoder {
+            utime: 1_040_000,
+            left_delta: -3,
+            ..Default::default()
+        };
+        assert_eq!(encoder_ticks(&enc, 0, Some(1_000_000)).dt_ns, 40_000_000);
+        assert_eq!(encoder_ticks(&enc, 0, None).dt_ns, 0);
+        assert_eq!(encoder_ticks(&enc, 0, None).left_delta, -3);
+    }
+
+    #[test]
+    fn mbot_data_prefix_is_resolved() {
+        let p = resolve_log_path(Path::new("$MBOT_DATA/lcm/logs/x.log"));
+        assert!(p.ends_with("lcm/logs/x.log"));
+        assert!(!p.starts_with("$MBOT_DATA"));
+        assert_eq!(
+            resolve_log_path(Path::new("a/b.log")),
+            PathBuf::from("a/b.log")
+        );
+    }
+}

@@ -1,0 +1,171 @@
+//! `mbot log`: what a recorded LCM log holds.
+//!
+//! ```sh
+//! mbot log info ../shared/data/lcm/logs/sweep_drive_square_10mx10m_5cm.log
+//! mbot log info FILE --json
+//! ```
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use mbot_drivers::replay::{summarize, LogSummary};
+use std::fmt::Write;
+use std::path::PathBuf;
+
+#[derive(Debug, Subcommand)]
+pub enum LogCommand {
+    /// Channels, their types, message counts, rates, times and the log's duration.
+    Info(LogInfoArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct LogInfoArgs {
+    /// The LCM log file.
+    pub file: PathBuf,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(cmd: &LogCommand) -> anyhow::Result<()> {
+    match cmd {
+        LogCommand::Info(args) => info(args),
+    }
+}
+
+/// Prints the summary of a log; fails (after printing what could be read) when the log is
+/// truncated or corrupt.
+pub fn info(args: &LogInfoArgs) -> anyhow::Result<()> {
+    let bytes = std::fs::read(&args.file)
+        .with_context(|| format!("cannot read {}", args.file.display()))?;
+    let file = args.file.display().to_string();
+    let summary = summarize(&bytes);
+    if args.json {
+        println!("{}", summary_json(&file, &summary));
+    } else {
+        print!("{}", summary_table(&file, bytes.len(), &summary));
+    }
+    match summary.error {
+        Some(e) => Err(e).with_context(|| format!("{file} is truncated or corrupt")),
+        None => Ok(()),
+    }
+}
+
+/// `{"file", "duration_s", "events", "skipped_bytes", "error", "channels": [{"channel",
+/// "type", "count", "rate_hz", "first_s", "last_s"}]}`.
+pub fn summary_json(file: &str, s: &LogSummary) -> serde_json::Value {
+    let channels: Vec<_> = s
+        .channels
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "channel": c.channel,
+                "type": c.type_name(),
+                "count": c.count,
+                "rate_hz": c.rate_hz,
+                "first_s": c.first_s,
+                "last_s": c.last_s,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "file": file,
+        "duration_s": s.duration_s,
+        "events": s.events,
+        "skipped_bytes": s.skipped_bytes,
+        "error": s.error.as_ref().map(|e| e.to_string()),
+        "channels": channels,
+    })
+}
+
+/// The human-readable table.
+pub fn summary_table(file: &str, bytes: usize, s: &LogSummary) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{file}: {} events over {:.3} s, {bytes} bytes",
+        s.events, s.duration_s
+    );
+    let _ = writeln!(
+        out,
+        "{:<24} {:<22} {:>7} {:>9} {:>9} {:>9}",
+        "channel", "type", "count", "rate_hz", "first_s", "last_s"
+    );
+    for c in &s.channels {
+        let _ = writeln!(
+            out,
+            "{:<24} {:<22} {:>7} {:>9.2} {:>9.3} {:>9.3}",
+            c.channel,
+            c.type_name(),
+            c.count,
+            c.rate_hz,
+            c.first_s,
+            c.last_s
+        );
+    }
+    if s.skipped_bytes > 0 {
+        let _ = writeln!(out, "skipped {} bytes of bad sync words", s.skipped_bytes);
+    }
+    if let Some(e) = &s.error {
+        let _ = writeln!(out, "stopped early: {e}");
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mbot_drivers::replay::reader::write_event;
+    use mbot_drivers::replay::MessageType;
+
+    fn log() -> Vec<u8> {
+        let mut log = Vec::new();
+        for k in 0..5i64 {
+            let mut d = MessageType::Timestamp.fingerprint().to_be_bytes().to_vec();
+            d.extend(k.to_be_bytes());
+            write_event(&mut log, k, 2_000_000 + k * 250_000, "MBOT_TIMESYNC", &d);
+        }
+        write_event(&mut log, 5, 3_500_000, "LCM_SELF_TEST", b"lcm self test");
+        log
+    }
+
+    #[test]
+    fn json_has_the_documented_keys_and_values() {
+        let v = summary_json("x.log", &summarize(&log()));
+        assert_eq!(v["file"], "x.log");
+        assert_eq!(v["duration_s"], 1.5);
+        assert_eq!(v["events"], 6);
+        assert_eq!(v["error"], serde_json::Value::Null);
+        let channels = v["channels"].as_array().unwrap();
+        assert_eq!(channels.len(), 2);
+        assert_eq!(channels[0]["channel"], "MBOT_TIMESYNC");
+        assert_eq!(channels[0]["type"], "timestamp_t");
+        assert_eq!(channels[0]["count"], 5);
+        assert_eq!(channels[0]["rate_hz"], 4.0);
+        assert_eq!(channels[1]["type"], "unknown");
+        assert_eq!(channels[1]["rate_hz"], 0.0);
+    }
+
+    #[test]
+    fn the_table_lists_every_channel_and_a_truncation() {
+        let bytes = log();
+        let table = summary_table("x.log", bytes.len(), &summarize(&bytes));
+        assert!(table.starts_with("x.log: 6 events over 1.500 s"), "{table}");
+        assert!(table.contains("MBOT_TIMESYNC") && table.contains("timestamp_t"));
+        assert!(table.contains("LCM_SELF_TEST") && table.contains("unknown"));
+        let cut = &bytes[..bytes.len() - 2];
+        let table = summary_table("x.log", cut.len(), &summarize(cut));
+        assert!(
+            table.contains("stopped early: truncated event at byte"),
+            "{table}"
+        );
+    }
+
+    #[test]
+    fn info_fails_on_a_missing_file() {
+        let args = LogInfoArgs {
+            file: "/nonexistent/x.log".into(),
+            json: true,
+        };
+        assert!(info(&args).is_err());
+    }
+}
