@@ -23,6 +23,8 @@ enum Command {
     /// Attach to a running daemon.
     #[command(subcommand)]
     Monitor(cli::monitor::MonitorCommand),
+    /// Odometry and gyrodometry recomputed from a log, against its ground truth.
+    Odometry(cli::odometry::OdometryArgs),
     /// Recorded logs.
     #[command(subcommand)]
     Log(cli::log::LogCommand),
@@ -55,6 +57,7 @@ fn main() -> std::process::ExitCode {
         Command::Daemon(args) => cli::daemon::run(args),
         Command::Monitor(cmd) => cli::monitor::run(cmd),
         Command::Log(cmd) => cli::log::run(cmd),
+        Command::Odometry(args) => cli::odometry::run(args),
         Command::Bench(BenchCommand::Latency(args)) => bench::latency::run(args),
         Command::Bench(BenchCommand::LatencyPeer(args)) => bench::latency::peer(args),
     };

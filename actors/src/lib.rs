@@ -13,6 +13,7 @@
 
 pub mod control;
 pub mod demo;
+pub mod evaluation;
 pub mod odometry;
 pub mod planning;
 pub mod safety;

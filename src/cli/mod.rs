@@ -3,6 +3,7 @@
 pub mod daemon;
 pub mod log;
 pub mod monitor;
+pub mod odometry;
 
 use anyhow::{bail, Context};
 use mbot_drivers::DriverKind;

@@ -1,0 +1,246 @@
+//! Comparing estimated trajectories with ground truth: time alignment between clocks, frame
+//! alignment at the start, and error statistics at matching times.
+//!
+//! Ground truth (motion capture) is stamped by another clock than the robot's messages, so the
+//! offset between the two is estimated rather than assumed: the yaw rate is the same in every
+//! planar frame, so the offset that best matches the estimate's yaw rate to the truth's is the
+//! clock offset, whatever the frames' relative pose.
+
+use crate::odometry::wrap;
+
+/// Timed poses, in time order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    pub t_s: Vec<f64>,
+    pub poses: Vec<[f64; 3]>,
+}
+
+impl Trajectory {
+    pub fn push(&mut self, t_s: f64, pose: [f64; 3]) {
+        self.t_s.push(t_s);
+        self.poses.push(pose);
+    }
+
+    pub fn len(&self) -> usize {
+        self.t_s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t_s.is_empty()
+    }
+
+    pub fn span_s(&self) -> Option<(f64, f64)> {
+        Some((*self.t_s.first()?, *self.t_s.last()?))
+    }
+
+    /// The pose at `t_s`, linearly interpolated (heading along the shorter arc); None outside
+    /// the trajectory's span.
+    pub fn at(&self, t_s: f64) -> Option<[f64; 3]> {
+        let (first, last) = self.span_s()?;
+        if t_s < first || t_s > last {
+            return None;
+        }
+        let i = self
+            .t_s
+            .partition_point(|&t| t <= t_s)
+            .clamp(1, self.len().max(2) - 1);
+        if self.len() == 1 {
+            return Some(self.poses[0]);
+        }
+        let (t0, t1) = (self.t_s[i - 1], self.t_s[i]);
+        let f = if t1 > t0 { (t_s - t0) / (t1 - t0) } else { 0.0 };
+        let (a, b) = (self.poses[i - 1], self.poses[i]);
+        Some([
+            a[0] + f * (b[0] - a[0]),
+            a[1] + f * (b[1] - a[1]),
+            wrap(a[2] + f * wrap(b[2] - a[2])),
+        ])
+    }
+
+    /// Yaw rate sampled every `step_s` over [from, to], by central differences.
+    fn yaw_rates(&self, from: f64, to: f64, step_s: f64) -> Vec<Option<f64>> {
+        let n = ((to - from) / step_s).floor().max(0.0) as usize;
+        (0..n)
+            .map(|i| {
+                let t = from + i as f64 * step_s;
+                let (a, b) = (self.at(t - step_s)?, self.at(t + step_s)?);
+                Some(wrap(b[2] - a[2]) / (2.0 * step_s))
+            })
+            .collect()
+    }
+
+    /// This trajectory with every time shifted by `offset_s`.
+    pub fn shifted(&self, offset_s: f64) -> Trajectory {
+        Trajectory {
+            t_s: self.t_s.iter().map(|t| t + offset_s).collect(),
+            poses: self.poses.clone(),
+        }
+    }
+
+    /// This trajectory moved rigidly so its pose at `t_s` becomes `target`.
+    pub fn aligned_to(&self, t_s: f64, target: [f64; 3]) -> Option<Trajectory> {
+        let at = self.at(t_s)?;
+        let dtheta = wrap(target[2] - at[2]);
+        let (c, s) = (dtheta.cos(), dtheta.sin());
+        let poses = self
+            .poses
+            .iter()
+            .map(|p| {
+                let (dx, dy) = (p[0] - at[0], p[1] - at[1]);
+                [
+                    target[0] + c * dx - s * dy,
+                    target[1] + s * dx + c * dy,
+                    wrap(p[2] + dtheta),
+                ]
+            })
+            .collect();
+        Some(Trajectory {
+            t_s: self.t_s.clone(),
+            poses,
+        })
+    }
+}
+
+/// The offset to add to `truth`'s times to put them on `estimate`'s clock: the one in
+/// [-`search_s`, `search_s`] (step `step_s`) whose yaw rates agree best.
+pub fn estimate_clock_offset(
+    estimate: &Trajectory,
+    truth: &Trajectory,
+    search_s: f64,
+    step_s: f64,
+) -> Option<f64> {
+    let (e0, e1) = estimate.span_s()?;
+    let (from, to) = (e0 + search_s + step_s, e1 - search_s - step_s);
+    if to <= from {
+        return None;
+    }
+    let sample_s = 0.02;
+    let reference = estimate.yaw_rates(from, to, sample_s);
+    let steps = (search_s / step_s).round() as i64;
+    let mut best: Option<(f64, f64)> = None;
+    for k in -steps..=steps {
+        let offset = k as f64 * step_s;
+        let shifted = truth.shifted(offset);
+        let rates = shifted.yaw_rates(from, to, sample_s);
+        let (mut sse, mut n) = (0.0, 0usize);
+        for (a, b) in reference.iter().zip(&rates) {
+            if let (Some(a), Some(b)) = (a, b) {
+                sse += (a - b).powi(2);
+                n += 1;
+            }
+        }
+        if n * 2 < reference.len() {
+            continue;
+        }
+        let mse = sse / n as f64;
+        if best.is_none_or(|(m, _)| mse < m) {
+            best = Some((mse, offset));
+        }
+    }
+    best.map(|(_, offset)| offset)
+}
+
+/// Errors of an estimate against the truth at the estimate's times.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ErrorStats {
+    pub samples: usize,
+    pub rmse_x_m: f64,
+    pub rmse_y_m: f64,
+    pub rmse_xy_m: f64,
+    pub rmse_theta_rad: f64,
+    pub max_xy_m: f64,
+    pub final_xy_m: f64,
+    pub final_theta_rad: f64,
+}
+
+/// Compares `estimate` with `truth` (already on the same clock and frame) at each of the
+/// estimate's times that the truth covers.
+pub fn compare(estimate: &Trajectory, truth: &Trajectory) -> Option<ErrorStats> {
+    let (mut sx, mut sy, mut st, mut max, mut n) = (0.0, 0.0, 0.0, 0.0f64, 0usize);
+    let mut last = None;
+    for (&t, p) in estimate.t_s.iter().zip(&estimate.poses) {
+        let Some(q) = truth.at(t) else { continue };
+        let (ex, ey, et) = (p[0] - q[0], p[1] - q[1], wrap(p[2] - q[2]));
+        sx += ex * ex;
+        sy += ey * ey;
+        st += et * et;
+        max = max.max(ex.hypot(ey));
+        n += 1;
+        last = Some((ex.hypot(ey), et.abs()));
+    }
+    let (final_xy_m, final_theta_rad) = last?;
+    let k = n as f64;
+    Some(ErrorStats {
+        samples: n,
+        rmse_x_m: (sx / k).sqrt(),
+        rmse_y_m: (sy / k).sqrt(),
+        rmse_xy_m: ((sx + sy) / k).sqrt(),
+        rmse_theta_rad: (st / k).sqrt(),
+        max_xy_m: max,
+        final_xy_m,
+        final_theta_rad,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A robot driving a circle: x = sin t, y = 1 - cos t, heading t, over `secs` seconds.
+    fn circle(secs: f64, rate_hz: f64, speed: f64) -> Trajectory {
+        let mut t = Trajectory::default();
+        for i in 0..=(secs * rate_hz) as usize {
+            let s = i as f64 / rate_hz;
+            // Speed varies, so the yaw rate has features to align on.
+            let a = speed * s + 0.3 * (0.7 * s).sin();
+            t.push(s, [a.sin(), 1.0 - a.cos(), wrap(a)]);
+        }
+        t
+    }
+
+    #[test]
+    fn interpolation_follows_the_shorter_arc() {
+        let mut t = Trajectory::default();
+        t.push(0.0, [0.0, 0.0, 3.0]);
+        t.push(1.0, [1.0, 2.0, -3.0]);
+        let p = t.at(0.5).unwrap();
+        assert_eq!((p[0], p[1]), (0.5, 1.0));
+        assert!((p[2].abs() - core::f64::consts::PI).abs() < 0.01, "{p:?}");
+        assert!(t.at(1.5).is_none());
+    }
+
+    #[test]
+    fn the_clock_offset_is_recovered_whatever_the_frame() {
+        let truth = circle(30.0, 100.0, 0.5);
+        // The estimate sees the same motion 0.31 s later on its own clock, in a rotated frame.
+        let estimate = truth
+            .shifted(0.31)
+            .aligned_to(5.31, [4.0, -2.0, 1.0])
+            .unwrap();
+        let offset = estimate_clock_offset(&estimate, &truth, 1.0, 0.01).unwrap();
+        assert!((offset - 0.31).abs() < 0.011, "{offset}");
+    }
+
+    #[test]
+    fn compare_reports_rmse_and_final_error() {
+        let truth = circle(10.0, 50.0, 0.5);
+        let mut estimate = truth.clone();
+        for p in &mut estimate.poses {
+            p[0] += 0.03;
+            p[1] -= 0.04;
+        }
+        let s = compare(&estimate, &truth).unwrap();
+        assert!((s.rmse_x_m - 0.03).abs() < 1e-9 && (s.rmse_y_m - 0.04).abs() < 1e-9);
+        assert!((s.rmse_xy_m - 0.05).abs() < 1e-9 && (s.final_xy_m - 0.05).abs() < 1e-9);
+        assert!(s.rmse_theta_rad < 1e-9);
+        assert_eq!(s.samples, 501);
+    }
+
+    #[test]
+    fn aligning_maps_the_chosen_pose_onto_the_target() {
+        let t = circle(5.0, 50.0, 0.5);
+        let a = t.aligned_to(2.0, [1.0, 1.0, 0.0]).unwrap();
+        let p = a.at(2.0).unwrap();
+        assert!((p[0] - 1.0).abs() < 1e-9 && (p[1] - 1.0).abs() < 1e-9 && p[2].abs() < 1e-9);
+    }
+}

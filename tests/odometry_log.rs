@@ -1,0 +1,66 @@
+//! `mbot odometry` on a real log with motion-capture ground truth: the figures it reports.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn data_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("MBOT_DATA").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("../shared/data"));
+    let dir = if dir.is_absolute() { dir } else { PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir) };
+    dir.join("lcm/logs").is_dir().then_some(dir)
+}
+
+#[test]
+fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_its_error() {
+    let Some(data) = data_dir() else {
+        eprintln!("skipped: no MBOT_DATA with lcm/logs (set MBOT_DATA to the shared data folder)");
+        return;
+    };
+    let log = data.join("lcm/logs/sweep_drive_square_10mx10m_5cm.log");
+    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
+        .args(["odometry", "--log", log.to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let f = |path: &[&str]| path.iter().fold(&r, |v, k| &v[*k]).as_f64().unwrap_or_else(|| panic!("{path:?} in {r}"));
+
+    assert_eq!(r["reference"], "TRUE_POSE");
+    assert_eq!(r["encoder_messages"], 620);
+    // The motion-capture clock runs about 0.43 s ahead of the robot's.
+    let offset = f(&["clock_offset_s", "fitted"]);
+    assert!((-0.46..=-0.41).contains(&offset), "clock offset {offset}");
+    // Our odometry from the encoders, with the 2017 constants, is the log's own odometry.
+    for k in ["rmse_x_m", "rmse_y_m", "rmse_theta_rad", "final_xy_m"] {
+        let (ours, logged) = (f(&["odometry", k]), f(&["log_odometry", k]));
+        assert!((ours - logged).abs() < 2e-3, "{k}: ours {ours} vs the log's {logged}");
+    }
+    // Dead reckoning's error against the ground truth over 25 s and one square-ish loop.
+    assert!((f(&["odometry", "rmse_x_m"]) - 0.055).abs() < 0.003);
+    assert!((f(&["odometry", "rmse_y_m"]) - 0.053).abs() < 0.003);
+    assert!((f(&["odometry", "final_xy_m"]) - 0.146).abs() < 0.003);
+    // No bump in this log: gyrodometry never overrides the wheels.
+    assert_eq!(r["gyro_steps"], 0);
+    // The truth's turning says the effective wheelbase was about 0.203 m.
+    assert!((f(&["fitted_wheelbase_m"]) - 0.203).abs() < 0.002);
+}
+
+#[test]
+fn a_truncated_log_is_refused_with_its_byte_offset() {
+    let Some(data) = data_dir() else {
+        eprintln!("skipped: no MBOT_DATA with lcm/logs");
+        return;
+    };
+    let bytes = std::fs::read(data.join("lcm/logs/sweep_drive_square_10mx10m_5cm.log")).unwrap();
+    let dir = std::env::temp_dir().join(format!("mbot-odo-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cut = dir.join("cut.log");
+    std::fs::write(&cut, &bytes[..100_000]).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
+        .args(["odometry", "--log", cut.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("truncated event at byte 97437"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
