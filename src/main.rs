@@ -25,6 +25,9 @@ enum Command {
     Monitor(cli::monitor::MonitorCommand),
     /// Odometry and gyrodometry recomputed from a log, against its ground truth.
     Odometry(cli::odometry::OdometryArgs),
+    /// Scenarios on the simulator, in lockstep.
+    #[command(subcommand)]
+    Sim(cli::sim::SimCommand),
     /// Recorded logs.
     #[command(subcommand)]
     Log(cli::log::LogCommand),
@@ -57,6 +60,7 @@ fn main() -> std::process::ExitCode {
         Command::Daemon(args) => cli::daemon::run(args),
         Command::Monitor(cmd) => cli::monitor::run(cmd),
         Command::Log(cmd) => cli::log::run(cmd),
+        Command::Sim(cmd) => cli::sim::run(cmd),
         Command::Odometry(args) => cli::odometry::run(args),
         Command::Bench(BenchCommand::Latency(args)) => bench::latency::run(args),
         Command::Bench(BenchCommand::LatencyPeer(args)) => bench::latency::peer(args),

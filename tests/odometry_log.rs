@@ -4,8 +4,14 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("MBOT_DATA").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("../shared/data"));
-    let dir = if dir.is_absolute() { dir } else { PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir) };
+    let dir = std::env::var_os("MBOT_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("../shared/data"));
+    let dir = if dir.is_absolute() {
+        dir
+    } else {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir)
+    };
     dir.join("lcm/logs").is_dir().then_some(dir)
 }
 
@@ -20,9 +26,18 @@ fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_it
         .args(["odometry", "--log", log.to_str().unwrap(), "--json"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let f = |path: &[&str]| path.iter().fold(&r, |v, k| &v[*k]).as_f64().unwrap_or_else(|| panic!("{path:?} in {r}"));
+    let f = |path: &[&str]| {
+        path.iter()
+            .fold(&r, |v, k| &v[*k])
+            .as_f64()
+            .unwrap_or_else(|| panic!("{path:?} in {r}"))
+    };
 
     assert_eq!(r["reference"], "TRUE_POSE");
     assert_eq!(r["encoder_messages"], 620);
@@ -32,7 +47,10 @@ fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_it
     // Our odometry from the encoders, with the 2017 constants, is the log's own odometry.
     for k in ["rmse_x_m", "rmse_y_m", "rmse_theta_rad", "final_xy_m"] {
         let (ours, logged) = (f(&["odometry", k]), f(&["log_odometry", k]));
-        assert!((ours - logged).abs() < 2e-3, "{k}: ours {ours} vs the log's {logged}");
+        assert!(
+            (ours - logged).abs() < 2e-3,
+            "{k}: ours {ours} vs the log's {logged}"
+        );
     }
     // Dead reckoning's error against the ground truth over 25 s and one square-ish loop.
     assert!((f(&["odometry", "rmse_x_m"]) - 0.055).abs() < 0.003);

@@ -215,7 +215,7 @@ fn the_synthetic_log_is_valid_and_fully_decoded() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(512))]
+    #![proptest_config(ProptestConfig { cases: 512, rng_seed: proptest::test_runner::RngSeed::Fixed(0x6d62_6f74), failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn random_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..800)) {
@@ -258,4 +258,17 @@ proptest! {
         }
         exercise(&log);
     }
+}
+
+#[test]
+fn summary_of_a_log_with_extreme_timestamps_does_not_overflow() {
+    // Found by the mutation fuzzer: corrupt timestamps far apart overflowed i64 differences.
+    let mut log = Vec::new();
+    write_event(&mut log, 0, i64::MAX, "SOMETHING", &[0; 4]);
+    write_event(&mut log, 1, i64::MIN, "SOMETHING", &[0; 4]);
+    write_event(&mut log, 2, 0, "OTHER", &[1, 2, 3]);
+    let s = summarize(&log);
+    assert_eq!(s.events, 3);
+    assert!(s.duration_s.is_finite());
+    assert!(s.channels.iter().all(|c| c.first_s.is_finite() && c.rate_hz.is_finite()));
 }

@@ -4,6 +4,8 @@ pub mod daemon;
 pub mod log;
 pub mod monitor;
 pub mod odometry;
+pub mod scenario;
+pub mod sim;
 
 use anyhow::{bail, Context};
 use mbot_drivers::DriverKind;

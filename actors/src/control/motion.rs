@@ -62,7 +62,11 @@ impl MotionController {
 
     fn reached(&self, pose: [f64; 3], i: usize) -> bool {
         let [x, y] = self.waypoints[i];
-        let r = self.cfg.arrive_radius_m;
+        let r = if i + 1 == self.count {
+            self.cfg.final_arrive_radius_m
+        } else {
+            self.cfg.arrive_radius_m
+        };
         (pose[0] - x).abs() <= r && (pose[1] - y).abs() <= r
     }
 
@@ -100,9 +104,11 @@ impl MotionController {
             }
         }
         let r_sat = dx.hypot(dy).min(c.saturation_distance_m); // eqs. 9-10
-        let target =
-            r_sat / c.saturation_distance_m * c.max_speed_mps * heading_error.cos().powi(2); // eq. 11
-                                                                                             // Trapezoidal ramp up; slowing down follows the distance law at once.
+                                                               // Eq. 11, with a floor so the last centimetres do not take forever.
+        let alignment = heading_error.cos().powi(2);
+        let law = r_sat / c.saturation_distance_m * c.max_speed_mps * alignment;
+        let target = law.max(c.min_speed_mps * alignment);
+        // Trapezoidal ramp up; slowing down follows the distance law at once.
         self.speed_mps = target.min(self.speed_mps + c.max_accel_mps2 * dt_s);
         (self.speed_mps, w)
     }
@@ -197,9 +203,27 @@ mod tests {
     }
 
     #[test]
-    fn reached_waypoints_are_skipped() {
+    fn reached_waypoints_are_skipped_and_the_last_one_is_approached_closely() {
+        let mut c = controller();
+        c.set_path(&[[0.05, 0.0, 0.0], [0.015, 0.0, 0.0]], [0.0; 3]);
+        assert_eq!(c.state(), MotionState::Idle);
+        // 5 cm short of the goal is close enough for a corner, not for the end of the path.
+        c.set_path(&[[0.05, 0.0, 0.0]], [0.0; 3]);
+        assert_eq!(c.state(), MotionState::Turn);
+        let end = drive(&mut c, [0.0; 3], 2_000);
+        assert_eq!(c.state(), MotionState::Idle);
+        assert!((end[0] - 0.05).abs() <= 0.02, "{end:?}");
+    }
+
+    #[test]
+    fn the_speed_never_drops_below_the_approach_floor() {
         let mut c = controller();
         c.set_path(&[[0.05, 0.0, 0.0]], [0.0; 3]);
-        assert_eq!(c.state(), MotionState::Idle);
+        let mut v = 0.0;
+        for _ in 0..20 {
+            v = c.update([0.0; 3], 0.02).0;
+        }
+        // The distance law alone would give 0.05 * 0.25 = 0.0125 m/s.
+        assert!((v - 0.03).abs() < 1e-12, "{v}");
     }
 }

@@ -109,15 +109,15 @@ pub fn summarize(bytes: &[u8]) -> LogSummary {
     let first = first.unwrap_or(0);
     summary.first_utime_us = first;
     summary.duration_s = if summary.events > 0 {
-        secs(last - first)
+        secs_between(first, last)
     } else {
         0.0
     };
     for (c, &(t0, t1)) in summary.channels.iter_mut().zip(&spans) {
-        c.first_s = secs(t0 - first);
-        c.last_s = secs(t1 - first);
+        c.first_s = secs_between(first, t0);
+        c.last_s = secs_between(first, t1);
         c.rate_hz = if c.count > 1 && t1 > t0 {
-            (c.count - 1) as f64 / secs(t1 - t0)
+            (c.count - 1) as f64 / secs_between(t0, t1)
         } else {
             0.0
         };
@@ -125,8 +125,10 @@ pub fn summarize(bytes: &[u8]) -> LogSummary {
     summary
 }
 
-fn secs(us: i64) -> f64 {
-    us as f64 * 1e-6
+/// Seconds from `from_us` to `to_us`, in floating point: a corrupt log's timestamps can be
+/// any i64, and their difference must not overflow.
+fn secs_between(from_us: i64, to_us: i64) -> f64 {
+    (to_us as f64 - from_us as f64) * 1e-6
 }
 
 #[cfg(test)]

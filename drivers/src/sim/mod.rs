@@ -1,193 +1,370 @@
-//! The built-in simulator: a differential-drive robot on a flat floor.
+//! The built-in simulator: a differential-drive MBot in a 2D world, with a spinning LIDAR.
 //!
-//! Physics is stepped at 1 kHz up to the time the driver asks for, so a lockstep run and a
-//! real-time run see the same motion. Each motor follows the inverse of the robot's
-//! calibration (a deadband, then speed linear in duty) with a first-order lag, scaled by a
-//! per-wheel mismatch; encoders count whole ticks; the gyro has a bias and seeded noise.
+//! # Design
+//!
+//! [`SimRobot`] implements [`Hardware`]: the driver's `advance_to(now)` steps the physics at a
+//! fixed rate (1 kHz by default) up to `now`, so a lockstep run and a real-time run see the
+//! same motion, and the sensors read what the last step left. Nothing allocates after
+//! [`Hardware::open`]; a 360-beam scan at 8 Hz plus 1 kHz physics costs a few tens of
+//! microseconds of CPU per simulated 20 ms.
+//!
+//! - **Settings** ([`SimConfig`]) come from the schedule's `[params.driver_read]` table; every
+//!   field has a default and unknown keys are refused, naming the key.
+//! - **World** ([`World`]): a static occupancy bitmap from a built-in name (`arena`,
+//!   `obstacles`, `maze`, `empty`), a ROS map_server YAML + PGM pair ([`map_server`],
+//!   [`pgm`]) or a course `.map` grid ([`course_map`]). Ray casts walk the grid cell by cell
+//!   (Amanatides-Woo, [`World::cast_ray`]).
+//! - **Motors and body** ([`physics`]): the true motors are a calibration of their own (by
+//!   default Table I's third robot, not the robot config's first: see [`SimMotors`]), a
+//!   deadband then speed linear in duty, driving the treads through wheel and body inertia;
+//!   a wheel asked for more acceleration than its traction gives slips, and the encoders
+//!   count the tread, not the ground. Encoders count whole ticks of the robot config's
+//!   `meters_per_tick`.
+//! - **Collisions**: the robot is a disc (`robot_radius_m`); a step that would overlap an
+//!   occupied cell moves only up to contact, and the body stops there (it may still turn in
+//!   place). Each new contact counts ([`SimRobot::collisions`]).
+//! - **IMU**: the z gyro is the true yaw rate plus a bias plus seeded white noise, sampled every
+//!   step; the IMU's yaw integrates it (so the bias drifts). Bumps ([`BumpConfig`]) kick the
+//!   true heading without the encoders seeing it.
+//! - **LIDAR** ([`LidarConfig`]): each beam is cast at its own time from the pose of that
+//!   instant, so a turning robot's scan is skewed; `read_scan` delivers a finished revolution
+//!   once, with `stamp_ns` the time of its first beam and each beam's `time_offset_ns`.
+//! - **Determinism**: every random stream (gyro, LIDAR, bumps) is a `StdRng` seeded from the
+//!   seed given to `open`; the same seed and commands give the same run bit for bit.
+//!
+//! The emergency stopper makes the motors see zero duty (they brake) until `resume`.
+
+pub mod builtin;
+pub mod config;
+pub mod course_map;
+mod imu;
+mod lidar;
+pub mod map_server;
+pub mod pgm;
+pub mod physics;
+mod raycast;
+pub mod world;
+
+pub use config::{
+    BumpConfig, GyroConfig, LidarConfig, PhysicsConfig, SettingError, SimConfig, SimMotors,
+};
+pub use physics::steady_speed;
+pub use world::{World, WorldError};
 
 use crate::hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
-use mbot_runtime::config::WheelCalibration;
+use imu::{Bumps, Gyro};
+use lidar::LidarModel;
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::RobotConfig;
-use rand::{rngs::StdRng, SeedableRng};
-use rand_distr::{Distribution, Normal};
+use physics::Drive;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-const STEP_NS: u64 = 1_000_000;
-
-/// Simulated robot parameters (what the real robot would be, not what the config believes).
-#[derive(Debug, Clone)]
-pub struct SimParams {
-    pub wheelbase_m: f64,
-    pub meters_per_tick: f64,
-    pub left: WheelCalibration,
-    pub right: WheelCalibration,
-    /// Speed factor of each wheel against its calibration (left/right mismatch).
-    pub left_gain: f64,
-    pub right_gain: f64,
-    pub motor_tau_s: f64,
-    pub gyro_bias_radps: f64,
-    pub gyro_noise_radps: f64,
+/// Why a simulator could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Setting(#[from] SettingError),
+    #[error("setting 'world': {0}")]
+    World(#[from] WorldError),
 }
 
-impl SimParams {
-    pub fn from_robot(robot: &RobotConfig) -> Self {
-        Self {
-            wheelbase_m: robot.geometry.wheelbase_m,
-            meters_per_tick: robot.geometry.meters_per_tick(),
-            left: robot.motors.left,
-            right: robot.motors.right,
-            left_gain: 1.0,
-            right_gain: 0.97,
-            motor_tau_s: 0.05,
-            gyro_bias_radps: 0.002,
-            gyro_noise_radps: 0.005,
-        }
-    }
-}
+/// Extra clearance within which the robot counts as touching a wall.
+const CONTACT_MARGIN_M: f64 = 1e-3;
 
 /// A simulated MBot.
 pub struct SimRobot {
-    params: SimParams,
-    now_ns: Option<u64>,
+    config: SimConfig,
+    world: World,
+    wheelbase_m: f64,
+    meters_per_tick: f64,
+    step_ns: u64,
+    start_ns: Option<u64>,
+    now_ns: u64,
+    drive: Drive,
     pose: [f64; 3],
-    wheel_mps: [f64; 2],
-    travel_m: [f64; 2],
+    wheel_travel_m: [f64; 2],
+    ground_travel_m: [f64; 2],
+    contact: bool,
+    collisions: u64,
     duty: [f64; 2],
-    yaw_rad: f64,
-    gyro_radps: f64,
     halted: Arc<AtomicBool>,
-    rng: StdRng,
-    noise: Normal<f64>,
+    gyro: Gyro,
+    bumps: Bumps,
+    lidar: Option<LidarModel>,
 }
 
-/// Wheel speed a duty cycle settles at: the calibration inverted, zero inside the deadband.
-fn steady_speed(cal: &WheelCalibration, duty: f64) -> f64 {
-    if duty > cal.intercept_fwd {
-        (duty - cal.intercept_fwd) / cal.slope_fwd
-    } else if duty < cal.intercept_rev {
-        (duty - cal.intercept_rev) / cal.slope_rev
-    } else {
-        0.0
-    }
+/// splitmix64 of the seed and a stream number: independent seeds per random stream.
+fn stream_seed(seed: u64, stream: u64) -> u64 {
+    let mut z = seed ^ stream.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
 impl SimRobot {
-    pub fn new(params: SimParams, seed: u64) -> Self {
-        let noise = Normal::new(0.0, params.gyro_noise_radps.max(0.0)).expect("finite std dev");
-        Self {
-            params,
-            now_ns: None,
-            pose: [0.0; 3],
-            wheel_mps: [0.0; 2],
-            travel_m: [0.0; 2],
-            duty: [0.0; 2],
-            yaw_rad: 0.0,
-            gyro_radps: 0.0,
-            halted: Arc::new(AtomicBool::new(false)),
-            rng: StdRng::seed_from_u64(seed),
-            noise,
-        }
+    /// A simulator for `robot` (its geometry is the true one) with `config`, loading the
+    /// world the config names.
+    pub fn new(robot: &RobotConfig, config: SimConfig, seed: u64) -> Result<Self, SimError> {
+        config.validate()?;
+        let world = World::load(&config.world)?;
+        Self::with_world(robot, config, world, seed)
     }
 
+    /// Like [`SimRobot::new`], in a world given directly (`config.world` is not read).
+    pub fn with_world(
+        robot: &RobotConfig,
+        config: SimConfig,
+        world: World,
+        seed: u64,
+    ) -> Result<Self, SimError> {
+        config.validate()?;
+        let [x, y, theta] = config.start_pose;
+        if world.disc_overlaps(x, y, config.robot_radius_m) {
+            return Err(SettingError {
+                key: "start_pose".into(),
+                message: format!(
+                    "a robot of radius {} m at ({x}, {y}) overlaps an occupied cell of the world",
+                    config.robot_radius_m
+                ),
+            }
+            .into());
+        }
+        let g = &robot.geometry;
+        Ok(Self {
+            drive: Drive::new(
+                [config.motors.left, config.motors.right],
+                g.wheelbase_m,
+                &config.physics,
+            ),
+            wheelbase_m: g.wheelbase_m,
+            meters_per_tick: g.meters_per_tick(),
+            step_ns: (1e9 / config.physics.rate_hz).round() as u64,
+            start_ns: None,
+            now_ns: 0,
+            pose: [x, y, wrap_angle(theta)],
+            wheel_travel_m: [0.0; 2],
+            ground_travel_m: [0.0; 2],
+            contact: false,
+            collisions: 0,
+            duty: [0.0; 2],
+            halted: Arc::new(AtomicBool::new(false)),
+            gyro: Gyro::new(&config.gyro, stream_seed(seed, 1)),
+            bumps: Bumps::new(&config.bumps, stream_seed(seed, 2)),
+            lidar: config
+                .lidar
+                .enabled
+                .then(|| LidarModel::new(&config.lidar, stream_seed(seed, 3))),
+            world,
+            config,
+        })
+    }
+
+    /// The true pose [x, y, theta].
     pub fn pose(&self) -> [f64; 3] {
         self.pose
     }
 
-    fn step(&mut self, dt_s: f64) {
-        let p = &self.params;
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Simulated time reached (the time of the first `advance_to` until then).
+    pub fn now_ns(&self) -> Option<u64> {
+        self.start_ns.map(|_| self.now_ns)
+    }
+
+    /// How many times the robot came into contact with the world.
+    pub fn collisions(&self) -> u64 {
+        self.collisions
+    }
+
+    /// Whether it touches the world now.
+    pub fn in_collision(&self) -> bool {
+        self.contact
+    }
+
+    /// Tread speeds [left, right] (what the encoders measure).
+    pub fn wheel_speeds_mps(&self) -> [f64; 2] {
+        self.drive.u
+    }
+
+    /// Body speed along the heading and yaw rate (without bumps).
+    pub fn body_velocity(&self) -> (f64, f64) {
+        (self.drive.v, self.drive.w)
+    }
+
+    /// Distance each tread has turned through (what the encoders count, before quantization).
+    pub fn wheel_travel_m(&self) -> [f64; 2] {
+        self.wheel_travel_m
+    }
+
+    /// Distance the ground under each wheel has moved (differs from the wheel travel by slip
+    /// and by stalls at walls).
+    pub fn ground_travel_m(&self) -> [f64; 2] {
+        self.ground_travel_m
+    }
+
+    /// Which wheels slip now.
+    pub fn slipping(&self) -> [bool; 2] {
+        self.drive.slipping()
+    }
+
+    /// How many bumps have kicked the heading.
+    pub fn bumps(&self) -> u64 {
+        self.bumps.count()
+    }
+
+    /// How many LIDAR revolutions have finished.
+    pub fn lidar_revolutions(&self) -> u64 {
+        self.lidar.as_ref().map_or(0, LidarModel::revolutions)
+    }
+
+    fn step(&mut self) {
+        let dt = self.step_ns as f64 * 1e-9;
+        let t0 = self.now_ns;
+        let t1 = t0 + self.step_ns;
         let duty = if self.halted.load(Ordering::Relaxed) {
             [0.0; 2]
         } else {
             self.duty
         };
-        let target = [
-            steady_speed(&p.left, duty[0]) * p.left_gain,
-            steady_speed(&p.right, duty[1]) * p.right_gain,
-        ];
-        let alpha = dt_s / (p.motor_tau_s + dt_s);
-        for ((speed, travel), target) in self
-            .wheel_mps
-            .iter_mut()
-            .zip(&mut self.travel_m)
-            .zip(target)
-        {
-            *speed += alpha * (target - *speed);
-            *travel += *speed * dt_s;
+        self.drive.step(duty, dt);
+        let bump = self.bumps.rate_at(t1 - self.start_ns.unwrap_or(t0));
+        let yaw_rate = self.drive.w + bump;
+
+        let before = self.pose;
+        let mid = before[2] + 0.5 * yaw_rate * dt;
+        let ds = self.drive.v * dt;
+        let (dx, dy) = (ds * mid.cos(), ds * mid.sin());
+        let r = self.config.robot_radius_m;
+        let (x1, y1) = (before[0] + dx, before[1] + dy);
+        // One check with the contact margin settles the common case: free and not touching.
+        let near = self.world.disc_overlaps(x1, y1, r + CONTACT_MARGIN_M);
+        let mut moved = 1.0;
+        if near && (dx != 0.0 || dy != 0.0) && self.world.disc_overlaps(x1, y1, r) {
+            // Move up to contact: bisect for the largest free fraction of the step.
+            let (mut free, mut hit) = (0.0, 1.0);
+            for _ in 0..16 {
+                let f = 0.5 * (free + hit);
+                if self
+                    .world
+                    .disc_overlaps(before[0] + f * dx, before[1] + f * dy, r)
+                {
+                    hit = f;
+                } else {
+                    free = f;
+                }
+            }
+            moved = free;
+            self.drive.stop_translation();
         }
-        let v = 0.5 * (self.wheel_mps[0] + self.wheel_mps[1]);
-        let w = (self.wheel_mps[1] - self.wheel_mps[0]) / p.wheelbase_m;
-        let mid = self.pose[2] + 0.5 * w * dt_s;
-        self.pose[0] += v * dt_s * mid.cos();
-        self.pose[1] += v * dt_s * mid.sin();
-        self.pose[2] = wrap_angle(self.pose[2] + w * dt_s);
-        self.gyro_radps = w;
-        // The firmware's yaw integrates the biased gyro, so it drifts as a real one does.
-        self.yaw_rad = wrap_angle(self.yaw_rad + (w + p.gyro_bias_radps) * dt_s);
+        self.pose = [
+            before[0] + moved * dx,
+            before[1] + moved * dy,
+            wrap_angle(before[2] + yaw_rate * dt),
+        ];
+        // Blocked, or within the margin of a wall (which `near` says when not blocked).
+        let touching = near;
+        if touching && !self.contact {
+            self.collisions += 1;
+        }
+        self.contact = touching;
+
+        for i in 0..2 {
+            self.wheel_travel_m[i] += self.drive.u[i] * dt;
+        }
+        let along = ds * moved;
+        let turn = self.drive.w * dt * 0.5 * self.wheelbase_m;
+        self.ground_travel_m[0] += along - turn;
+        self.ground_travel_m[1] += along + turn;
+
+        self.gyro.sample(yaw_rate, dt);
+        self.now_ns = t1;
+        if let Some(lidar) = &mut self.lidar {
+            lidar.take_beams(&self.world, t0, before, t1, self.pose);
+        }
     }
 }
 
 /// Wraps an angle to (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
-    let t = (a + core::f64::consts::PI).rem_euclid(2.0 * core::f64::consts::PI);
-    t - core::f64::consts::PI
+    use core::f64::consts::PI;
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let t = (a + PI).rem_euclid(2.0 * PI);
+    if t == 0.0 {
+        PI
+    } else {
+        t - PI
+    }
 }
 
 impl MotorPwm for SimRobot {
     fn set_duty(&mut self, left: f32, right: f32) -> Result<(), DriverError> {
-        self.duty = [f64::from(left), f64::from(right)];
+        self.duty = [
+            f64::from(left).clamp(-1.0, 1.0),
+            f64::from(right).clamp(-1.0, 1.0),
+        ];
         Ok(())
     }
 }
 
 impl Encoders for SimRobot {
     fn read_ticks(&mut self) -> Result<(i64, i64), DriverError> {
-        let t = self.params.meters_per_tick;
+        let t = self.meters_per_tick;
         Ok((
-            (self.travel_m[0] / t).floor() as i64,
-            (self.travel_m[1] / t).floor() as i64,
+            (self.wheel_travel_m[0] / t).floor() as i64,
+            (self.wheel_travel_m[1] / t).floor() as i64,
         ))
     }
 }
 
 impl Imu for SimRobot {
     fn read_imu(&mut self) -> Result<ImuReading, DriverError> {
-        let measured =
-            self.gyro_radps + self.params.gyro_bias_radps + self.noise.sample(&mut self.rng);
+        let (v, w) = (self.drive.v, self.drive.w);
         Ok(ImuReading {
-            gyro_radps: [0.0, 0.0, measured as f32],
-            accel_mps2: [0.0, 0.0, 9.81],
-            yaw_rad: self.yaw_rad as f32,
+            gyro_radps: [0.0, 0.0, self.gyro.rate_radps as f32],
+            accel_mps2: [self.drive.dv as f32, (v * w) as f32, 9.81],
+            yaw_rad: self.gyro.yaw_rad as f32,
         })
     }
 }
 
 impl Lidar for SimRobot {
-    fn read_scan(&mut self, _out: &mut LidarScan) -> Result<bool, DriverError> {
-        // The LIDAR model arrives with the world model; this robot has none mounted yet.
-        Ok(false)
+    /// Delivers a finished revolution once; `out.stamp_ns` is the time of its first beam.
+    fn read_scan(&mut self, out: &mut LidarScan) -> Result<bool, DriverError> {
+        Ok(self.lidar.as_mut().is_some_and(|l| l.read(out)))
     }
 }
 
 impl Hardware for SimRobot {
     fn open(robot: &RobotConfig, settings: &toml::Table, seed: u64) -> Result<Self, DriverError> {
-        if let Some(key) = settings.keys().next() {
-            return Err(DriverError::Device {
-                device: "simulator",
-                reason: format!("unknown setting '{key}'"),
-            });
-        }
-        Ok(Self::new(SimParams::from_robot(robot), seed))
+        let err = |e: &dyn std::fmt::Display| DriverError::Device {
+            device: "simulator",
+            reason: e.to_string(),
+        };
+        let config = SimConfig::from_settings(settings).map_err(|e| err(&e))?;
+        Self::new(robot, config, seed).map_err(|e| err(&e))
     }
 
     fn advance_to(&mut self, now_ns: u64) -> Result<(), DriverError> {
-        let mut t = *self.now_ns.get_or_insert(now_ns);
-        while t + STEP_NS <= now_ns {
-            self.step(STEP_NS as f64 * 1e-9);
-            t += STEP_NS;
+        if self.start_ns.is_none() {
+            self.start_ns = Some(now_ns);
+            self.now_ns = now_ns;
+            if let Some(lidar) = &mut self.lidar {
+                lidar.take_beams(&self.world, now_ns, self.pose, now_ns, self.pose);
+            }
         }
-        self.now_ns = Some(t);
+        while self.now_ns + self.step_ns <= now_ns {
+            self.step();
+        }
         Ok(())
     }
 
@@ -210,33 +387,8 @@ mod tests {
     use super::*;
 
     fn robot() -> SimRobot {
-        SimRobot::open(&RobotConfig::with_name("sim-test"), &toml::Table::new(), 1).unwrap()
-    }
-
-    #[test]
-    fn duty_inside_the_deadband_does_not_move_the_robot() {
-        let mut r = robot();
-        r.set_duty(0.05, 0.05).unwrap();
-        r.advance_to(0).unwrap();
-        r.advance_to(2_000_000_000).unwrap();
-        assert_eq!(r.read_ticks().unwrap(), (0, 0));
-    }
-
-    #[test]
-    fn equal_duty_drives_forward_and_the_weaker_right_wheel_curves_right() {
-        let mut r = robot();
-        // 0.5 m/s by the left wheel's calibration: duty = 1.02867 * 0.5 + 0.09117.
-        r.set_duty(0.6055, 0.6055).unwrap();
-        r.advance_to(0).unwrap();
-        r.advance_to(2_000_000_000).unwrap();
-        let [x, _, theta] = r.pose();
-        assert!(x > 0.8 && x < 1.0, "x = {x}");
-        assert!(
-            theta < 0.0,
-            "a slower right wheel turns clockwise, theta = {theta}"
-        );
-        let (l, rt) = r.read_ticks().unwrap();
-        assert!(l > rt && rt > 4000, "ticks {l} {rt}");
+        let settings: toml::Table = toml::from_str("world = \"empty\"").unwrap();
+        SimRobot::open(&RobotConfig::with_name("sim-test"), &settings, 1).unwrap()
     }
 
     #[test]
@@ -254,10 +406,27 @@ mod tests {
 
     #[test]
     fn wrap_angle_stays_in_range() {
-        for a in [-10.0, -3.2, 0.0, 3.2, 10.0] {
+        for a in [-10.0, -3.2, -core::f64::consts::PI, 0.0, 3.2, 10.0] {
             let w = wrap_angle(a);
-            assert!(w > -core::f64::consts::PI - 1e-12 && w <= core::f64::consts::PI);
+            assert!(
+                w > -core::f64::consts::PI && w <= core::f64::consts::PI,
+                "{a} -> {w}"
+            );
             assert!(((a - w) / (2.0 * core::f64::consts::PI)).fract().abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn unknown_settings_are_refused_by_open() {
+        let settings: toml::Table = toml::from_str("[lidar]\nrate = 5.0").unwrap();
+        let Err(e) = SimRobot::open(&RobotConfig::with_name("s"), &settings, 1) else {
+            panic!("opened with an unknown setting");
+        };
+        assert!(e.to_string().contains("'lidar.rate'"), "{e}");
+        let settings: toml::Table = toml::from_str("world = \"nowhere\"").unwrap();
+        let Err(e) = SimRobot::open(&RobotConfig::with_name("s"), &settings, 1) else {
+            panic!("opened an unknown world");
+        };
+        assert!(e.to_string().contains("unknown world 'nowhere'"), "{e}");
     }
 }

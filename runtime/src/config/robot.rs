@@ -167,6 +167,11 @@ pub struct MotionConfig {
     pub max_accel_mps2: f64,
     /// STRAIGHT ends when |x - x_T| and |y - y_T| are both within this.
     pub arrive_radius_m: f64,
+    /// The same for the path's last waypoint, where the robot should stop on the spot: the
+    /// seed stopped within 0.10 m of its goal and ended its square about 0.15 m off.
+    pub final_arrive_radius_m: f64,
+    /// Slowest STRAIGHT speed, so the distance law does not crawl near the target forever.
+    pub min_speed_mps: f64,
     /// TURN ends when the heading error is within this.
     pub turn_tolerance_rad: f64,
 }
@@ -180,6 +185,8 @@ impl Default for MotionConfig {
             saturation_distance_m: 1.0,
             max_accel_mps2: 0.5,
             arrive_radius_m: 0.10,
+            final_arrive_radius_m: 0.02,
+            min_speed_mps: 0.03,
             turn_tolerance_rad: 0.05,
         }
     }

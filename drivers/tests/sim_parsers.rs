@@ -1,0 +1,80 @@
+//! The world parsers never panic: random bytes, and valid files with bytes changed or cut
+//! off, give a world or an error, never a panic or a huge allocation.
+
+use mbot_drivers::sim::{course_map, map_server, pgm};
+use proptest::prelude::*;
+
+fn small_pgm(plain: bool) -> Vec<u8> {
+    let mut v = if plain {
+        b"P2\n# c\n4 3\n255\n0 1 2 3\n4 5 6 7\n8 9 10 255\n".to_vec()
+    } else {
+        b"P5 4 3 255\n".to_vec()
+    };
+    if !plain {
+        v.extend(0u8..12);
+    }
+    v
+}
+
+const SMALL_MAP: &[u8] = b"-1 -1 4 2 0.5\n0 -1 2 -128 \n127 0 0 5\n";
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, rng_seed: proptest::test_runner::RngSeed::Fixed(0x6d62_6f74), failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_bytes_never_panic_the_pgm_parser(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
+        let _ = pgm::parse(&bytes);
+        let mut with_magic = b"P5 ".to_vec();
+        with_magic.extend(&bytes);
+        let _ = pgm::parse(&with_magic);
+        with_magic[1] = b'2';
+        let _ = pgm::parse(&with_magic);
+    }
+
+    #[test]
+    fn random_bytes_never_panic_the_map_parser(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
+        let _ = course_map::parse(&bytes);
+        let mut with_header = b"0 0 3 2 0.05\n".to_vec();
+        with_header.extend(&bytes);
+        let _ = course_map::parse(&with_header);
+    }
+
+    #[test]
+    fn random_text_never_panics_the_yaml_parser(text in "[a-z_:#\\[\\], .0-9\\-\"'\n ]{0,200}") {
+        let _ = map_server::parse_yaml(&text);
+    }
+
+    #[test]
+    fn edited_files_parse_or_fail_cleanly(
+        plain in any::<bool>(),
+        at in 0usize..64,
+        byte in any::<u8>(),
+        cut in 0usize..64,
+    ) {
+        for original in [small_pgm(plain), SMALL_MAP.to_vec()] {
+            let mut edited = original.clone();
+            let i = at % edited.len();
+            edited[i] = byte;
+            edited.truncate(edited.len() - cut % edited.len());
+            if original.starts_with(b"P") {
+                if let Ok(image) = pgm::parse(&edited) {
+                    prop_assert_eq!(image.pixels.len(), image.width * image.height);
+                }
+            } else if let Ok(grid) = course_map::parse(&edited) {
+                prop_assert_eq!(grid.log_odds.len(), grid.width * grid.height);
+            }
+        }
+    }
+}
+
+#[test]
+fn huge_declared_sizes_are_refused_without_allocating() {
+    let e = pgm::parse(b"P2 4000000000 4000000000 255 0").unwrap_err();
+    assert!(e.message.contains("larger"), "{e}");
+    let e = pgm::parse(b"P5 4096 4096 255\n\x00").unwrap_err();
+    assert!(e.message.contains("ends after 1 of"), "{e}");
+    let e = course_map::parse(b"0 0 100000 100000 0.05\n").unwrap_err();
+    assert_eq!(e.line, 1);
+    let e = course_map::parse(b"0 0 4096 4096 0.05\n0\n").unwrap_err();
+    assert_eq!(e.line, 2, "{e}");
+}
