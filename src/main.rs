@@ -46,6 +46,9 @@ enum BenchCommand {
 }
 
 fn main() -> std::process::ExitCode {
+    // Like any Unix tool, end quietly when the reader of our output goes away (`| head`).
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread exists.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_env_filter(

@@ -56,8 +56,13 @@ fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_it
     assert!((f(&["odometry", "rmse_x_m"]) - 0.055).abs() < 0.003);
     assert!((f(&["odometry", "rmse_y_m"]) - 0.053).abs() < 0.003);
     assert!((f(&["odometry", "final_xy_m"]) - 0.146).abs() < 0.003);
-    // No bump in this log: gyrodometry never overrides the wheels.
-    assert_eq!(r["gyro_steps"], 0);
+    // Gyrodometry (Algorithm 1, on turn rates) takes the gyro where the wheels' turning
+    // disagrees with it, and ends closer; the bias-corrected gyro heading ends nearly exact.
+    let steps = r["gyro_steps"].as_u64().unwrap();
+    assert!((40..=90).contains(&steps), "gyro steps {steps}");
+    assert!(f(&["gyrodometry", "final_xy_m"]) < 0.05, "{r}");
+    assert!(f(&["gyro_heading", "final_theta_rad"]) < 0.02, "{r}");
+    assert!(f(&["gyro_heading", "rmse_xy_m"]) < f(&["odometry", "rmse_xy_m"]));
     // The truth's turning says the effective wheelbase was about 0.203 m.
     assert!((f(&["fitted_wheelbase_m"]) - 0.203).abs() < 0.002);
 }

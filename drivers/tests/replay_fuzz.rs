@@ -270,5 +270,8 @@ fn summary_of_a_log_with_extreme_timestamps_does_not_overflow() {
     let s = summarize(&log);
     assert_eq!(s.events, 3);
     assert!(s.duration_s.is_finite());
-    assert!(s.channels.iter().all(|c| c.first_s.is_finite() && c.rate_hz.is_finite()));
+    assert!(s
+        .channels
+        .iter()
+        .all(|c| c.first_s.is_finite() && c.rate_hz.is_finite()));
 }

@@ -74,7 +74,9 @@ fn steady_speed_from_duty_is_the_inverse_of_the_motor_model() {
     let (left, right) = (config.motors.left, config.motors.right);
     let mpt = RobotConfig::with_name("x").geometry.meters_per_tick();
     for (dl, dr) in [(0.5, 0.5), (0.3, 0.8), (-0.6, -0.4), (0.7, -0.7)] {
-        let mut r = sim("world = \"empty\"", 2);
+        // A robot built exactly to its config, so the encoders measure the motor model alone.
+        let exact = "world = \"empty\"\nmismatch = { wheelbase_scale = 1.0, left_wheel_scale = 1.0, right_wheel_scale = 1.0 }";
+        let mut r = sim(exact, 2);
         r.set_duty(dl, dr).unwrap();
         r.advance_to(2 * S).unwrap();
         let (l0, r0) = r.read_ticks().unwrap();
@@ -93,6 +95,26 @@ fn steady_speed_from_duty_is_the_inverse_of_the_motor_model() {
         assert!((ul - expected[0]).abs() < 1e-9 && (ur - expected[1]).abs() < 1e-9);
     }
     assert!((steady_speed(&left, 0.5) - 0.436_455).abs() < 1e-6);
+}
+
+#[test]
+fn the_built_robot_differs_from_its_config_as_the_mismatch_says() {
+    // Straight at equal duty on the empty floor: the left wheel, 0.15% larger, counts 0.15%
+    // fewer ticks per metre than the config expects.
+    let mut r = sim("world = \"empty\"\nmotors = { left = { slope_fwd = 1.0, intercept_fwd = 0.0, slope_rev = 1.0, intercept_rev = 0.0 }, right = { slope_fwd = 1.0, intercept_fwd = 0.0, slope_rev = 1.0, intercept_rev = 0.0 } }", 3);
+    r.set_duty(0.4, 0.4).unwrap();
+    r.advance_to(10 * S).unwrap();
+    let mpt = RobotConfig::with_name("x").geometry.meters_per_tick();
+    let (l, rt) = r.read_ticks().unwrap();
+    let [gl, gr] = r.ground_travel_m();
+    assert!(
+        ((l as f64 * mpt) / gl - 1.0 / 1.0015).abs() < 1e-4,
+        "{l} ticks for {gl} m"
+    );
+    assert!(
+        ((rt as f64 * mpt) / gr - 1.0 / 0.9985).abs() < 1e-4,
+        "{rt} ticks for {gr} m"
+    );
 }
 
 #[test]

@@ -4,7 +4,7 @@
 use anyhow::{bail, Context};
 use clap::Args;
 use mbot_actors::evaluation::{compare, estimate_clock_offset, ErrorStats, Trajectory};
-use mbot_actors::odometry::{Gyrodometry, Odometry};
+use mbot_actors::odometry::{Heading, HeadingFusion, Odometry};
 use mbot_drivers::replay::{resolve_log_path, Message, ReplaySource};
 use serde_json::json;
 use std::path::PathBuf;
@@ -28,9 +28,9 @@ pub struct OdometryArgs {
     /// Use this TRUE_POSE clock offset instead of estimating it.
     #[arg(long)]
     pub clock_offset_s: Option<f64>,
-    /// Gyrodometry's threshold (Algorithm 1).
+    /// Gyrodometry's threshold on the turn-rate difference (Algorithm 1).
     #[arg(long, default_value_t = 0.105)]
-    pub gyro_threshold_rad: f64,
+    pub gyro_threshold_radps: f64,
     /// One JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -72,12 +72,13 @@ fn read_tracks(source: &ReplaySource) -> LogTracks {
     t
 }
 
-/// Replays the encoders (and the gyro, for gyrodometry) through our odometry.
-fn recompute(tracks: &LogTracks, args: &OdometryArgs, gyro: bool) -> (Trajectory, u64) {
+/// Replays the encoders (and the gyro, unless `heading` is wheels) through our odometry.
+/// Returns the trajectory and how many steps took the gyro's heading over the wheels'.
+fn recompute(tracks: &LogTracks, args: &OdometryArgs, heading: Heading) -> (Trajectory, u64) {
     let meters_per_tick = core::f64::consts::PI * args.wheel_diameter_m
         / (args.gear_ratio * args.encoder_counts_per_rev);
     let mut odometry = Odometry::new(meters_per_tick, args.wheelbase_m);
-    let mut gyrodometry = Gyrodometry::new(args.gyro_threshold_rad);
+    let mut fusion = HeadingFusion::new(heading, args.gyro_threshold_radps);
     let mut out = Trajectory::default();
     let mut imu = tracks.imu_yaw.iter().peekable();
     let mut yaw = None;
@@ -90,14 +91,11 @@ fn recompute(tracks: &LogTracks, args: &OdometryArgs, gyro: bool) -> (Trajectory
             imu.next();
         }
         let (_, dtheta_odo) = odometry.arc(left, right);
-        let dtheta = match (gyro, yaw) {
-            (true, Some(y)) => Some(gyrodometry.choose(dtheta_odo, y)),
-            _ => None,
-        };
-        odometry.update_with_heading(left, right, dtheta);
+        let dtheta = fusion.dtheta(t, dtheta_odo, yaw, left == 0 && right == 0);
+        odometry.update_with_heading(left, right, Some(dtheta));
         out.push(t, [odometry.x_m, odometry.y_m, odometry.theta_rad]);
     }
-    (out, gyrodometry.gyro_steps)
+    (out, fusion.gyrodometry.gyro_steps)
 }
 
 fn stats_json(s: &ErrorStats) -> serde_json::Value {
@@ -144,8 +142,9 @@ pub fn run(args: &OdometryArgs) -> anyhow::Result<()> {
             path.display()
         );
     }
-    let (odometry, _) = recompute(&tracks, args, false);
-    let (gyrodometry, gyro_steps) = recompute(&tracks, args, true);
+    let (odometry, _) = recompute(&tracks, args, Heading::Wheels);
+    let (gyrodometry, gyro_steps) = recompute(&tracks, args, Heading::Gyrodometry);
+    let (gyro_heading, _) = recompute(&tracks, args, Heading::Gyro);
     let meters_per_tick = core::f64::consts::PI * args.wheel_diameter_m
         / (args.gear_ratio * args.encoder_counts_per_rev);
 
@@ -193,6 +192,7 @@ pub fn run(args: &OdometryArgs) -> anyhow::Result<()> {
     };
     let ours = evaluate(&odometry)?;
     let gyro = evaluate(&gyrodometry)?;
+    let gyro_fused = evaluate(&gyro_heading)?;
     let logged = if reference_name == "TRUE_POSE" && tracks.odometry.len() > 1 {
         Some(evaluate(&tracks.odometry)?)
     } else {
@@ -212,6 +212,7 @@ pub fn run(args: &OdometryArgs) -> anyhow::Result<()> {
             "odometry": stats_json(&ours),
             "gyrodometry": stats_json(&gyro),
             "gyro_steps": gyro_steps,
+            "gyro_heading": stats_json(&gyro_fused),
             "log_odometry": logged.as_ref().map(stats_json),
         });
         println!("{report}");
@@ -252,6 +253,7 @@ pub fn run(args: &OdometryArgs) -> anyhow::Result<()> {
     };
     row("odometry", &ours);
     row("gyrodometry", &gyro);
+    row("gyro heading", &gyro_fused);
     if let Some(l) = &logged {
         row("log odometry", l);
     }

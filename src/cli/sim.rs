@@ -34,6 +34,10 @@ pub struct DriveSquareArgs {
     pub mode: WheelModeArg,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Stand still this long before driving (the odometry learns the gyro's bias then, as a
+    /// robot does when it starts).
+    #[arg(long, default_value_t = 3.0)]
+    pub settle_s: f64,
     /// Give up after this much simulated time.
     #[arg(long, default_value_t = 600.0)]
     pub max_sim_s: f64,
@@ -103,8 +107,9 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
     let paths = bus.publisher(topics::PATH)?;
 
     let wall = Instant::now();
-    // One tick so the driver publishes the start pose.
+    // Stand still (at least one tick, so the driver publishes the start pose).
     lockstep.step()?;
+    lockstep.run_until((args.settle_s.max(0.0) * 1e9) as u64)?;
     let start = truth_sub
         .latest()?
         .map(|p| [p.x_m, p.y_m, p.theta_rad])

@@ -39,6 +39,7 @@ pub struct SimConfig {
     pub physics: PhysicsConfig,
     pub gyro: GyroConfig,
     pub bumps: BumpConfig,
+    pub mismatch: MismatchConfig,
 }
 
 impl Default for SimConfig {
@@ -52,6 +53,7 @@ impl Default for SimConfig {
             physics: PhysicsConfig::default(),
             gyro: GyroConfig::default(),
             bumps: BumpConfig::default(),
+            mismatch: MismatchConfig::default(),
         }
     }
 }
@@ -164,6 +166,30 @@ impl Default for GyroConfig {
     }
 }
 
+/// How the real robot differs from what its robot config says, which wheel odometry cannot
+/// know: no robot is built to its drawing. The defaults are of a carefully measured robot
+/// (Borenstein's UMBmark finds wheel-diameter ratios of 1.002-1.005 and track errors of about
+/// 1% on such robots); set every scale to 1 for a robot exactly as configured.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MismatchConfig {
+    /// True track width over the configured wheelbase. Default 1.01.
+    pub wheelbase_scale: f64,
+    /// True wheel diameter over the configured one, per wheel. Defaults 1.0015 and 0.9985.
+    pub left_wheel_scale: f64,
+    pub right_wheel_scale: f64,
+}
+
+impl Default for MismatchConfig {
+    fn default() -> Self {
+        Self {
+            wheelbase_scale: 1.01,
+            left_wheel_scale: 1.0015,
+            right_wheel_scale: 0.9985,
+        }
+    }
+}
+
 /// Sudden heading kicks, as when a wheel rolls over a cable (the gyrodometry experiment):
 /// the body turns by `kick_rad` (random sign) over `duration_s`; the gyro sees it, the
 /// encoders do not.
@@ -236,6 +262,14 @@ impl SimConfig {
         }
         if self.world.is_empty() {
             return bad("world", "must name a world".into());
+        }
+        let m = &self.mismatch;
+        for (key, v) in [
+            ("mismatch.wheelbase_scale", m.wheelbase_scale),
+            ("mismatch.left_wheel_scale", m.left_wheel_scale),
+            ("mismatch.right_wheel_scale", m.right_wheel_scale),
+        ] {
+            check(key, v, (0.5..=2.0).contains(&v), "between 0.5 and 2")?;
         }
         for (i, v) in self.start_pose.iter().enumerate() {
             check(&format!("start_pose[{i}]"), *v, true, "finite")?;

@@ -76,8 +76,10 @@ const CONTACT_MARGIN_M: f64 = 1e-3;
 pub struct SimRobot {
     config: SimConfig,
     world: World,
+    /// The true track width (the configured one times the mismatch).
     wheelbase_m: f64,
-    meters_per_tick: f64,
+    /// Ground travel per encoder tick of each wheel, as built.
+    meters_per_tick: [f64; 2],
     step_ns: u64,
     start_ns: Option<u64>,
     now_ns: u64,
@@ -132,14 +134,19 @@ impl SimRobot {
             .into());
         }
         let g = &robot.geometry;
+        let m = &config.mismatch;
+        let true_wheelbase_m = g.wheelbase_m * m.wheelbase_scale;
         Ok(Self {
             drive: Drive::new(
                 [config.motors.left, config.motors.right],
-                g.wheelbase_m,
+                true_wheelbase_m,
                 &config.physics,
             ),
-            wheelbase_m: g.wheelbase_m,
-            meters_per_tick: g.meters_per_tick(),
+            wheelbase_m: true_wheelbase_m,
+            meters_per_tick: [
+                g.meters_per_tick() * m.left_wheel_scale,
+                g.meters_per_tick() * m.right_wheel_scale,
+            ],
             step_ns: (1e9 / config.physics.rate_hz).round() as u64,
             start_ns: None,
             now_ns: 0,
@@ -318,10 +325,10 @@ impl MotorPwm for SimRobot {
 
 impl Encoders for SimRobot {
     fn read_ticks(&mut self) -> Result<(i64, i64), DriverError> {
-        let t = self.meters_per_tick;
+        let [l, r] = self.meters_per_tick;
         Ok((
-            (self.wheel_travel_m[0] / t).floor() as i64,
-            (self.wheel_travel_m[1] / t).floor() as i64,
+            (self.wheel_travel_m[0] / l).floor() as i64,
+            (self.wheel_travel_m[1] / r).floor() as i64,
         ))
     }
 }

@@ -195,14 +195,14 @@ impl Default for MotionConfig {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OdometryConfig {
-    /// Gyrodometry switches to the gyro when it disagrees by more than this per step.
-    pub gyro_threshold_rad: f64,
+    /// Gyrodometry switches to the gyro when the turn rates differ by more than this.
+    pub gyro_threshold_radps: f64,
 }
 
 impl Default for OdometryConfig {
     fn default() -> Self {
         Self {
-            gyro_threshold_rad: 0.105,
+            gyro_threshold_radps: 0.105,
         }
     }
 }
@@ -288,7 +288,7 @@ mod tests {
         assert_eq!(c.geometry.wheelbase_m, 0.1584);
         assert_eq!(c.wheel_pid.kp, 2.0);
         assert_eq!(c.velocity.turn_kp, 0.7);
-        assert_eq!(c.odometry.gyro_threshold_rad, 0.105);
+        assert_eq!(c.odometry.gyro_threshold_radps, 0.105);
         assert!((c.motors.left.duty_for(0.5) - (1.02867 * 0.5 + 0.09117)).abs() < 1e-12);
         assert!((c.motors.left.duty_for(-0.5) + (1.02867 * 0.5 + 0.09117)).abs() < 1e-12);
         assert_eq!(c.motors.right.duty_for(0.0), 0.0);
