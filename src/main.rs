@@ -25,6 +25,8 @@ enum Command {
     Monitor(cli::monitor::MonitorCommand),
     /// Odometry and gyrodometry recomputed from a log, against its ground truth.
     Odometry(cli::odometry::OdometryArgs),
+    /// Calibrate the motors: sweep the duty, fit the motor model, write it to the config.
+    Calibrate(cli::calibrate::CalibrateArgs),
     /// Scenarios on the simulator, in lockstep.
     #[command(subcommand)]
     Sim(cli::sim::SimCommand),
@@ -64,6 +66,7 @@ fn main() -> std::process::ExitCode {
         Command::Monitor(cmd) => cli::monitor::run(cmd),
         Command::Log(cmd) => cli::log::run(cmd),
         Command::Sim(cmd) => cli::sim::run(cmd),
+        Command::Calibrate(args) => cli::calibrate::run(args),
         Command::Odometry(args) => cli::odometry::run(args),
         Command::Bench(BenchCommand::Latency(args)) => bench::latency::run(args),
         Command::Bench(BenchCommand::LatencyPeer(args)) => bench::latency::peer(args),

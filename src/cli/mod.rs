@@ -1,5 +1,6 @@
 //! Subcommands of the `mbot` binary.
 
+pub mod calibrate;
 pub mod daemon;
 pub mod log;
 pub mod monitor;

@@ -104,6 +104,8 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
     let truth_sub = bus.subscriber(topics::TRUE_POSE)?;
     let odometry_sub = bus.subscriber(topics::ODOMETRY)?;
     let commands = bus.subscriber(topics::CMD_VEL)?;
+    let setpoints = bus.subscriber(topics::WHEEL_SPEED_CMD)?;
+    let measured = bus.subscriber(topics::WHEEL_SPEEDS)?;
     let paths = bus.publisher(topics::PATH)?;
 
     let wall = Instant::now();
@@ -132,6 +134,8 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
 
     let (mut truth, mut odometry) = (Vec::new(), Vec::new());
     let (mut moved, mut still_ticks) = (false, 0u32);
+    // How well the wheels follow their set points, while driving.
+    let (mut speed_sq, mut speed_n) = (0.0f64, 0u64);
     let limit_ns = (args.max_sim_s * 1e9) as u64;
     let finished = loop {
         let t = lockstep.step()?;
@@ -140,6 +144,13 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
         }
         while let Some(p) = odometry_sub.receive()? {
             odometry.push([p.x_m, p.y_m, p.theta_rad]);
+        }
+        if let (Some(sp), Some(m)) = (setpoints.latest()?, measured.latest()?) {
+            if sp.left_mps != 0.0 || sp.right_mps != 0.0 {
+                speed_sq += f64::from(sp.left_mps - m.left_mps).powi(2)
+                    + f64::from(sp.right_mps - m.right_mps).powi(2);
+                speed_n += 2;
+            }
         }
         if let Some(c) = commands.latest()? {
             let idle = c.v_mps == 0.0 && c.w_radps == 0.0;
@@ -163,6 +174,11 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
     let final_error_m = end_truth[0].hypot(end_truth[1]);
     let odometry_final_error_m =
         (end_odometry[0] - end_truth[0]).hypot(end_odometry[1] - end_truth[1]);
+    let wheel_speed_rmse_mps = if speed_n > 0 {
+        (speed_sq / speed_n as f64).sqrt()
+    } else {
+        0.0
+    };
     let max_cross_track_m = truth
         .iter()
         .map(|p| distance_to_polyline([p[0], p[1]], &corners))
@@ -181,6 +197,7 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
                 "final_error_m": final_error_m,
                 "odometry_final_error_m": odometry_final_error_m,
                 "max_cross_track_m": max_cross_track_m,
+                "wheel_speed_rmse_mps": wheel_speed_rmse_mps,
                 "sim_time_s": sim_s,
                 "wall_time_s": wall_s,
                 "plot": args.plot.display().to_string(),
@@ -197,6 +214,7 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
         println!("final error against ground truth: {final_error_m:.3} m");
         println!("odometry's own final error:       {odometry_final_error_m:.3} m");
         println!("max cross-track error:            {max_cross_track_m:.3} m");
+        println!("wheel speed error (RMS):          {wheel_speed_rmse_mps:.4} m/s");
         println!(
             "simulated {sim_s:.1} s in {wall_s:.2} s ({:.0}x real time)",
             sim_s / wall_s.max(1e-9)

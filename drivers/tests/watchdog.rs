@@ -1,0 +1,136 @@
+//! The motor watchdog and the safety hook, against a recording fake of the hardware.
+
+use mbot_drivers::actors::{build_read, build_write};
+use mbot_drivers::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
+use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::clock::{Clock, SimClock};
+use mbot_runtime::executor::lockstep::Lockstep;
+use mbot_runtime::executor::RunContext;
+use mbot_runtime::msg::{LidarScan, MotorPwm as PwmMsg};
+use mbot_runtime::safety::MotorSafety;
+use mbot_runtime::{topics, ActorRegistry, RobotConfig, Schedule};
+use std::cell::RefCell;
+use std::path::Path;
+
+thread_local! {
+    /// Every duty the driver wrote, in order (lockstep runs on this thread).
+    static WRITTEN: RefCell<Vec<(f32, f32)>> = const { RefCell::new(Vec::new()) };
+}
+
+struct Recorder;
+
+impl MotorPwm for Recorder {
+    fn set_duty(&mut self, left: f32, right: f32) -> Result<(), DriverError> {
+        WRITTEN.with(|w| w.borrow_mut().push((left, right)));
+        Ok(())
+    }
+}
+impl Encoders for Recorder {
+    fn read_ticks(&mut self) -> Result<(i64, i64), DriverError> {
+        Ok((0, 0))
+    }
+}
+impl Imu for Recorder {
+    fn read_imu(&mut self) -> Result<ImuReading, DriverError> {
+        Ok(ImuReading::default())
+    }
+}
+impl Lidar for Recorder {
+    fn read_scan(&mut self, _: &mut LidarScan) -> Result<bool, DriverError> {
+        Ok(false)
+    }
+}
+impl Hardware for Recorder {
+    fn open(_: &RobotConfig, _: &toml::Table, _: u64) -> Result<Self, DriverError> {
+        Ok(Recorder)
+    }
+    fn emergency_stopper(&self) -> Box<dyn Fn() + Send + Sync> {
+        Box::new(|| {})
+    }
+}
+
+const SCHEDULE: &str = r#"
+name = "watchdog"
+[[executor]]
+name = "control"
+trigger = { fixed_rate = { rate_hz = 50.0 } }
+actors = ["driver_read", "driver_write"]
+[params.driver_write]
+watchdog_periods = 5
+"#;
+
+/// Runs the driver for `ticks` ticks, publishing a command before the ticks in `commanded`.
+fn run(
+    tag: &str,
+    ticks: u64,
+    commanded: impl Fn(u64) -> bool,
+    safety: &MotorSafety,
+    engage_at: Option<u64>,
+) -> Vec<(f32, f32)> {
+    WRITTEN.with(|w| w.borrow_mut().clear());
+    let mut registry = ActorRegistry::default();
+    registry.register("driver_read", build_read::<Recorder>);
+    registry.register("driver_write", build_write::<Recorder>);
+    let schedule = Schedule::parse(Path::new("watchdog.toml"), SCHEDULE, &registry).unwrap();
+    let robot = RobotConfig::with_name(&format!("wd{}-{tag}", std::process::id()));
+    let run = RunContext {
+        schedule: &schedule,
+        robot: &robot,
+        registry: &registry,
+        clock: Clock::Simulated(SimClock::new(0)),
+        safety: safety.clone(),
+        seed: 1,
+    };
+    let bus = Bus::new(Transport::Local, &robot.name, "test").unwrap();
+    let commands = bus.publisher(topics::MOTOR_PWM).unwrap();
+    let mut lockstep = Lockstep::start(&run, &bus).unwrap();
+    for tick in 0..ticks {
+        if commanded(tick) {
+            commands
+                .publish(&PwmMsg {
+                    stamp_ns: 0,
+                    left_duty: 0.5,
+                    right_duty: -0.25,
+                })
+                .unwrap();
+        }
+        if engage_at == Some(tick) {
+            safety.engage();
+        }
+        lockstep.step().unwrap();
+    }
+    lockstep.stop();
+    WRITTEN.with(|w| w.borrow().clone())
+}
+
+#[test]
+fn the_watchdog_zeroes_the_motors_five_periods_after_the_last_command() {
+    let written = run("once", 12, |t| t == 0, &MotorSafety::new(), None);
+    // Ticks 0-4 still carry the command, tick 5 (five periods without one) is zero; the
+    // last entry is the stop() of driver_write.
+    assert_eq!(&written[..5], &[(0.5, -0.25); 5]);
+    assert!(written[5..].iter().all(|&d| d == (0.0, 0.0)), "{written:?}");
+    assert_eq!(written.len(), 13);
+}
+
+#[test]
+fn a_steady_stream_of_commands_keeps_the_motors_running() {
+    let written = run("steady", 12, |_| true, &MotorSafety::new(), None);
+    assert!(
+        written[..12].iter().all(|&d| d == (0.5, -0.25)),
+        "{written:?}"
+    );
+    assert_eq!(
+        written[12],
+        (0.0, 0.0),
+        "stopping the driver stops the motors"
+    );
+}
+
+#[test]
+fn an_engaged_safety_hook_holds_the_motors_at_zero_until_released() {
+    let safety = MotorSafety::new();
+    let written = run("safety", 8, |_| true, &safety, Some(3));
+    assert_eq!(&written[..3], &[(0.5, -0.25); 3]);
+    assert!(written[3..].iter().all(|&d| d == (0.0, 0.0)), "{written:?}");
+}
