@@ -14,6 +14,8 @@
 pub mod control;
 pub mod demo;
 pub mod evaluation;
+pub mod localization;
+pub mod mapping;
 pub mod odometry;
 pub mod planning;
 pub mod safety;

@@ -1,0 +1,2 @@
+//! Placeholder until the localization benchmark is written.
+fn main() {}
