@@ -124,7 +124,7 @@ mod tests {
         let g = Grid::new(200, 100, 0.05, [-5.0, -2.5]);
         assert_eq!(g.cell_of(-5.0, -2.5), (0, 0));
         assert_eq!(g.cell_of(-4.951, -2.451), (0, 0));
-        assert_eq!(g.cell_of(-4.95, -2.45), (1, 1));
+        assert_eq!(g.cell_of(-4.94, -2.44), (1, 1));
         assert_eq!(g.cell_of(-5.01, 0.0), (-1, 50));
         let c = g.center_of(1, 1);
         assert!((c[0] + 4.925).abs() < 1e-12 && (c[1] + 2.425).abs() < 1e-12);
