@@ -65,6 +65,7 @@ fn closed_loop_square_with_bumps_ends_within_5_cm_and_beats_open_loop_at_trackin
     assert!(f(&closed, "final_error_m") < 0.05, "{closed}");
     assert!(f(&closed, "odometry_final_error_m") < 0.05, "{closed}");
     assert!(f(&closed, "max_cross_track_m") < 0.15, "{closed}");
+    assert_eq!(closed["collisions"], 0);
     // The wheel PID follows its set points better than the calibration alone.
     assert!(
         f(&closed, "wheel_speed_rmse_mps") < 0.8 * f(&open, "wheel_speed_rmse_mps"),
@@ -150,5 +151,31 @@ fn calibration_recovers_the_simulated_motors_within_5_percent() {
     assert_eq!(config["wheel_pid"]["kp"].as_float(), Some(2.0));
     assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
     std::fs::remove_file(&out).unwrap();
+    std::fs::remove_file(&plot).unwrap();
+}
+
+#[test]
+fn a_square_larger_than_the_arena_ends_at_the_wall_with_the_collision_reported() {
+    let plot = tmp("wall.png");
+    // The arena's walls stand at +-4.9 m; the first side asks for 6 m.
+    let r = mbot_json(&[
+        "sim",
+        "drive-square",
+        "--json",
+        "--plot",
+        &plot,
+        "--side",
+        "6",
+        "--loops",
+        "1",
+        "--max-sim-s",
+        "60",
+    ]);
+    assert_eq!(r["finished"], false);
+    assert!(r["collisions"].as_u64().unwrap() >= 1, "{r}");
+    // Never driven through: the robot's centre stops a radius (0.1 m) from the wall's face,
+    // 4.8 m from the start, where its final error to the start is measured.
+    let reached = f(&r, "final_error_m");
+    assert!((4.7..=4.8001).contains(&reached), "{r}");
     std::fs::remove_file(&plot).unwrap();
 }

@@ -2,7 +2,9 @@
 
 use crate::hardware::Hardware;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
-use mbot_runtime::msg::{EncoderTicks, ImuSample, MotorPwm, Pose2D};
+use mbot_runtime::msg::{
+    write_name, EncoderTicks, ImuSample, MotorPwm, Pose2D, RuntimeEvent, RuntimeEventKind,
+};
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
@@ -46,7 +48,9 @@ pub struct DriverRead<H: Hardware> {
     imu: Publisher<ImuSample>,
     scan: Publisher<mbot_runtime::msg::LidarScan>,
     truth: Publisher<Pose2D>,
+    events: Publisher<RuntimeEvent>,
     last: Option<(i64, i64, u64)>,
+    collisions: u64,
 }
 
 pub fn build_read<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
@@ -58,7 +62,9 @@ pub fn build_read<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>,
         imu: ctx.bus.publisher(topics::IMU)?,
         scan: ctx.bus.publisher(topics::SCAN)?,
         truth: ctx.bus.publisher(topics::TRUE_POSE)?,
+        events: ctx.bus.publisher(topics::EVENTS)?,
         last: None,
+        collisions: 0,
     }))
 }
 
@@ -100,6 +106,18 @@ impl<H: Hardware> Actor for DriverRead<H> {
         })?;
         if let Some(e) = scan_error {
             return Err(hw_err(e));
+        }
+        let collisions = hw.collisions();
+        if collisions > self.collisions {
+            self.collisions = collisions;
+            self.events.publish_with(|e| {
+                e.stamp_ns = now;
+                e.kind = RuntimeEventKind::Collision as u32;
+                e._reserved = 0;
+                write_name(&mut e.executor, "");
+                write_name(&mut e.actor, "driver_read");
+                write_name(&mut e.detail, "the robot touched the world");
+            })?;
         }
         if let Some([x, y, theta]) = hw.ground_truth() {
             self.truth.publish(&Pose2D {

@@ -60,6 +60,12 @@ pub trait Hardware: MotorPwm + Encoders + Imu + Lidar + 'static {
         None
     }
 
+    /// How many times the robot has touched the world so far (a simulator knows; real
+    /// hardware without bumpers says 0).
+    fn collisions(&self) -> u64 {
+        0
+    }
+
     /// Lets the motors move again after the safety hook was released.
     fn resume(&mut self) {}
 

@@ -4,7 +4,7 @@ use super::scenario::{insert_path, parse_setting, Scenario};
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
 use mbot_actors::evaluation::{distance_to_polyline, relative_to};
-use mbot_runtime::msg::{Path as PathMsg, MAX_PATH_POSES};
+use mbot_runtime::msg::{Path as PathMsg, RuntimeEventKind, MAX_PATH_POSES};
 use mbot_runtime::topics;
 use serde_json::json;
 use std::path::PathBuf;
@@ -106,6 +106,8 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
     let commands = bus.subscriber(topics::CMD_VEL)?;
     let setpoints = bus.subscriber(topics::WHEEL_SPEED_CMD)?;
     let measured = bus.subscriber(topics::WHEEL_SPEEDS)?;
+    let events = bus.subscriber(topics::EVENTS)?;
+    let mut collisions = 0u64;
     let paths = bus.publisher(topics::PATH)?;
 
     let wall = Instant::now();
@@ -151,6 +153,10 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
                     + f64::from(sp.right_mps - m.right_mps).powi(2);
                 speed_n += 2;
             }
+        }
+        while let Some(e) = events.receive()? {
+            collisions +=
+                u64::from(RuntimeEventKind::from_wire(e.kind) == Some(RuntimeEventKind::Collision));
         }
         if let Some(c) = commands.latest()? {
             let idle = c.v_mps == 0.0 && c.w_radps == 0.0;
@@ -198,6 +204,7 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
                 "odometry_final_error_m": odometry_final_error_m,
                 "max_cross_track_m": max_cross_track_m,
                 "wheel_speed_rmse_mps": wheel_speed_rmse_mps,
+                "collisions": collisions,
                 "sim_time_s": sim_s,
                 "wall_time_s": wall_s,
                 "plot": args.plot.display().to_string(),
@@ -215,6 +222,7 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
         println!("odometry's own final error:       {odometry_final_error_m:.3} m");
         println!("max cross-track error:            {max_cross_track_m:.3} m");
         println!("wheel speed error (RMS):          {wheel_speed_rmse_mps:.4} m/s");
+        println!("collisions with the world:        {collisions}");
         println!(
             "simulated {sim_s:.1} s in {wall_s:.2} s ({:.0}x real time)",
             sim_s / wall_s.max(1e-9)

@@ -375,6 +375,10 @@ impl Hardware for SimRobot {
         Ok(())
     }
 
+    fn collisions(&self) -> u64 {
+        SimRobot::collisions(self)
+    }
+
     fn ground_truth(&self) -> Option<[f64; 3]> {
         Some(self.pose)
     }

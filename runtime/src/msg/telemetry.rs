@@ -104,6 +104,8 @@ pub enum RuntimeEventKind {
     ActorRestarted = 2,
     MotorsStopped = 3,
     Stopping = 4,
+    /// The robot touched the world (the simulator, or a bumper, says so).
+    Collision = 5,
 }
 
 impl RuntimeEventKind {
@@ -114,6 +116,7 @@ impl RuntimeEventKind {
             2 => Some(Self::ActorRestarted),
             3 => Some(Self::MotorsStopped),
             4 => Some(Self::Stopping),
+            5 => Some(Self::Collision),
             _ => None,
         }
     }
@@ -124,6 +127,7 @@ impl RuntimeEventKind {
             Self::ActorRestarted => "actor_restarted",
             Self::MotorsStopped => "motors_stopped",
             Self::Stopping => "stopping",
+            Self::Collision => "collision",
         }
     }
 }

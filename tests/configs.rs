@@ -1,0 +1,37 @@
+//! Every schedule and robot config the project ships loads and checks out.
+
+use mbot_drivers::DriverKind;
+use mbot_runtime::{ActorRegistry, RobotConfig, Schedule};
+use std::path::Path;
+
+fn files(dir: &str) -> Vec<std::path::PathBuf> {
+    let mut v: Vec<_> = std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(dir))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_shipped_schedule_loads_with_the_full_registry() {
+    let mut registry = ActorRegistry::default();
+    mbot_actors::register(&mut registry);
+    mbot_drivers::register(&mut registry, DriverKind::Sim);
+    mbot_drivers::replay::register(&mut registry);
+    let schedules = files("schedules");
+    assert!(schedules.len() >= 4, "{schedules:?}");
+    for path in schedules {
+        let s = Schedule::load(&path, &registry).unwrap_or_else(|e| panic!("{e}"));
+        assert!(!s.executors.is_empty());
+    }
+}
+
+#[test]
+fn every_shipped_robot_config_loads() {
+    for path in files("configs/robots") {
+        let robot = RobotConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert!(robot.geometry.wheelbase_m > 0.1 && robot.geometry.wheelbase_m < 0.3);
+    }
+}
