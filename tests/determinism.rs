@@ -2,10 +2,7 @@
 //! topic streams bit for bit, another seed gives other streams.
 
 use mbot_drivers::DriverKind;
-use mbot_runtime::bus::{Bus, Transport};
-use mbot_runtime::clock::{Clock, SimClock};
 use mbot_runtime::executor::lockstep::Lockstep;
-use mbot_runtime::executor::RunContext;
 use mbot_runtime::msg::Message;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, ActorRegistry, RobotConfig, Schedule, Subscriber};
@@ -51,23 +48,14 @@ fn run_demo(seed: u64, tag: &str) -> Vec<(u64, u64)> {
         name: format!("det{}-{tag}", std::process::id()),
         ..robot_file
     };
-    let clock = SimClock::new(0);
-    let run = RunContext {
-        schedule: &schedule,
-        robot: &robot,
-        registry: &registry,
-        clock: Clock::Simulated(clock),
-        safety: MotorSafety::new(),
-        seed,
-    };
-    let bus = Bus::new(Transport::Local, &robot.name, "test").unwrap();
+    let (bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), seed).unwrap();
     let encoders = bus.subscriber(topics::ENCODERS).unwrap();
     let imu = bus.subscriber(topics::IMU).unwrap();
     let odometry = bus.subscriber(topics::ODOMETRY).unwrap();
     let pwm = bus.subscriber(topics::MOTOR_PWM).unwrap();
     let truth = bus.subscriber(topics::TRUE_POSE).unwrap();
     let mut hashes: Vec<StreamHash> = (0..5).map(|_| StreamHash::default()).collect();
-    let mut lockstep = Lockstep::start(&run, &bus).unwrap();
     while lockstep
         .next_deadline_ns()
         .is_some_and(|t| t <= 20_000_000_000)

@@ -4,58 +4,14 @@
 //! workspace's `tests/no_alloc.rs`). Skips when the logs are absent.
 
 use mbot_drivers::replay;
-use mbot_runtime::bus::{Bus, Transport};
-use mbot_runtime::clock::{Clock, SimClock};
 use mbot_runtime::executor::lockstep::Lockstep;
-use mbot_runtime::executor::RunContext;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{ActorRegistry, RobotConfig, Schedule};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+use mbot_testkit::{count_allocations, CountingAlloc};
 use std::path::{Path, PathBuf};
 
-const LOAN_HANDLE_BYTES: usize = 48;
-
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static LOANS: Cell<u64> = const { Cell::new(0) };
-    static FREES: Cell<u64> = const { Cell::new(0) };
-    static OTHER: Cell<u64> = const { Cell::new(0) };
-}
-
-fn bump(counter: &'static std::thread::LocalKey<Cell<u64>>) {
-    counter.with(|c| c.set(c.get() + 1));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            bump(if layout.size() == LOAN_HANDLE_BYTES {
-                &LOANS
-            } else {
-                &OTHER
-            });
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        if COUNTING.with(Cell::get) && layout.size() == LOAN_HANDLE_BYTES {
-            bump(&FREES);
-        }
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            bump(&OTHER);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: CountingAlloc = CountingAlloc;
 
 fn square_log() -> Option<PathBuf> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
@@ -86,28 +42,21 @@ fn replay_ticks_allocate_nothing_but_iceoryx2s_per_loan_handle() {
     );
     let schedule = Schedule::parse(Path::new("replay.toml"), &text, &registry).unwrap();
     let robot = RobotConfig::with_name(&format!("ra{}-alloc", std::process::id()));
-    let run = RunContext {
-        schedule: &schedule,
-        robot: &robot,
-        registry: &registry,
-        clock: Clock::Simulated(SimClock::new(0)),
-        safety: MotorSafety::new(),
-        seed: 1,
-    };
-    let bus = Bus::new(Transport::Local, &robot.name, "test").unwrap();
-    let mut lockstep = Lockstep::start(&run, &bus).unwrap();
+    let (_bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 1).unwrap();
     lockstep.run_until(2_000_000_000).unwrap();
-    COUNTING.with(|c| c.set(true));
-    lockstep.run_until(12_000_000_000).unwrap();
-    COUNTING.with(|c| c.set(false));
+    let (result, counts) = count_allocations(|| lockstep.run_until(12_000_000_000));
+    result.unwrap();
     lockstep.stop();
-    let (other, loans, frees) = (
-        OTHER.with(Cell::get),
-        LOANS.with(Cell::get),
-        FREES.with(Cell::get),
+    assert_eq!(
+        counts.other, 0,
+        "{counts:?}: allocations of our own while replaying"
     );
-    assert_eq!(other, 0, "{other} allocations of our own while replaying");
-    assert_eq!(loans, frees, "every loan handle is freed in its tick");
+    assert_eq!(
+        counts.loan_sized, counts.loan_sized_freed,
+        "every loan handle is freed in its tick"
+    );
+    let loans = counts.loan_sized;
     // 10 s of the log: ~50 scans, ~980 true poses, ~500 odometry, ~250 encoders and IMU.
     assert!((1500..2500).contains(&loans), "{loans} loans");
 }

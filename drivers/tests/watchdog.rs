@@ -2,10 +2,7 @@
 
 use mbot_drivers::actors::{build_read, build_write};
 use mbot_drivers::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
-use mbot_runtime::bus::{Bus, Transport};
-use mbot_runtime::clock::{Clock, SimClock};
 use mbot_runtime::executor::lockstep::Lockstep;
-use mbot_runtime::executor::RunContext;
 use mbot_runtime::msg::{LidarScan, MotorPwm as PwmMsg};
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, ActorRegistry, RobotConfig, Schedule};
@@ -73,17 +70,9 @@ fn run(
     registry.register("driver_write", build_write::<Recorder>);
     let schedule = Schedule::parse(Path::new("watchdog.toml"), SCHEDULE, &registry).unwrap();
     let robot = RobotConfig::with_name(&format!("wd{}-{tag}", std::process::id()));
-    let run = RunContext {
-        schedule: &schedule,
-        robot: &robot,
-        registry: &registry,
-        clock: Clock::Simulated(SimClock::new(0)),
-        safety: safety.clone(),
-        seed: 1,
-    };
-    let bus = Bus::new(Transport::Local, &robot.name, "test").unwrap();
+    let (bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, safety.clone(), 1).unwrap();
     let commands = bus.publisher(topics::MOTOR_PWM).unwrap();
-    let mut lockstep = Lockstep::start(&run, &bus).unwrap();
     for tick in 0..ticks {
         if commanded(tick) {
             commands

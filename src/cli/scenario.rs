@@ -3,10 +3,8 @@
 
 use anyhow::Context;
 use mbot_drivers::DriverKind;
-use mbot_runtime::bus::{Bus, Transport};
-use mbot_runtime::clock::{Clock, SimClock};
+use mbot_runtime::bus::Bus;
 use mbot_runtime::executor::lockstep::Lockstep;
-use mbot_runtime::executor::RunContext;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{ActorRegistry, RobotConfig, Schedule};
 use std::path::Path;
@@ -59,17 +57,14 @@ impl Scenario {
 
     /// Builds and starts every executor on a process-local bus, with a simulated clock at 0.
     pub fn start(&self) -> anyhow::Result<(Bus, Lockstep)> {
-        let bus = Bus::new(Transport::Local, &self.robot.name, "scenario")?;
-        let run = RunContext {
-            schedule: &self.schedule,
-            robot: &self.robot,
-            registry: &self.registry,
-            clock: Clock::Simulated(SimClock::new(0)),
-            safety: MotorSafety::new(),
-            seed: self.seed,
-        };
-        let lockstep = Lockstep::start(&run, &bus).context("starting the schedule")?;
-        Ok((bus, lockstep))
+        Lockstep::start_local(
+            &self.schedule,
+            &self.robot,
+            &self.registry,
+            MotorSafety::new(),
+            self.seed,
+        )
+        .context("starting the schedule")
     }
 }
 

@@ -6,9 +6,13 @@
 //! thread and a seeded driver, a run is a pure function of its seed and inputs.
 
 use super::{Executor, ExecutorError, RunContext, RunOutcome};
-use crate::bus::{AnySubscriber, Bus, Listener};
+use crate::actor::ActorRegistry;
+use crate::bus::{AnySubscriber, Bus, Listener, Transport};
 use crate::clock::{Clock, SimClock};
+use crate::config::RobotConfig;
 use crate::msg::ExecutorStats;
+use crate::safety::MotorSafety;
+use crate::schedule::Schedule;
 use crate::schedule::TriggerSpec;
 use crate::topic::topics;
 
@@ -71,6 +75,33 @@ impl Lockstep {
             slot.exec.start()?;
         }
         Ok(Self { clock, slots })
+    }
+
+    /// Starts `schedule` on a bus of its own inside this process, on a simulated clock at 0:
+    /// what tests and scenarios want (no machine-wide state, nothing another run can see).
+    pub fn start_local(
+        schedule: &Schedule,
+        robot: &RobotConfig,
+        registry: &ActorRegistry,
+        safety: MotorSafety,
+        seed: u64,
+    ) -> Result<(Bus, Self), ExecutorError> {
+        let bus = Bus::new(Transport::Local, &robot.name, "lockstep").map_err(|source| {
+            ExecutorError::Bus {
+                executor: String::new(),
+                source,
+            }
+        })?;
+        let run = RunContext {
+            schedule,
+            robot,
+            registry,
+            clock: Clock::Simulated(SimClock::new(0)),
+            safety,
+            seed,
+        };
+        let lockstep = Self::start(&run, &bus)?;
+        Ok((bus, lockstep))
     }
 
     pub fn clock(&self) -> &SimClock {

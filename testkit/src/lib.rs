@@ -1,0 +1,93 @@
+//! # mbot-testkit
+//!
+//! Test support shared by the workspace's crates. [`CountingAlloc`] wraps the system
+//! allocator and counts, per thread and only while asked to, the allocations made, so a test
+//! can prove that a hot path (the 50 Hz chain, a SLAM update) allocates nothing of its own.
+//!
+//! ```ignore
+//! #[global_allocator]
+//! static ALLOC: mbot_testkit::CountingAlloc = mbot_testkit::CountingAlloc;
+//!
+//! let counts = mbot_testkit::count_allocations(|| hot_path());
+//! assert_eq!(counts.other, 0);
+//! ```
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Size of iceoryx2 0.10's per-loan handle (an `Rc` around the loan's shared state, upstream
+/// issue eclipse-iceoryx/iceoryx2#101) on 64-bit targets: the one allocation a publish makes.
+pub const LOAN_HANDLE_BYTES: usize = 48;
+
+/// What a counted stretch allocated.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct AllocCounts {
+    /// Allocations of [`LOAN_HANDLE_BYTES`] bytes (iceoryx2's loan handles, on a publish path).
+    pub loan_sized: u64,
+    /// Frees of that size.
+    pub loan_sized_freed: u64,
+    /// Every other allocation or reallocation.
+    pub other: u64,
+}
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static COUNTS: Cell<AllocCounts> = const { Cell::new(AllocCounts { loan_sized: 0, loan_sized_freed: 0, other: 0 }) };
+}
+
+fn bump(f: impl FnOnce(&mut AllocCounts)) {
+    // try_with: the thread may be tearing down its locals.
+    let _ = COUNTS.try_with(|c| {
+        let mut v = c.get();
+        f(&mut v);
+        c.set(v);
+    });
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
+
+/// The system allocator, counting while [`count_allocations`] runs on this thread.
+pub struct CountingAlloc;
+
+// SAFETY: every call is forwarded unchanged to the system allocator; the counters are plain
+// thread-local cells that never allocate.
+unsafe impl GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if counting() {
+            bump(|c| {
+                if layout.size() == LOAN_HANDLE_BYTES {
+                    c.loan_sized += 1
+                } else {
+                    c.other += 1
+                }
+            });
+        }
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        if counting() && layout.size() == LOAN_HANDLE_BYTES {
+            bump(|c| c.loan_sized_freed += 1);
+        }
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if counting() {
+            bump(|c| c.other += 1);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+/// Runs `f` and returns what it allocated on this thread (only meaningful when the test
+/// binary installed [`CountingAlloc`] as its global allocator).
+pub fn count_allocations<R>(f: impl FnOnce() -> R) -> (R, AllocCounts) {
+    COUNTS.with(|c| c.set(AllocCounts::default()));
+    COUNTING.with(|c| c.set(true));
+    let result = f();
+    COUNTING.with(|c| c.set(false));
+    (result, COUNTS.with(Cell::get))
+}
