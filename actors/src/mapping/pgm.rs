@@ -1,0 +1,232 @@
+//! Netpbm greymaps: read plain (`P2`) and raw (`P5`, 8 or 16 bit), write raw 8 bit, as
+//! map_server does. The reader never panics and never reserves more than the data can fill;
+//! its errors name the byte offset where the file stops making sense.
+
+/// A decoded greymap, top row first (as the file stores it).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Pgm {
+    pub width: usize,
+    pub height: usize,
+    /// 1 ..= 65535.
+    pub maxval: u16,
+    /// `width * height` samples, row-major, top row first.
+    pub pixels: Vec<u16>,
+}
+
+/// What is wrong with a PGM file, and at which byte.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("byte {offset}: {message}")]
+pub struct PgmError {
+    pub offset: usize,
+    pub message: String,
+}
+
+/// The most pixels an image may have.
+pub const MAX_PIXELS: usize = 4096 * 4096;
+
+fn err(offset: usize, message: impl Into<String>) -> PgmError {
+    PgmError {
+        offset,
+        message: message.into(),
+    }
+}
+
+struct Cursor<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl Cursor<'_> {
+    /// Skips whitespace and `#` comments (to the end of the line).
+    fn skip_blank(&mut self) {
+        let mut comment = false;
+        while let Some(&b) = self.bytes.get(self.pos) {
+            if b == b'\n' || b == b'\r' {
+                comment = false;
+            } else if b == b'#' {
+                comment = true;
+            } else if !comment && !b.is_ascii_whitespace() {
+                return;
+            }
+            self.pos += 1;
+        }
+    }
+
+    /// A decimal number after optional blanks, and where it started.
+    fn number(&mut self, what: &str) -> Result<(u64, usize), PgmError> {
+        self.skip_blank();
+        let start = self.pos;
+        let mut value: u64 = 0;
+        while let Some(&b) = self.bytes.get(self.pos).filter(|b| b.is_ascii_digit()) {
+            value = value
+                .checked_mul(10)
+                .and_then(|v| v.checked_add(u64::from(b - b'0')))
+                .ok_or_else(|| err(start, format!("the {what} is too large")))?;
+            self.pos += 1;
+        }
+        match self.bytes.get(self.pos) {
+            _ if self.pos == start => Err(match self.bytes.get(start) {
+                None => err(start, format!("the file ends where the {what} should be")),
+                Some(&b) => err(start, format!("expected the {what}, found {:?}", b as char)),
+            }),
+            Some(&b) if !b.is_ascii_whitespace() && b != b'#' => Err(err(
+                self.pos,
+                format!(
+                    "expected whitespace after the {what}, found {:?}",
+                    b as char
+                ),
+            )),
+            _ => Ok((value, start)),
+        }
+    }
+}
+
+/// Decodes a P2 or P5 greymap.
+pub fn parse(bytes: &[u8]) -> Result<Pgm, PgmError> {
+    let plain = match bytes.get(..2) {
+        Some(b"P2") => true,
+        Some(b"P5") => false,
+        _ => {
+            return Err(err(
+                0,
+                "not a PGM file: expected the magic number 'P2' or 'P5'",
+            ))
+        }
+    };
+    if !bytes
+        .get(2)
+        .is_some_and(|b| b.is_ascii_whitespace() || *b == b'#')
+    {
+        return Err(err(2, "expected whitespace after the magic number"));
+    }
+    let mut c = Cursor { bytes, pos: 2 };
+    let (width, at) = c.number("width")?;
+    if width == 0 {
+        return Err(err(at, "the width must be positive"));
+    }
+    let (height, at) = c.number("height")?;
+    if height == 0 {
+        return Err(err(at, "the height must be positive"));
+    }
+    let count = width
+        .checked_mul(height)
+        .filter(|&n| n <= MAX_PIXELS as u64)
+        .ok_or_else(|| {
+            err(
+                at,
+                format!("{width} x {height} is more than {MAX_PIXELS} pixels"),
+            )
+        })? as usize;
+    let (maxval, at) = c.number("maxval")?;
+    if !(1..=65535).contains(&maxval) {
+        return Err(err(
+            at,
+            format!("maxval must be in 1..=65535, got {maxval}"),
+        ));
+    }
+    let maxval = maxval as u16;
+    let too_bright =
+        |v: u64, at: usize| err(at, format!("pixel value {v} exceeds maxval {maxval}"));
+    let mut pixels = Vec::with_capacity(count.min(bytes.len().saturating_sub(c.pos)));
+    if plain {
+        for i in 0..count {
+            c.skip_blank();
+            if c.pos >= bytes.len() {
+                return Err(err(
+                    c.pos,
+                    format!("the image ends after {i} of {count} pixels"),
+                ));
+            }
+            let (v, at) = c.number("pixel value")?;
+            if v > u64::from(maxval) {
+                return Err(too_bright(v, at));
+            }
+            pixels.push(v as u16);
+        }
+        c.skip_blank();
+        if c.pos < bytes.len() {
+            return Err(err(c.pos, "unexpected data after the last pixel"));
+        }
+    } else {
+        // Exactly one whitespace byte separates maxval from the samples.
+        if !bytes.get(c.pos).is_some_and(u8::is_ascii_whitespace) {
+            return Err(err(c.pos, "expected one whitespace byte after maxval"));
+        }
+        let start = c.pos + 1;
+        let size = if maxval > 255 { 2 } else { 1 };
+        let body = &bytes[start..];
+        let available = body.len() / size;
+        if available < count {
+            return Err(err(
+                start + available * size,
+                format!("the image ends after {available} of {count} pixels"),
+            ));
+        }
+        for (i, s) in body.chunks_exact(size).take(count).enumerate() {
+            let v = if size == 2 {
+                u16::from_be_bytes([s[0], s[1]])
+            } else {
+                u16::from(s[0])
+            };
+            if v > maxval {
+                return Err(too_bright(u64::from(v), start + i * size));
+            }
+            pixels.push(v);
+        }
+    }
+    Ok(Pgm {
+        width: width as usize,
+        height: height as usize,
+        maxval,
+        pixels,
+    })
+}
+
+/// A raw (P5) greymap with maxval 255; `pixels` are row-major, top row first.
+pub fn write_raw(width: usize, height: usize, comment: &str, pixels: &[u8]) -> Vec<u8> {
+    assert_eq!(pixels.len(), width * height, "one byte per pixel");
+    let mut out = b"P5\n".to_vec();
+    for line in comment.lines() {
+        out.extend_from_slice(b"# ");
+        out.extend_from_slice(line.as_bytes());
+        out.push(b'\n');
+    }
+    out.extend_from_slice(format!("{width} {height}\n255\n").as_bytes());
+    out.extend_from_slice(pixels);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_and_raw_decode_alike_and_raw_round_trips() {
+        let plain = parse(b"P2\n# a comment\n3 2\n255\n0 1 2\n253 254 255\n").unwrap();
+        let raw = parse(&write_raw(
+            3,
+            2,
+            "made\nby a test",
+            &[0, 1, 2, 253, 254, 255],
+        ))
+        .unwrap();
+        assert_eq!(plain, raw);
+        assert_eq!(parse(b"P5 1 1 1000 \x03\xe8").unwrap().pixels, vec![1000]);
+    }
+
+    #[test]
+    fn errors_name_the_byte_offset() {
+        let at = |b: &[u8]| parse(b).unwrap_err().offset;
+        assert_eq!(at(b"P3 1 1 255 0"), 0);
+        assert_eq!(at(b"P2 0 1 255 0"), 3);
+        assert_eq!(at(b"P2 2 1 255\n0 x"), 13);
+        assert_eq!(at(b"P2 2 1 255\n0 256"), 13);
+        assert_eq!(at(b"P2 2 1 255\n0"), 12);
+        assert_eq!(at(b"P5 2 2 255\n\x00\x01\x02"), 14);
+        assert_eq!(at(b"P5 1 1 7\n\x08"), 9);
+        assert!(parse(b"P5 99999 99999 255\n")
+            .unwrap_err()
+            .message
+            .contains("more than"));
+    }
+}

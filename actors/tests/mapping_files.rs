@@ -1,0 +1,285 @@
+//! Maps on disk and on the wire: the course's `.map` files round-trip byte for byte, map_server
+//! exports read back, errors name the file and the place, and no loader panics on random bytes.
+
+use mbot_actors::mapping::{course_map, map_server, pgm, wire, Grid, MapFileError};
+use mbot_runtime::msg::{OccupancyGrid, MAX_GRID_CELLS};
+use proptest::prelude::*;
+use std::path::{Path, PathBuf};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mbot-mapping-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn data_dir() -> Option<PathBuf> {
+    let data = std::env::var_os("MBOT_DATA")
+        .map_or_else(|| PathBuf::from("../shared/data"), PathBuf::from);
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(data);
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        println!(
+            "skipped: no course data at {} (set MBOT_DATA)",
+            dir.display()
+        );
+        None
+    }
+}
+
+fn course_maps() -> Vec<PathBuf> {
+    let Some(data) = data_dir() else {
+        return Vec::new();
+    };
+    let mut paths = Vec::new();
+    for sub in ["lcm/maps", "astar"] {
+        let Ok(entries) = std::fs::read_dir(data.join(sub)) else {
+            println!("skipped: no {sub} in {}", data.display());
+            continue;
+        };
+        paths.extend(
+            entries
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.extension().is_some_and(|e| e == "map")),
+        );
+    }
+    paths.sort();
+    paths
+}
+
+fn signs(g: &Grid) -> Vec<i8> {
+    g.cells().iter().map(|v| v.signum()).collect()
+}
+
+fn a_small_grid() -> Grid {
+    let mut g = Grid::new(7, 4, 0.05, [-1.25, 0.35]);
+    for (i, c) in g.cells_mut().iter_mut().enumerate() {
+        *c = [0, -128, 127, 3, -1, 0, 42][i % 7];
+    }
+    g
+}
+
+#[test]
+fn the_course_map_files_round_trip_byte_for_byte() {
+    let paths = course_maps();
+    let dir = temp_dir("course");
+    for path in &paths {
+        let original = std::fs::read(path).unwrap();
+        let g = course_map::load(path).unwrap_or_else(|e| panic!("{e}"));
+        let text = course_map::format(&g);
+        // One of the course's files has a doubled space; the values must match regardless.
+        let words = |b: &[u8]| {
+            String::from_utf8_lossy(b)
+                .split_whitespace()
+                .map(str::to_string)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            words(text.as_bytes()),
+            words(&original),
+            "{}",
+            path.display()
+        );
+        let doubled = original.windows(2).any(|w| w == b"  ");
+        if !doubled {
+            assert!(
+                text.as_bytes() == original.as_slice(),
+                "{}: not byte for byte",
+                path.display()
+            );
+        }
+        let copy = dir.join(path.file_name().unwrap());
+        course_map::save(&g, &copy).unwrap();
+        assert_eq!(course_map::load(&copy).unwrap(), g);
+        // The same grid through map_server files: its signs come back, its geometry exactly.
+        let yaml = copy.with_extension("yaml");
+        map_server::save(&g, &yaml).unwrap();
+        let back = map_server::load(&yaml).unwrap();
+        assert_eq!(
+            (
+                back.width(),
+                back.height(),
+                back.resolution_m(),
+                back.origin_m()
+            ),
+            (g.width(), g.height(), g.resolution_m(), g.origin_m())
+        );
+        assert!(
+            signs(&back) == signs(&g),
+            "{}: signs differ",
+            path.display()
+        );
+        // And through the wire (all the course's maps fit in 400 x 400).
+        let mut msg = Box::new(OccupancyGrid {
+            stamp_ns: 0,
+            origin_x_m: 0.0,
+            origin_y_m: 0.0,
+            resolution_m: 0.0,
+            width: 0,
+            height: 0,
+            _reserved: 0,
+            cells: [0; MAX_GRID_CELLS],
+        });
+        wire::to_wire(&g, 1, &mut msg).unwrap();
+        assert_eq!(wire::from_wire(&msg).unwrap(), g);
+        println!(
+            "{}: {} x {} round-tripped",
+            path.display(),
+            g.width(),
+            g.height()
+        );
+    }
+    if !paths.is_empty() {
+        assert_eq!(paths.len(), 11, "the course's 5 arena maps and 6 A* grids");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_map_server_export_is_what_map_saver_writes_and_reads_back() {
+    let dir = temp_dir("export");
+    let g = a_small_grid();
+    let yaml = dir.join("arena.yaml");
+    map_server::save(&g, &yaml).unwrap();
+    let text = std::fs::read_to_string(&yaml).unwrap();
+    assert_eq!(
+        text,
+        "image: arena.pgm\nmode: trinary\nresolution: 0.05\norigin: [-1.25, 0.35, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    );
+    let image = pgm::parse(&std::fs::read(dir.join("arena.pgm")).unwrap()).unwrap();
+    assert_eq!((image.width, image.height, image.maxval), (7, 4, 255));
+    // The top image row is the grid's highest row: y = 3, which starts 0, -128, 127, 3.
+    assert_eq!(&image.pixels[..4], &[205, 254, 0, 0]);
+    let back = map_server::load(&yaml).unwrap();
+    assert_eq!(signs(&back), signs(&g));
+    assert_eq!(back.get(2, 0), Some(map_server::LOADED_OCCUPIED));
+    assert_eq!(back.get(1, 0), Some(map_server::LOADED_FREE));
+    assert_eq!(back.origin_m(), [-1.25, 0.35]);
+    // A plain (P2) image of the same map loads the same.
+    let plain: Vec<String> = image.pixels.iter().map(u16::to_string).collect();
+    std::fs::write(
+        dir.join("arena.pgm"),
+        format!("P2\n# plain\n7 4\n255\n{}\n", plain.join(" ")),
+    )
+    .unwrap();
+    assert_eq!(map_server::load(&yaml).unwrap(), back);
+    // Saving again replaces both files and leaves no temporary behind.
+    map_server::save(&g, &yaml).unwrap();
+    let mut names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["arena.pgm", "arena.yaml"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn load_errors_name_the_file_and_the_line_key_or_byte() {
+    let dir = temp_dir("errors");
+    let bad_map = dir.join("bad.map");
+    std::fs::write(&bad_map, "0 0 2 2 0.05\n1 2\n3 x\n").unwrap();
+    let e = course_map::load(&bad_map).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            MapFileError::CourseMap {
+                line: 3,
+                offset: 19,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(
+        e.to_string()
+            .contains("bad.map:3: byte 19: 'x' is not an int8"),
+        "{e}"
+    );
+
+    let yaml = dir.join("m.yaml");
+    std::fs::write(
+        &yaml,
+        "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegat: 1\n",
+    )
+    .unwrap();
+    let e = map_server::load(&yaml).unwrap_err().to_string();
+    assert!(e.contains("m.yaml:4: key 'negat': unknown key"), "{e}");
+
+    std::fs::write(&yaml, "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n").unwrap();
+    let e = map_server::load(&yaml).unwrap_err();
+    assert!(
+        matches!(&e, MapFileError::Io { path, .. } if path.ends_with("m.pgm")),
+        "{e:?}"
+    );
+    std::fs::write(dir.join("m.pgm"), b"P5 2 2 255\n\x00\x01\x02").unwrap();
+    let e = map_server::load(&yaml).unwrap_err().to_string();
+    assert!(
+        e.contains("m.pgm: byte 14: the image ends after 3 of 4 pixels"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_failed_save_leaves_the_old_file_whole() {
+    let dir = temp_dir("atomic");
+    let path = dir.join("keep.map");
+    course_map::save(&a_small_grid(), &path).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    // A save into a directory that does not exist fails and touches nothing.
+    assert!(course_map::save(&Grid::new(1, 1, 1.0, [0.0; 2]), &dir.join("no/such.map")).is_err());
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+const SMALL_MAP: &[u8] = b"-1 -1 4 2 0.5\n0 -1 2 -128 \n127 0 0 5 \n";
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, rng_seed: proptest::test_runner::RngSeed::Fixed(0x6d61_7073), failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_bytes_never_panic_the_pgm_loader(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
+        let _ = pgm::parse(&bytes);
+        for magic in [b"P5 ", b"P2 "] {
+            let mut with_magic = magic.to_vec();
+            with_magic.extend(&bytes);
+            let _ = pgm::parse(&with_magic);
+        }
+    }
+
+    #[test]
+    fn random_bytes_never_panic_the_map_loader(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
+        let _ = course_map::parse(&bytes);
+        let mut with_header = b"0 0 3 2 0.05\n".to_vec();
+        with_header.extend(&bytes);
+        let _ = course_map::parse(&with_header);
+    }
+
+    #[test]
+    fn random_text_never_panics_the_yaml_parser(text in "[a-z_:#\\[\\], .0-9\\-\"'\n ]{0,200}") {
+        let _ = map_server::parse_yaml(&text);
+    }
+
+    #[test]
+    fn edited_map_files_parse_or_fail_cleanly(at in 0usize..64, byte in any::<u8>(), cut in 0usize..64) {
+        let mut edited = SMALL_MAP.to_vec();
+        let i = at % edited.len();
+        edited[i] = byte;
+        edited.truncate(edited.len() - cut % edited.len());
+        if let Ok(g) = course_map::parse(&edited) {
+            // Whatever parses, formats and parses back the same.
+            prop_assert_eq!(course_map::parse(course_map::format(&g).as_bytes()).unwrap(), g);
+        }
+        let image = map_server::to_pgm(&course_map::parse(SMALL_MAP).unwrap());
+        let mut edited = image.clone();
+        let i = at % edited.len();
+        edited[i] = byte;
+        edited.truncate(edited.len() - cut % edited.len());
+        if let Ok(p) = pgm::parse(&edited) {
+            prop_assert_eq!(p.pixels.len(), p.width * p.height);
+        }
+    }
+}
