@@ -19,6 +19,7 @@ pub mod mapping;
 pub mod odometry;
 pub mod planning;
 pub mod safety;
+pub mod slam;
 
 use mbot_runtime::ActorRegistry;
 
@@ -29,6 +30,7 @@ pub fn register(registry: &mut ActorRegistry) {
     registry.register("velocity_control", control::build_velocity_control);
     registry.register("wheel_control", control::build_wheel_control);
     registry.register("pwm_sweep", control::sweep::build);
+    registry.register("slam", slam::build);
     registry.register("twist_pattern", demo::build);
     registry.register("geofence", safety::build);
     registry.register("line_planner", planning::build);

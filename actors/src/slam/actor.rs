@@ -1,0 +1,158 @@
+//! The SLAM actor: woken by every scan (an on-message executor), it localizes and maps, and
+//! publishes the pose (with the odometry time it was computed at), the map at a lower rate
+//! and a subset of the particles.
+
+use super::{Slam, SlamConfig};
+use crate::mapping::{wire, TimedPose};
+use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::msg::{LidarScan, OccupancyGrid, Particles, Pose2D};
+use mbot_runtime::{topics, Publisher, Subscriber};
+use serde::Deserialize;
+
+/// Recent odometry poses, to find the odometry at a scan's first and last beam.
+struct OdometryHistory {
+    poses: [(u64, [f64; 3]); 128],
+    len: usize,
+    next: usize,
+}
+
+impl OdometryHistory {
+    fn new() -> Self {
+        Self {
+            poses: [(0, [0.0; 3]); 128],
+            len: 0,
+            next: 0,
+        }
+    }
+
+    fn push(&mut self, stamp_ns: u64, pose: [f64; 3]) {
+        self.poses[self.next] = (stamp_ns, pose);
+        self.next = (self.next + 1) % self.poses.len();
+        self.len = (self.len + 1).min(self.poses.len());
+    }
+
+    /// The pose at `t_ns`, interpolated between the two that bracket it; the nearest end
+    /// outside the history.
+    fn at(&self, t_ns: u64) -> Option<TimedPose> {
+        let n = self.len;
+        if n == 0 {
+            return None;
+        }
+        let cap = self.poses.len();
+        let get = |i: usize| self.poses[(self.next + cap - n + i) % cap];
+        let as_timed = |(s, p): (u64, [f64; 3])| TimedPose::new(s, p[0], p[1], p[2]);
+        let (first, last) = (get(0), get(n - 1));
+        if t_ns <= first.0 {
+            return Some(TimedPose {
+                stamp_ns: t_ns,
+                ..as_timed(first)
+            });
+        }
+        if t_ns >= last.0 {
+            return Some(TimedPose {
+                stamp_ns: t_ns,
+                ..as_timed(last)
+            });
+        }
+        (1..n).find_map(|i| {
+            let (a, b) = (get(i - 1), get(i));
+            (a.0 <= t_ns && t_ns <= b.0).then(|| as_timed(a).interpolate(&as_timed(b), t_ns))
+        })
+    }
+}
+
+struct SlamActor {
+    slam: Slam,
+    scans: Subscriber<LidarScan>,
+    odometry_in: Subscriber<Pose2D>,
+    history: OdometryHistory,
+    pose_out: Publisher<Pose2D>,
+    map_out: Publisher<OccupancyGrid>,
+    particles_out: Publisher<Particles>,
+    map_every: u64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Params {
+    /// Where the robot starts, in the map's frame.
+    #[serde(default)]
+    start_pose: [f64; 3],
+    /// Publish the map every this many scans.
+    #[serde(default = "five")]
+    map_every_scans: u64,
+    #[serde(default)]
+    slam: SlamConfig,
+}
+
+fn five() -> u64 {
+    5
+}
+
+pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    let p: Params = ctx.params()?;
+    let slam =
+        Slam::new(p.slam, p.start_pose, ctx.seed_for("slam")).map_err(|e| ActorError::Params {
+            actor: ctx.actor.into(),
+            reason: e.to_string(),
+        })?;
+    Ok(Box::new(SlamActor {
+        slam,
+        scans: ctx.bus.subscriber(topics::SCAN)?,
+        odometry_in: ctx.bus.subscriber(topics::ODOMETRY)?,
+        history: OdometryHistory::new(),
+        pose_out: ctx.bus.publisher(topics::POSE)?,
+        map_out: ctx.bus.publisher(topics::MAP)?,
+        particles_out: ctx.bus.publisher(topics::PARTICLES)?,
+        map_every: p.map_every_scans.max(1),
+    }))
+}
+
+impl Actor for SlamActor {
+    fn name(&self) -> &str {
+        "slam"
+    }
+
+    fn tick(&mut self, _ctx: &TickContext) -> Result<(), ActorError> {
+        while let Some(o) = self.odometry_in.receive()? {
+            self.history.push(o.stamp_ns, [o.x_m, o.y_m, o.theta_rad]);
+        }
+        // Only the newest scan: SLAM that falls behind skips scans rather than lag further.
+        let Some(scan) = self.scans.latest()? else {
+            return Ok(());
+        };
+        let span_ns = scan
+            .beams()
+            .map(|(_, _, dt)| u64::from(dt))
+            .max()
+            .unwrap_or(0);
+        let (Some(start), Some(end)) = (
+            self.history.at(scan.stamp_ns),
+            self.history.at(scan.stamp_ns + span_ns),
+        ) else {
+            return Ok(());
+        };
+        let step = self.slam.process(&scan, start, end);
+        let [x, y, theta] = step.pose;
+        self.pose_out.publish(&Pose2D {
+            stamp_ns: scan.stamp_ns,
+            x_m: x,
+            y_m: y,
+            theta_rad: theta,
+            utime_ref_ns: start.stamp_ns,
+        })?;
+        let filter = self.slam.filter();
+        self.particles_out
+            .publish_with(|out| filter.write_particles(scan.stamp_ns, out))?;
+        if self.slam.scans() % self.map_every == 1 || self.map_every == 1 {
+            let grid = self.slam.grid();
+            let mut result = Ok(());
+            self.map_out.publish_when(|out| {
+                result = wire::to_wire(grid, scan.stamp_ns, out);
+                result.is_ok()
+            })?;
+            result.map_err(|e| ActorError::Failed(e.to_string()))?;
+        }
+        Ok(())
+    }
+}

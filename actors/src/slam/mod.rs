@@ -1,0 +1,186 @@
+//! SLAM at LIDAR rate: localize each scan against the map built so far with the particle
+//! filter, then integrate the scan into the map at the estimated pose.
+//!
+//! The filter's state is the robot's pose at a scan's first beam. Between scans it moves by
+//! the odometry's change over the same interval (the action model); the scan then weighs the
+//! particles against a likelihood field of the current map. The scan is integrated from the
+//! estimate at its first beam to the estimate moved on by the odometry's change during the
+//! scan, so a scan taken while turning is not smeared. The likelihood field is rebuilt from
+//! the map every `field_every_scans` scans: the map changes slowly, the field costs a
+//! distance transform.
+
+mod actor;
+
+pub use actor::build;
+
+use crate::localization::{
+    ConfigError as FilterConfigError, FilterConfig, LikelihoodField, ParticleFilter,
+};
+use crate::mapping::{Grid, Mapper, MapperConfig, TimedPose};
+use crate::odometry::wrap;
+use mbot_runtime::msg::LidarScan;
+use serde::Deserialize;
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlamConfig {
+    pub filter: FilterConfig,
+    pub mapper: MapperConfig,
+    /// Spread of the particles around the start pose: x m, y m, theta rad.
+    pub initial_spread: [f64; 3],
+    /// Rebuild the likelihood field from the map every this many scans.
+    pub field_every_scans: u32,
+}
+
+impl Default for SlamConfig {
+    fn default() -> Self {
+        Self {
+            filter: FilterConfig {
+                particles: 200,
+                ..FilterConfig::default()
+            },
+            mapper: MapperConfig::default(),
+            initial_spread: [0.01, 0.01, 0.01],
+            field_every_scans: 1,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SlamError {
+    #[error("filter: {0}")]
+    Filter(String),
+    #[error("mapper: {0}")]
+    Mapper(String),
+}
+
+impl From<FilterConfigError> for SlamError {
+    fn from(e: FilterConfigError) -> Self {
+        SlamError::Filter(e.0.to_string())
+    }
+}
+
+/// What one scan did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlamStep {
+    /// The pose estimate at the scan's first beam.
+    pub pose: [f64; 3],
+    pub beams_used: usize,
+    pub resampled: bool,
+}
+
+/// The SLAM algorithm, without any topic.
+pub struct Slam {
+    config: SlamConfig,
+    mapper: Mapper,
+    grid: Grid,
+    filter: ParticleFilter,
+    field: LikelihoodField,
+    start: [f64; 3],
+    last_odometry: Option<[f64; 3]>,
+    scans: u64,
+}
+
+/// `pose` moved by the odometry's change from `from` to `to`, expressed in the robot frame.
+pub fn compose_delta(pose: [f64; 3], from: [f64; 3], to: [f64; 3]) -> [f64; 3] {
+    let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
+    let (c, s) = (from[2].cos(), from[2].sin());
+    let (fx, fy) = (c * dx + s * dy, -s * dx + c * dy);
+    let (pc, ps) = (pose[2].cos(), pose[2].sin());
+    [
+        pose[0] + pc * fx - ps * fy,
+        pose[1] + ps * fx + pc * fy,
+        wrap(pose[2] + wrap(to[2] - from[2])),
+    ]
+}
+
+impl Slam {
+    /// A SLAM starting at `start` (the map's frame is the frame of that pose).
+    pub fn new(config: SlamConfig, start: [f64; 3], seed: u64) -> Result<Self, SlamError> {
+        let mapper =
+            Mapper::new(config.mapper.clone()).map_err(|e| SlamError::Mapper(e.to_string()))?;
+        let grid = mapper.new_grid();
+        let mut filter = ParticleFilter::new(config.filter.clone(), seed)?;
+        filter.init_at(start, config.initial_spread);
+        let field = LikelihoodField::from_grid(&config.filter.sensor, &grid)?;
+        Ok(Self {
+            config,
+            mapper,
+            grid,
+            filter,
+            field,
+            start,
+            last_odometry: None,
+            scans: 0,
+        })
+    }
+
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    pub fn filter(&self) -> &ParticleFilter {
+        &self.filter
+    }
+
+    pub fn scans(&self) -> u64 {
+        self.scans
+    }
+
+    /// One scan, with the odometry at its first and last beam.
+    pub fn process(
+        &mut self,
+        scan: &LidarScan,
+        odometry_start: TimedPose,
+        odometry_end: TimedPose,
+    ) -> SlamStep {
+        let odo_start = [
+            odometry_start.x_m,
+            odometry_start.y_m,
+            odometry_start.theta_rad,
+        ];
+        let odo_end = [odometry_end.x_m, odometry_end.y_m, odometry_end.theta_rad];
+        let (mut beams_used, mut resampled) = (0, false);
+        let pose = match self.last_odometry.replace(odo_start) {
+            // The first scan builds the map from the start pose.
+            None => self.start,
+            Some(last) => {
+                self.filter.predict(last, odo_start);
+                let report = self.filter.update(scan, &self.field);
+                beams_used = report.beams_used;
+                resampled = self.filter.resample_if_needed();
+                self.filter.estimate()
+            }
+        };
+        let end = compose_delta(pose, odo_start, odo_end);
+        let before = TimedPose::new(odometry_start.stamp_ns, pose[0], pose[1], pose[2]);
+        let after = TimedPose::new(odometry_end.stamp_ns, end[0], end[1], end[2]);
+        self.mapper.integrate(&mut self.grid, scan, before, after);
+        self.scans += 1;
+        if self.scans % u64::from(self.config.field_every_scans.max(1)) == 0 {
+            self.field.update_from(&self.grid);
+        }
+        SlamStep {
+            pose,
+            beams_used,
+            resampled,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn composing_an_odometry_delta_moves_in_the_robot_frame() {
+        // Odometry drove 1 m along its x while the estimate faces +y: the estimate moves +y.
+        let p = compose_delta(
+            [2.0, 3.0, core::f64::consts::FRAC_PI_2],
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.1],
+        );
+        assert!((p[0] - 2.0).abs() < 1e-12 && (p[1] - 4.0).abs() < 1e-12);
+        assert!((p[2] - (core::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12);
+    }
+}

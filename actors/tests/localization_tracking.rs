@@ -1,0 +1,213 @@
+//! The filter on a synthetic room: scans are ray cast here from the true pose (exact grid
+//! traversal), odometry is the true motion with scale errors, drift and noise.
+
+use mbot_actors::localization::{
+    Beams, FilterConfig, LikelihoodField, ParticleFilter, Rng, SensorConfig, SensorModel,
+};
+use mbot_actors::mapping::Grid;
+use mbot_actors::odometry::wrap;
+use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+
+/// An 8 m x 6 m walled room with four boxes, on a 200 x 200 grid of 5 cm centred on (0, 0).
+fn room() -> Grid {
+    let mut g = Grid::new(200, 200, 0.05, [-5.0, -5.0]);
+    let mut fill = |x0: f64, y0: f64, x1: f64, y1: f64| {
+        let ((ax, ay), (bx, by)) = (g.cell_of(x0, y0), g.cell_of(x1 - 1e-9, y1 - 1e-9));
+        for cy in ay..=by {
+            for cx in ax..=bx {
+                g.set(cx, cy, 100);
+            }
+        }
+    };
+    fill(-4.0, -3.0, 4.0, -2.9);
+    fill(-4.0, 2.9, 4.0, 3.0);
+    fill(-4.0, -3.0, -3.9, 3.0);
+    fill(3.9, -3.0, 4.0, 3.0);
+    fill(-0.6, -0.3, 0.9, 0.4);
+    fill(3.0, 1.9, 3.5, 2.5);
+    fill(-3.6, 0.2, -3.2, 1.0);
+    fill(1.5, -2.9, 1.8, -2.3);
+    g
+}
+
+/// Range along a ray into the first occupied cell (Amanatides-Woo traversal, plus 1 mm so
+/// the end point lies in that cell from either side, as in a map built from such scans);
+/// None beyond `max_m` or off the map.
+fn ray(g: &Grid, x: f64, y: f64, angle: f64, max_m: f64) -> Option<f64> {
+    let res = g.resolution_m();
+    let (gx, gy) = ((x - g.origin_m()[0]) / res, (y - g.origin_m()[1]) / res);
+    let (s, c) = angle.sin_cos();
+    let (mut cx, mut cy) = (gx.floor() as i64, gy.floor() as i64);
+    let axis = |p: f64, cell: i64, d: f64| {
+        if d > 0.0 {
+            (1, (cell as f64 + 1.0 - p) / d, 1.0 / d)
+        } else if d < 0.0 {
+            (-1, (p - cell as f64) / -d, -1.0 / d)
+        } else {
+            (0, f64::INFINITY, f64::INFINITY)
+        }
+    };
+    let ((sx, mut tx, dx), (sy, mut ty, dy)) = (axis(gx, cx, c), axis(gy, cy, s));
+    let mut t = 0.0;
+    while t * res <= max_m {
+        match g.get(cx, cy) {
+            None => return None,
+            Some(v) if v > 0 => return Some(t * res + 1e-3),
+            _ => {}
+        }
+        if tx < ty {
+            (t, tx, cx) = (tx, tx + dx, cx + sx);
+        } else {
+            (t, ty, cy) = (ty, ty + dy, cy + sy);
+        }
+    }
+    None
+}
+
+/// A 360-beam scan from `pose`: range noise, 5 % of beams with no return.
+fn scan(g: &Grid, pose: [f64; 3], rng: &mut Rng) -> Box<LidarScan> {
+    let mut scan = Box::new(LidarScan {
+        stamp_ns: 0,
+        beam_count: 360,
+        _reserved: 0,
+        range_m: [0.0; MAX_SCAN_BEAMS],
+        angle_rad: [0.0; MAX_SCAN_BEAMS],
+        time_offset_ns: [0; MAX_SCAN_BEAMS],
+        intensity: [0.0; MAX_SCAN_BEAMS],
+    });
+    for i in 0..360 {
+        let a = wrap((i as f64).to_radians());
+        let r = ray(g, pose[0], pose[1], pose[2] + a, 12.0);
+        let dropped = rng.uniform() < 0.05;
+        scan.range_m[i] = match r {
+            Some(r) if !dropped => (r + 0.01 * rng.normal()) as f32,
+            _ => 0.0,
+        };
+        scan.angle_rad[i] = a as f32;
+    }
+    scan
+}
+
+#[test]
+fn the_scan_is_likelier_at_the_true_pose_than_off_it() {
+    let g = room();
+    let mut rng = Rng::new(1);
+    for model in [SensorModel::LikelihoodField, SensorModel::EndPoint] {
+        let config = SensorConfig {
+            model,
+            ..SensorConfig::default()
+        };
+        let field = LikelihoodField::from_grid(&config, &g).unwrap();
+        for truth in [[-2.5, -1.5, 0.0], [2.2, 1.0, 2.0], [0.0, -1.8, -2.5]] {
+            let mut beams = Beams::new();
+            assert!(beams.load(&scan(&g, truth, &mut rng), &config) > 300);
+            let at = |d: [f64; 3]| {
+                let p = [truth[0] + d[0], truth[1] + d[1], truth[2] + d[2]];
+                field.scan_log_likelihood(&p, &beams)
+            };
+            let best = at([0.0; 3]);
+            for d in [
+                [0.2, 0.0, 0.0],
+                [-0.2, 0.0, 0.0],
+                [0.0, 0.2, 0.0],
+                [0.0, -0.2, 0.0],
+                [0.0, 0.0, 0.1],
+                [0.0, 0.0, -0.1],
+            ] {
+                let off = at(d);
+                assert!(
+                    best > off + 10.0,
+                    "{model:?} at {truth:?}: {best} vs {off} at {d:?}"
+                );
+            }
+        }
+    }
+}
+
+/// A loop around the room's centre box with a reverse leg: (forward m, turn rad) per step.
+fn drive() -> Vec<(f64, f64)> {
+    let mut steps = Vec::new();
+    let mut leg = |metres: f64, radians: f64| {
+        let n = ((metres.abs() / 0.025).max(radians.abs() / 0.1)).ceil() as usize;
+        steps.extend((0..n).map(|_| (metres / n as f64, radians / n as f64)));
+    };
+    for len in [5.0, 3.0, 5.0, 3.0] {
+        leg(len, 0.0);
+        leg(0.0, std::f64::consts::FRAC_PI_2);
+        if len == 3.0 {
+            leg(-0.5, 0.0); // backwards, then on
+            leg(0.5, 0.0);
+        }
+    }
+    leg(1.0, 0.6); // an arc
+    steps
+}
+
+fn track(model: SensorModel, particles: usize, seed: u64) -> (f64, f64, f64) {
+    let g = room();
+    let mut config = FilterConfig {
+        particles,
+        ..FilterConfig::default()
+    };
+    config.sensor.model = model;
+    let field = LikelihoodField::from_grid(&config.sensor, &g).unwrap();
+    let mut pf = ParticleFilter::new(config, seed).unwrap();
+    let mut rng = Rng::new(seed ^ 0xabc);
+    let mut truth = [-2.5, -1.5, 0.0];
+    let mut odo = [10.0, -3.0, 1.0]; // odometry starts in its own frame
+    pf.init_at(truth, [0.02, 0.02, 0.02]);
+    let (mut max_xy, mut max_theta, mut sq) = (0.0f64, 0.0f64, 0.0);
+    let steps = drive();
+    for &(ds, dtheta) in &steps {
+        let mid = truth[2] + 0.5 * dtheta;
+        truth = [
+            truth[0] + ds * mid.cos(),
+            truth[1] + ds * mid.sin(),
+            wrap(truth[2] + dtheta),
+        ];
+        // Odometry: 3 % long, turns 4 % short, a drift of 0.02 rad/s, and noise.
+        let ds_odo = 1.03 * ds + 0.001 * rng.normal();
+        let dt_odo = 0.96 * dtheta + 0.002 + 0.002 * rng.normal();
+        let before = odo;
+        let mid = odo[2] + 0.5 * dt_odo;
+        odo = [
+            odo[0] + ds_odo * mid.cos(),
+            odo[1] + ds_odo * mid.sin(),
+            wrap(odo[2] + dt_odo),
+        ];
+        pf.predict(before, odo);
+        let report = pf.update(&scan(&g, truth, &mut rng), &field);
+        assert!(report.beams_used > 300, "{report:?}");
+        pf.resample_if_needed();
+        let est = pf.estimate();
+        let exy = (est[0] - truth[0]).hypot(est[1] - truth[1]);
+        max_xy = max_xy.max(exy);
+        max_theta = max_theta.max(wrap(est[2] - truth[2]).abs());
+        sq += exy * exy;
+    }
+    (max_xy, max_theta, (sq / steps.len() as f64).sqrt())
+}
+
+#[test]
+fn the_filter_follows_a_robot_around_the_room() {
+    for seed in [1, 2] {
+        let (max_xy, max_theta, rms) = track(SensorModel::LikelihoodField, 500, seed);
+        println!(
+            "likelihood field, seed {seed}: max {max_xy:.4} m, {max_theta:.4} rad, rms {rms:.4} m"
+        );
+        assert!(
+            max_xy <= 0.05 && max_theta <= 0.05,
+            "{max_xy} m, {max_theta} rad"
+        );
+    }
+}
+
+#[test]
+fn end_point_scoring_also_tracks_but_less_tightly() {
+    let (max_xy, max_theta, rms) = track(SensorModel::EndPoint, 500, 1);
+    println!("end point: max {max_xy:.4} m, {max_theta:.4} rad, rms {rms:.4} m");
+    assert!(
+        max_xy <= 0.15 && max_theta <= 0.1,
+        "{max_xy} m, {max_theta} rad"
+    );
+}
