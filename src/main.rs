@@ -30,6 +30,8 @@ enum Command {
     /// Scenarios on the simulator, in lockstep.
     #[command(subcommand)]
     Sim(cli::sim::SimCommand),
+    /// SLAM on a recorded log, scored against its ground truth.
+    Slam(cli::slam::SlamArgs),
     /// Recorded logs.
     #[command(subcommand)]
     Log(cli::log::LogCommand),
@@ -65,6 +67,7 @@ fn main() -> std::process::ExitCode {
         Command::Daemon(args) => cli::daemon::run(args),
         Command::Monitor(cmd) => cli::monitor::run(cmd),
         Command::Log(cmd) => cli::log::run(cmd),
+        Command::Slam(args) => cli::slam::run(args),
         Command::Sim(cmd) => cli::sim::run(cmd),
         Command::Calibrate(args) => cli::calibrate::run(args),
         Command::Odometry(args) => cli::odometry::run(args),

@@ -575,9 +575,12 @@ fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
         time_offset_ns: [0; 2048],
         intensity: [0.0; 2048],
     });
-    fill_scan(&view, t0 + logged.offset_ns, &mut expected);
+    // Stamped with the scan's own time counted from the log's first event (clamped at 0: the
+    // robot's clock runs behind the logger's).
+    let own_ns = (view.utime - src.first_utime_us()).max(0) as u64 * 1000;
+    fill_scan(&view, t0 + own_ns, &mut expected);
     let got = first_scan.unwrap();
-    assert_eq!(got.stamp_ns, t0 + logged.offset_ns);
+    assert_eq!(got.stamp_ns, t0 + own_ns);
     assert_eq!(got.beam_count, 208);
     assert!(got.beams().eq(expected.beams()));
     // The latest odometry is the last one logged in the span.
@@ -589,7 +592,8 @@ fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
     let Message::Pose(p) = last.message else {
         unreachable!()
     };
-    assert_eq!(last_odometry.stamp_ns, t0 + last.offset_ns);
+    let own_ns = (p.utime - src.first_utime_us()).max(0) as u64 * 1000;
+    assert_eq!(last_odometry.stamp_ns, t0 + own_ns);
     assert_eq!(
         (last_odometry.x_m, last_odometry.theta_rad),
         (p.x.into(), p.theta.into())

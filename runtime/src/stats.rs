@@ -50,6 +50,7 @@ impl ExecutorTimer {
         self.stats.total_ticks += 1;
         self.stats.window_ticks += 1;
         self.stats.late_max_total_ns = self.stats.late_max_total_ns.max(late_ns);
+        self.stats.run_total_ns += run_ns;
     }
 
     pub fn record_missed(&mut self, deadlines: u64) {

@@ -176,29 +176,42 @@ impl Canvas {
 
     /// Writes the picture as PNG, atomically.
     pub fn save_png(&self, path: &Path) -> Result<(), VizError> {
-        let err = |reason: String| VizError::Write {
-            path: path.display().to_string(),
-            reason,
-        };
-        let tmp = path.with_extension("png.partial");
-        let write = || -> Result<(), String> {
-            let file = std::fs::File::create(&tmp).map_err(|e| e.to_string())?;
-            let mut encoder =
-                png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
-            encoder.set_color(png::ColorType::Rgb);
-            encoder.set_depth(png::BitDepth::Eight);
-            let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
-            writer
-                .write_image_data(&self.pixels)
-                .map_err(|e| e.to_string())?;
-            writer.finish().map_err(|e| e.to_string())?;
-            std::fs::rename(&tmp, path).map_err(|e| e.to_string())
-        };
-        write().map_err(|reason| {
-            let _ = std::fs::remove_file(&tmp);
-            err(reason)
-        })
+        save_rgb_png(path, self.width, self.height, &self.pixels)
     }
+}
+
+/// Writes RGB8 pixels (rows top first) as PNG, atomically: to a temporary name, then renamed.
+pub fn save_rgb_png(
+    path: &Path,
+    width: usize,
+    height: usize,
+    pixels: &[u8],
+) -> Result<(), VizError> {
+    let err = |reason: String| VizError::Write {
+        path: path.display().to_string(),
+        reason,
+    };
+    if pixels.len() != width * height * 3 {
+        return Err(err(format!(
+            "{} bytes for a {width}x{height} RGB picture",
+            pixels.len()
+        )));
+    }
+    let tmp = path.with_extension("png.partial");
+    let write = || -> Result<(), String> {
+        let file = std::fs::File::create(&tmp).map_err(|e| e.to_string())?;
+        let mut encoder = png::Encoder::new(BufWriter::new(file), width as u32, height as u32);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
+        writer.write_image_data(pixels).map_err(|e| e.to_string())?;
+        writer.finish().map_err(|e| e.to_string())?;
+        std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+    };
+    write().map_err(|reason| {
+        let _ = std::fs::remove_file(&tmp);
+        err(reason)
+    })
 }
 
 #[cfg(test)]

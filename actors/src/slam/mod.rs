@@ -157,7 +157,10 @@ impl Slam {
         let after = TimedPose::new(odometry_end.stamp_ns, end[0], end[1], end[2]);
         self.mapper.integrate(&mut self.grid, scan, before, after);
         self.scans += 1;
-        if self.scans.is_multiple_of(u64::from(self.config.field_every_scans.max(1))) {
+        if self
+            .scans
+            .is_multiple_of(u64::from(self.config.field_every_scans.max(1)))
+        {
             self.field.update_from(&self.grid);
         }
         SlamStep {

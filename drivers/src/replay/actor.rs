@@ -142,6 +142,12 @@ pub struct ReplayActor {
     finished: bool,
 }
 
+/// Whether a message's own time is a clock (within 10 s of the logger's): SLAM_MAP's utime,
+/// for one, holds garbage.
+fn own_time_is_a_clock(own_us: i64, logger_us: i64) -> bool {
+    own_us.abs_diff(logger_us) <= 10_000_000
+}
+
 impl ReplayActor {
     /// The replay clock's start (the first tick's time), once it ticked.
     pub fn epoch_ns(&self) -> Option<u64> {
@@ -192,8 +198,21 @@ impl Actor for ReplayActor {
         let now = ctx.now_ns();
         let epoch = *self.epoch_ns.get_or_insert(now);
         let elapsed = now.saturating_sub(epoch);
+        // Counted from the logger's first event, so no stamp runs ahead of the replay clock
+        // (senders' times precede the logger's); the first fraction of a second clamps to 0.
+        let base_us = self.source.first_utime_us();
         while let Some(m) = self.source.next_due(elapsed) {
-            self.out.publish(&m, epoch.saturating_add(m.offset_ns))?;
+            // Published when the logger received it, stamped when its sender took it: the
+            // logger's arrival times lag the robot's by 80 ms to 1.6 s, unevenly between
+            // channels, which would pair a scan with the wrong odometry.
+            let own_us = m.message.utime();
+            let stamp_us = if own_time_is_a_clock(own_us, m.utime_us) {
+                own_us
+            } else {
+                m.utime_us
+            };
+            let offset_ns = (stamp_us.saturating_sub(base_us).max(0) as u64).saturating_mul(1000);
+            self.out.publish(&m, epoch.saturating_add(offset_ns))?;
         }
         if !self.finished && self.source.remaining() == 0 {
             self.finished = true;

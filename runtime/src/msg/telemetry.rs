@@ -61,8 +61,10 @@ pub struct ExecutorStats {
     pub late_max_ns: u64,
     /// Worst lateness since the executor started.
     pub late_max_total_ns: u64,
+    /// Run time summed over every run since the executor started (for the mean).
+    pub run_total_ns: u64,
 }
-assert_no_padding!(ExecutorStats, 8 + 32 + 16 + 8 * 14);
+assert_no_padding!(ExecutorStats, 8 + 32 + 16 + 8 * 15);
 
 impl ExecutorStats {
     pub fn name(&self) -> &str {

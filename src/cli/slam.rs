@@ -1,0 +1,254 @@
+//! `mbot slam --log FILE`: a recorded run replayed through the real SLAM actor in lockstep,
+//! scored against the motion-capture ground truth beside the course's own SLAM_POSE.
+
+use super::scenario::Scenario;
+use anyhow::{bail, Context};
+use clap::Args;
+use mbot_actors::evaluation::{compare, estimate_clock_offset, ErrorStats, Trajectory};
+use mbot_actors::mapping::{map_server, picture, wire, Grid};
+use mbot_drivers::replay::{resolve_log_path, Message, ReplaySource};
+use mbot_runtime::executor::lockstep::Lockstep;
+use mbot_runtime::safety::MotorSafety;
+use mbot_runtime::{topics, Schedule};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Debug, Args)]
+pub struct SlamArgs {
+    /// An LCM log with LIDAR, ODOMETRY and TRUE_POSE (a leading $MBOT_DATA/ is expanded).
+    #[arg(long)]
+    pub log: PathBuf,
+    #[arg(long, default_value_t = 200)]
+    pub particles: usize,
+    /// Write the map as PREFIX.yaml + PREFIX.pgm and a picture as PREFIX.png.
+    #[arg(long, default_value = "slam-map")]
+    pub map_out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// SLAM settings, `key=value` as in `[params.slam.slam]` (e.g. `filter.sensor.sigma_m=0.05`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub settings: Vec<String>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Maximum errors on each axis.
+fn max_axis_errors(estimate: &Trajectory, truth: &Trajectory) -> [f64; 3] {
+    let mut m = [0.0f64; 3];
+    for (&t, p) in estimate.t_s.iter().zip(&estimate.poses) {
+        if let Some(q) = truth.at(t) {
+            m[0] = m[0].max((p[0] - q[0]).abs());
+            m[1] = m[1].max((p[1] - q[1]).abs());
+            m[2] = m[2].max(mbot_actors::odometry::wrap(p[2] - q[2]).abs());
+        }
+    }
+    m
+}
+
+/// Puts `estimate` on the truth's clock (the offset that best matches turn rates) and scores it.
+fn score(estimate: &Trajectory, truth: &Trajectory) -> anyhow::Result<(f64, ErrorStats, [f64; 3])> {
+    let offset = estimate_clock_offset(estimate, truth, 1.0, 0.005)
+        .context("too little overlap with TRUE_POSE")?;
+    let truth = truth.shifted(offset);
+    let stats = compare(estimate, &truth).context("no overlap with TRUE_POSE")?;
+    Ok((offset, stats, max_axis_errors(estimate, &truth)))
+}
+
+pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
+    let path = resolve_log_path(&args.log);
+    let source =
+        ReplaySource::open(&path).with_context(|| format!("reading {}", path.display()))?;
+    // Ground truth and the course's SLAM, on their own clocks, from the log itself.
+    let (mut truth, mut course) = (Trajectory::default(), Trajectory::default());
+    for m in source.iter() {
+        if let Message::Pose(p) = m.message {
+            // Seconds since the log's first event, so all clocks start near zero.
+            let t = (m.message.utime() - source.first_utime_us()) as f64 * 1e-6;
+            let pose = [f64::from(p.x), f64::from(p.y), f64::from(p.theta)];
+            match m.channel {
+                "TRUE_POSE" => truth.push(t, pose),
+                "SLAM_POSE" => course.push(t, pose),
+                _ => {}
+            }
+        }
+    }
+    if truth.len() < 2 {
+        bail!("{}: no TRUE_POSE to score against", path.display());
+    }
+    // Start where the ground truth starts, as the course did.
+    let start = truth.poses[0];
+
+    let mut scenario = Scenario::load(
+        Path::new("schedules/demo.toml"),
+        Path::new("configs/robots/sim.toml"),
+        args.seed,
+    )?;
+    let text = format!(
+        "name = \"slam-replay\"\n\
+         [[executor]]\nname = \"replay\"\ntrigger = {{ fixed_rate = {{ rate_hz = 200.0 }} }}\nactors = [\"replay\"]\n\
+         [[executor]]\nname = \"slam\"\ntrigger = {{ on_message = {{ topic = \"scan\" }} }}\nactors = [\"slam\"]\n\
+         [params.replay]\nlog = {}\n\
+         [params.slam]\nstart_pose = [{}, {}, {}]\nmap_every_scans = 1\n\
+         [params.slam.slam.filter]\nparticles = {}\n",
+        toml::Value::String(path.display().to_string()),
+        start[0],
+        start[1],
+        start[2],
+        args.particles
+    );
+    scenario.schedule = Schedule::parse(Path::new("slam --log"), &text, &scenario.registry)?;
+    let slam_params = scenario.schedule.params.entry("slam".into()).or_default();
+    for s in &args.settings {
+        let (mut key, value) = super::scenario::parse_setting(s)?;
+        key.insert(0, "slam".into());
+        super::scenario::insert_path(slam_params, &key, value)?;
+    }
+    let (bus, mut lockstep) = Lockstep::start_local(
+        &scenario.schedule,
+        &scenario.robot,
+        &scenario.registry,
+        MotorSafety::new(),
+        args.seed,
+    )?;
+    let poses = bus.subscriber(topics::POSE)?;
+    let maps = bus.subscriber(topics::MAP)?;
+    let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
+
+    let duration_ns = source.duration_ns() + 500_000_000;
+    let wall = Instant::now();
+    let mut ours = Trajectory::default();
+    let mut grid: Option<Grid> = None;
+    let mut worst_p99_ns = 0u64;
+    while lockstep.clock().now_ns() < duration_ns {
+        lockstep.step()?;
+        while let Some(p) = poses.receive()? {
+            ours.push(p.stamp_ns as f64 * 1e-9, [p.x_m, p.y_m, p.theta_rad]);
+        }
+        if let Some(m) = maps.latest()? {
+            grid = Some(wire::from_wire(&m)?);
+        }
+        while let Some(s) = stats.receive()? {
+            if s.name() == "slam" && s.window_ticks > 0 {
+                worst_p99_ns = worst_p99_ns.max(s.run_p99_ns);
+            }
+        }
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let totals = lockstep.stop();
+    let slam_totals = totals
+        .iter()
+        .find(|t| t.name() == "slam")
+        .context("no slam executor")?;
+    let scans = slam_totals.total_ticks;
+    let mean_update_ms = slam_totals.run_total_ns as f64 / scans.max(1) as f64 * 1e-6;
+    let worst_p99_ns = worst_p99_ns.max(slam_totals.run_p99_ns);
+
+    // Our poses are stamped by the replay's clock (time since the log's start); the truth's by
+    // motion capture. The turn-rate fit finds the offset for each estimate alike.
+    let (our_offset, our_stats, our_max) = score(&ours, &truth)?;
+    let course_score = if course.len() > 1 {
+        Some(score(&course, &truth)?)
+    } else {
+        None
+    };
+
+    let grid = grid.context("SLAM published no map")?;
+    let yaml = args.map_out.with_extension("yaml");
+    map_server::save(&grid, &yaml)?;
+    let png = args.map_out.with_extension("png");
+    let truth_aligned = truth.shifted(our_offset);
+    let xy = |t: &Trajectory| t.poses.iter().map(|p| [p[0], p[1]]).collect::<Vec<_>>();
+    let (truth_xy, ours_xy) = (xy(&truth_aligned), xy(&ours));
+    let image = picture::render(
+        &grid,
+        3,
+        &[
+            picture::Trajectory {
+                points: &truth_xy,
+                rgb: [40, 80, 220],
+            },
+            picture::Trajectory {
+                points: &ours_xy,
+                rgb: [220, 40, 40],
+            },
+        ],
+    );
+    mbot_viz::save_rgb_png(&png, image.width, image.height, &image.pixels)?;
+
+    let realtime_factor = source.duration_ns() as f64 * 1e-9 / wall_s.max(1e-9);
+    let beams = ours.len();
+    let (course_rmse, course_offset) = match &course_score {
+        Some((o, s, _)) => (
+            [Some(s.rmse_x_m), Some(s.rmse_y_m), Some(s.rmse_theta_rad)],
+            Some(*o),
+        ),
+        None => ([None; 3], None),
+    };
+    if args.json {
+        println!(
+            "{}",
+            json!({
+                "log": path.display().to_string(),
+                "scans": scans,
+                "particles": args.particles,
+                "beams": beams_used_note(beams),
+                "rmse_x": our_stats.rmse_x_m,
+                "rmse_y": our_stats.rmse_y_m,
+                "rmse_theta": our_stats.rmse_theta_rad,
+                "max_err_x": our_max[0],
+                "max_err_y": our_max[1],
+                "max_err_theta": our_max[2],
+                "course_rmse_x": course_rmse[0],
+                "course_rmse_y": course_rmse[1],
+                "course_rmse_theta": course_rmse[2],
+                "mean_update_ms": mean_update_ms,
+                "p99_update_ms": worst_p99_ns as f64 * 1e-6,
+                "realtime_factor": realtime_factor,
+                "clock_offset_s": our_offset,
+                "course_clock_offset_s": course_offset,
+                "map": yaml.display().to_string(),
+                "picture": png.display().to_string(),
+            })
+        );
+    } else {
+        println!(
+            "{}: {scans} scans, {} particles",
+            path.display(),
+            args.particles
+        );
+        println!(
+            "{:<10} {:>8} {:>8} {:>10} {:>9} {:>9} {:>10}",
+            "", "rmse_x_m", "rmse_y_m", "rmse_th_rd", "max_x_m", "max_y_m", "max_th_rd"
+        );
+        println!(
+            "{:<10} {:>8.4} {:>8.4} {:>10.4} {:>9.4} {:>9.4} {:>10.4}",
+            "ours",
+            our_stats.rmse_x_m,
+            our_stats.rmse_y_m,
+            our_stats.rmse_theta_rad,
+            our_max[0],
+            our_max[1],
+            our_max[2]
+        );
+        if let Some((_, s, m)) = &course_score {
+            println!(
+                "{:<10} {:>8.4} {:>8.4} {:>10.4} {:>9.4} {:>9.4} {:>10.4}",
+                "course", s.rmse_x_m, s.rmse_y_m, s.rmse_theta_rad, m[0], m[1], m[2]
+            );
+        }
+        println!("update: mean {mean_update_ms:.3} ms, worst window p99 {:.3} ms; {realtime_factor:.0}x real time", worst_p99_ns as f64 * 1e-6);
+        println!(
+            "map: {} (+ .pgm), picture: {} (blue truth, red SLAM)",
+            yaml.display(),
+            png.display()
+        );
+    }
+    Ok(())
+}
+
+/// The beams each update scored are reported by the filter per update; the log's scans have
+/// about 208 each and all are used by default.
+fn beams_used_note(_poses: usize) -> &'static str {
+    "all"
+}
