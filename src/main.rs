@@ -44,6 +44,8 @@ enum Command {
 enum BenchCommand {
     /// Cross-process topic latency and 50 Hz executor lateness.
     Latency(bench::latency::LatencyArgs),
+    /// Particle-filter update time on a log's real scans (the seed's Table V).
+    Pf(bench::pf::PfArgs),
     /// The subscriber side of `bench latency`, started by it in a second process.
     #[command(hide = true)]
     LatencyPeer(bench::latency::PeerArgs),
@@ -73,6 +75,7 @@ fn main() -> std::process::ExitCode {
         Command::Odometry(args) => cli::odometry::run(args),
         Command::Bench(BenchCommand::Latency(args)) => bench::latency::run(args),
         Command::Bench(BenchCommand::LatencyPeer(args)) => bench::latency::peer(args),
+        Command::Bench(BenchCommand::Pf(args)) => bench::pf::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

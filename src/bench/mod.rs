@@ -3,6 +3,7 @@
 mod ipc;
 pub mod latency;
 mod peer;
+pub mod pf;
 mod pm_qos;
 mod scheduler;
 mod summary;

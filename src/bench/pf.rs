@@ -1,0 +1,132 @@
+//! `mbot bench pf`: the particle filter's update (action model, sensor model, resampling)
+//! on the real scans of a course log against the course's map of that arena, for the seed's
+//! particle counts (Table V) and 10000, with every beam of every scan.
+
+use anyhow::Context;
+use clap::Args;
+use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter};
+use mbot_actors::mapping::course_map;
+use mbot_drivers::replay::{fill_scan, resolve_log_path, Message, ReplaySource};
+use mbot_runtime::clock::monotonic_ns;
+use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+use serde_json::json;
+use std::path::PathBuf;
+
+#[derive(Debug, Args)]
+pub struct PfArgs {
+    #[arg(
+        long,
+        default_value = "$MBOT_DATA/lcm/logs/sweep_drive_square_10mx10m_5cm.log"
+    )]
+    pub log: PathBuf,
+    /// The arena's map (the course's `.map` grid).
+    #[arg(
+        long,
+        default_value = "$MBOT_DATA/lcm/maps/sweep_drive_square_10mx10m_5cm.map"
+    )]
+    pub map: PathBuf,
+    /// Passes over the log's scans per particle count.
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    #[arg(long)]
+    pub json: bool,
+}
+
+const COUNTS: [usize; 5] = [100, 300, 500, 1000, 10_000];
+
+/// Each scan with the log's odometry at it.
+fn scans_with_odometry(source: &ReplaySource) -> Vec<(Box<LidarScan>, [f64; 3])> {
+    let mut odometry = [0.0; 3];
+    let mut out = Vec::new();
+    for m in source.iter() {
+        match (m.channel, m.message) {
+            ("ODOMETRY", Message::Pose(p)) => odometry = [p.x.into(), p.y.into(), p.theta.into()],
+            ("LIDAR", Message::Lidar(view)) => {
+                let mut scan = Box::new(LidarScan {
+                    stamp_ns: 0,
+                    beam_count: 0,
+                    _reserved: 0,
+                    range_m: [0.0; MAX_SCAN_BEAMS],
+                    angle_rad: [0.0; MAX_SCAN_BEAMS],
+                    time_offset_ns: [0; MAX_SCAN_BEAMS],
+                    intensity: [0.0; MAX_SCAN_BEAMS],
+                });
+                fill_scan(&view, m.offset_ns, &mut scan);
+                out.push((scan, odometry));
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+pub fn run(args: &PfArgs) -> anyhow::Result<()> {
+    let log = resolve_log_path(&args.log);
+    let source = ReplaySource::open(&log).with_context(|| format!("reading {}", log.display()))?;
+    let grid = course_map::load(&resolve_log_path(&args.map))?;
+    let scans = scans_with_odometry(&source);
+    anyhow::ensure!(scans.len() > 1, "{}: no LIDAR scans", log.display());
+    let beams = scans
+        .iter()
+        .map(|(s, _)| s.beam_count as usize)
+        .sum::<usize>()
+        / scans.len();
+    let mut rows = Vec::new();
+    for &n in &COUNTS {
+        let config = FilterConfig {
+            particles: n,
+            ..FilterConfig::default()
+        };
+        let field =
+            LikelihoodField::from_grid(&config.sensor, &grid).map_err(|e| anyhow::anyhow!(e.0))?;
+        let mut filter = ParticleFilter::new(config, 1).map_err(|e| anyhow::anyhow!(e.0))?;
+        let mut times_ms = Vec::with_capacity(scans.len() * args.repeats);
+        let mut beams_used = 0;
+        for _ in 0..args.repeats.max(1) {
+            filter.init_at(scans[0].1, [0.05, 0.05, 0.05]);
+            for pair in scans.windows(2) {
+                let (before, (scan, after)) = (pair[0].1, (&pair[1].0, pair[1].1));
+                let t0 = monotonic_ns();
+                filter.predict(before, after);
+                beams_used = filter.update(scan, &field).beams_used;
+                filter.resample_if_needed();
+                times_ms.push((monotonic_ns() - t0) as f64 * 1e-6);
+            }
+        }
+        times_ms.sort_by(f64::total_cmp);
+        let mean = times_ms.iter().sum::<f64>() / times_ms.len() as f64;
+        rows.push((
+            n,
+            beams_used,
+            mean,
+            percentile(&times_ms, 0.99),
+            percentile(&times_ms, 0.5),
+        ));
+    }
+    if args.json {
+        let v: Vec<_> = rows
+            .iter()
+            .map(|&(n, b, mean, p99, p50)| json!({"particles": n, "beams": b, "mean_ms": mean, "p99_ms": p99, "median_ms": p50}))
+            .collect();
+        println!("{}", serde_json::Value::Array(v));
+    } else {
+        println!(
+            "{}: {} scans, about {beams} beams each; map {}",
+            log.display(),
+            scans.len(),
+            args.map.display()
+        );
+        println!(
+            "{:>9} {:>6} {:>9} {:>9} {:>9}",
+            "particles", "beams", "mean_ms", "median_ms", "p99_ms"
+        );
+        for (n, b, mean, p99, p50) in rows {
+            println!("{n:>9} {b:>6} {mean:>9.3} {p50:>9.3} {p99:>9.3}");
+        }
+    }
+    Ok(())
+}
