@@ -5,7 +5,8 @@
 //! declared size.
 
 use mbot_drivers::sim::builtin::{self, WORLD_FILES};
-use mbot_drivers::sim::{course_map, World, WorldError};
+use mbot_drivers::sim::{World, WorldError};
+use mbot_maps::{course_map, MapFileError};
 use std::path::{Path, PathBuf};
 
 fn root() -> &'static Path {
@@ -110,7 +111,7 @@ fn bad_yaml_names_file_line_and_key() {
     )
     .unwrap();
     let e = World::load(yaml.to_str().unwrap()).unwrap_err();
-    let WorldError::Yaml { line, key, .. } = &e else {
+    let WorldError::Map(MapFileError::Yaml { line, key, .. }) = &e else {
         panic!("{e}")
     };
     assert_eq!((*line, key.as_deref()), (Some(4), Some("origin")));
@@ -129,14 +130,14 @@ fn bad_yaml_names_file_line_and_key() {
     std::fs::write(&yaml, "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n").unwrap();
     std::fs::write(dir.join("m.pgm"), "P2 2 2 255 0 254 254").unwrap();
     let e = World::load(yaml.to_str().unwrap()).unwrap_err();
-    let WorldError::Pgm { path, offset, .. } = &e else {
+    let WorldError::Map(MapFileError::Pgm { path, offset, .. }) = &e else {
         panic!("{e}")
     };
     assert!(path.ends_with("m.pgm"));
     assert_eq!(*offset, 20, "{e}");
     std::fs::remove_file(dir.join("m.pgm")).unwrap();
     let e = World::load(yaml.to_str().unwrap()).unwrap_err();
-    assert!(matches!(e, WorldError::Io { .. }), "{e}");
+    assert!(matches!(e, WorldError::Map(MapFileError::Io { .. })), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -146,7 +147,7 @@ fn bad_map_files_name_line_and_byte() {
     let path = dir.join("bad.map");
     std::fs::write(&path, "-1 -1 2 2 0.5\n0 0\n0 12x\n").unwrap();
     let e = World::load(path.to_str().unwrap()).unwrap_err();
-    let WorldError::CourseMap { line, offset, .. } = &e else {
+    let WorldError::Map(MapFileError::CourseMap { line, offset, .. }) = &e else {
         panic!("{e}")
     };
     assert_eq!((*line, *offset), (3, 20));
@@ -200,17 +201,20 @@ fn the_course_maps_load_with_their_declared_size() {
                 .collect();
             let grid = course_map::parse(text.as_bytes()).unwrap();
             assert_eq!(
-                (grid.width, grid.height),
+                (grid.width(), grid.height()),
                 (header[2] as usize, header[3] as usize),
                 "{}",
                 path.display()
             );
-            assert_eq!(grid.log_odds.len(), grid.width * grid.height);
+            assert_eq!(grid.cells().len(), grid.width() * grid.height());
             let world = World::load(path.to_str().unwrap()).unwrap();
-            assert_eq!((world.width(), world.height()), (grid.width, grid.height));
+            assert_eq!(
+                (world.width(), world.height()),
+                (grid.width(), grid.height())
+            );
             assert_eq!(world.origin(), [header[0], header[1], 0.0]);
             assert_eq!(world.resolution_m(), header[4]);
-            let occupied = grid.log_odds.iter().filter(|&&v| v > 0).count();
+            let occupied = grid.cells().iter().filter(|&&v| v > 0).count();
             assert_eq!(world.occupied_count(), occupied, "{}", path.display());
             loaded += 1;
         }
@@ -245,16 +249,16 @@ fn a_simulator_scans_a_course_map() {
     }
     let grid = course_map::parse(&std::fs::read(&path).unwrap()).unwrap();
     // Start at the centroid of the free (mapped, log-odds < 0) cells.
-    let free: Vec<(usize, usize)> = (0..grid.height)
-        .flat_map(|y| (0..grid.width).map(move |x| (x, y)))
-        .filter(|&(x, y)| grid.log_odds[y * grid.width + x] < 0)
+    let free: Vec<(usize, usize)> = (0..grid.height())
+        .flat_map(|y| (0..grid.width()).map(move |x| (x, y)))
+        .filter(|&(x, y)| grid.cells()[y * grid.width() + x] < 0)
         .collect();
     let n = free.len() as f64;
     let cx = free.iter().map(|p| p.0 as f64 + 0.5).sum::<f64>() / n;
     let cy = free.iter().map(|p| p.1 as f64 + 0.5).sum::<f64>() / n;
     let (x, y) = (
-        grid.origin_x_m + cx * grid.meters_per_cell,
-        grid.origin_y_m + cy * grid.meters_per_cell,
+        grid.origin_m()[0] + cx * grid.resolution_m(),
+        grid.origin_m()[1] + cy * grid.resolution_m(),
     );
     let config = SimConfig {
         world: path.to_str().unwrap().to_string(),

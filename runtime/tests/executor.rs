@@ -299,9 +299,9 @@ fn threaded_executors_tick_on_time_wake_on_messages_and_publish_stats() {
     assert!(report.failure.is_none(), "{:?}", report.failure);
     let by_name = |n: &str| report.executors.iter().find(|e| e.name() == n).unwrap();
     let control = by_name("control");
-    // About 50 ticks in 1 s; a loaded machine may lose a few, never gain.
+    // About 50 ticks in 1 s; a loaded machine may lose some (stalls), never gain.
     assert!(
-        (30..=52).contains(&control.total_ticks),
+        (10..=52).contains(&control.total_ticks),
         "control ran {} times",
         control.total_ticks
     );

@@ -30,17 +30,12 @@
 //! - [`picture`] paints a grid and trajectories through a [`picture::MapPainter`] (a PNG
 //!   canvas, say) or into an [`picture::RgbImage`] buffer; this crate writes no PNG itself.
 
-pub mod course_map;
-pub mod files;
-pub mod grid;
-pub mod map_server;
 pub mod mapper;
-pub mod pgm;
 pub mod picture;
 mod raytrace;
 pub mod wire;
 
-pub use files::MapFileError;
-pub use grid::Grid;
+// The grid and its files live in mbot-maps, shared with the simulator.
 pub use mapper::{ConfigError, IntegrateStats, Mapper, MapperConfig, TimedPose};
+pub use mbot_maps::{course_map, files, grid, map_server, pgm, Grid, MapFileError};
 pub use wire::WireError;

@@ -11,7 +11,6 @@
 //!
 //! `empty` is a floor without walls (no files).
 
-use super::pgm;
 use super::world::World;
 
 /// The names [`world`] knows.
@@ -235,7 +234,7 @@ pub fn files(name: &str) -> Option<(String, String)> {
         "mbot built-in world '{name}' ({n} x {n} cells of {RESOLUTION_M} m): 0 occupied, \
          205 unknown, 254 free"
     );
-    let pgm = pgm::write_plain(n, n, &comment, &top_first);
+    let pgm = mbot_maps::pgm::write_plain(n, n, &comment, &top_first);
     Some((yaml, pgm))
 }
 

@@ -11,8 +11,8 @@
 //! - **Settings** ([`SimConfig`]) come from the schedule's `[params.driver_read]` table; every
 //!   field has a default and unknown keys are refused, naming the key.
 //! - **World** ([`World`]): a static occupancy bitmap from a built-in name (`arena`,
-//!   `obstacles`, `maze`, `empty`), a ROS map_server YAML + PGM pair ([`map_server`],
-//!   [`pgm`]) or a course `.map` grid ([`course_map`]). Ray casts walk the grid cell by cell
+//!   `obstacles`, `maze`, `empty`), a ROS map_server YAML + PGM pair
+//!   or a course `.map` grid, both read by `mbot-maps`. Ray casts walk the grid cell by cell
 //!   (Amanatides-Woo, [`World::cast_ray`]).
 //! - **Motors and body** ([`physics`]): the true motors are a calibration of their own (by
 //!   default Table I's third robot, not the robot config's first: see [`SimMotors`]), a
@@ -36,11 +36,8 @@
 
 pub mod builtin;
 pub mod config;
-pub mod course_map;
 mod imu;
 mod lidar;
-pub mod map_server;
-pub mod pgm;
 pub mod physics;
 mod raycast;
 pub mod world;

@@ -6,38 +6,14 @@
 //! a `.map`) are free to drive through and transparent to the LIDAR, as is everything outside
 //! the grid.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// A world that cannot be loaded, saying which file and where in it.
 #[derive(Debug, thiserror::Error)]
 pub enum WorldError {
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{path}:{}{}: {message}", line.map(|l| format!("{l}:")).unwrap_or_default(),
-        key.as_deref().map(|k| format!(" key '{k}'")).unwrap_or_default())]
-    Yaml {
-        path: PathBuf,
-        /// 1-based line, when the error is on one.
-        line: Option<usize>,
-        key: Option<String>,
-        message: String,
-    },
-    #[error("{path}: byte {offset}: {message}")]
-    Pgm {
-        path: PathBuf,
-        offset: usize,
-        message: String,
-    },
-    #[error("{path}:{line}: byte {offset}: {message}")]
-    CourseMap {
-        path: PathBuf,
-        line: usize,
-        offset: usize,
-        message: String,
-    },
+    /// The map file is unreadable or malformed (file, line, key or byte offset).
+    #[error(transparent)]
+    Map(#[from] mbot_maps::MapFileError),
     #[error("unknown world '{name}' (built in: {}; or a path to a map_server .yaml or a course .map file)", crate::sim::builtin::BUILTIN_WORLDS.join(", "))]
     Unknown { name: String },
 }
@@ -95,12 +71,25 @@ impl World {
         }
         let path = Path::new(name_or_path);
         match path.extension().and_then(|e| e.to_str()) {
-            Some("yaml" | "yml") => crate::sim::map_server::load(path),
-            Some("map") => crate::sim::course_map::load(path),
+            Some("yaml" | "yml") => Ok(Self::from_grid(&mbot_maps::map_server::load(path)?)),
+            Some("map") => Ok(Self::from_grid(&mbot_maps::course_map::load(path)?)),
             _ => Err(WorldError::Unknown {
                 name: name_or_path.to_string(),
             }),
         }
+    }
+
+    /// The occupied cells (log-odds > 0) of an occupancy grid; unknown cells are free.
+    pub fn from_grid(grid: &mbot_maps::Grid) -> Self {
+        let [x, y] = grid.origin_m();
+        let occupied = grid.cells().iter().map(|&c| c > 0).collect();
+        Self::new(
+            grid.width(),
+            grid.height(),
+            grid.resolution_m(),
+            [x, y, 0.0],
+            occupied,
+        )
     }
 
     /// A built-in world (`arena`, `obstacles`, `maze`, `empty`), made by code.

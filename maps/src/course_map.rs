@@ -4,8 +4,8 @@
 //! [`format()`] writes the layout of the course's own files (every value followed by a space,
 //! numbers at their shortest), so reading a course file and writing it back gives its bytes.
 
-use super::files::{self, MapFileError};
-use super::Grid;
+use crate::files::{self, MapFileError};
+use crate::Grid;
 use std::fmt::Write;
 use std::path::Path;
 

@@ -17,9 +17,9 @@
 //! [`LOADED_OCCUPIED`], below `free_thresh` [`LOADED_FREE`], otherwise 0. An image holds three
 //! shades, so the log-odds' magnitudes do not survive the trip: their signs do.
 
-use super::files::{self, MapFileError};
-use super::pgm::{self, Pgm};
-use super::Grid;
+use crate::files::{self, MapFileError};
+use crate::pgm::{self, Pgm};
+use crate::Grid;
 use std::path::Path;
 
 /// Log-odds of a cell read as occupied.

@@ -196,9 +196,41 @@ pub fn write_raw(width: usize, height: usize, comment: &str, pixels: &[u8]) -> V
     out
 }
 
+/// A plain (P2) greymap with maxval 255, one image row per line: reviewable text, for the
+/// maps the project ships.
+pub fn write_plain(width: usize, height: usize, comment: &str, pixels: &[u8]) -> String {
+    assert_eq!(pixels.len(), width * height, "one byte per pixel");
+    let mut out = String::with_capacity(pixels.len() * 4 + 64);
+    out.push_str("P2\n");
+    for line in comment.lines() {
+        out.push_str("# ");
+        out.push_str(line);
+        out.push('\n');
+    }
+    out.push_str(&format!("{width} {height}\n255\n"));
+    for row in pixels.chunks(width.max(1)) {
+        for (i, v) in row.iter().enumerate() {
+            if i > 0 {
+                out.push(' ');
+            }
+            out.push_str(&v.to_string());
+        }
+        out.push('\n');
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_plain_image_reads_back_as_written() {
+        let text = write_plain(3, 2, "two\nlines", &[0, 1, 2, 253, 254, 255]);
+        assert!(text.starts_with("P2\n# two\n# lines\n3 2\n255\n0 1 2\n"));
+        let image = parse(text.as_bytes()).unwrap();
+        assert_eq!(image.pixels, vec![0, 1, 2, 253, 254, 255]);
+    }
 
     #[test]
     fn plain_and_raw_decode_alike_and_raw_round_trips() {

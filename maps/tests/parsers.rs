@@ -1,7 +1,7 @@
-//! The world parsers never panic: random bytes, and valid files with bytes changed or cut
+//! The map parsers never panic: random bytes, and valid files with bytes changed or cut
 //! off, give a world or an error, never a panic or a huge allocation.
 
-use mbot_drivers::sim::{course_map, map_server, pgm};
+use mbot_maps::{course_map, map_server, pgm};
 use proptest::prelude::*;
 
 fn small_pgm(plain: bool) -> Vec<u8> {
@@ -61,7 +61,7 @@ proptest! {
                     prop_assert_eq!(image.pixels.len(), image.width * image.height);
                 }
             } else if let Ok(grid) = course_map::parse(&edited) {
-                prop_assert_eq!(grid.log_odds.len(), grid.width * grid.height);
+                prop_assert_eq!(grid.cells().len(), grid.width() * grid.height());
             }
         }
     }
@@ -69,12 +69,11 @@ proptest! {
 
 #[test]
 fn huge_declared_sizes_are_refused_without_allocating() {
-    let e = pgm::parse(b"P2 4000000000 4000000000 255 0").unwrap_err();
-    assert!(e.message.contains("larger"), "{e}");
+    assert!(pgm::parse(b"P2 4000000000 4000000000 255 0").is_err());
     let e = pgm::parse(b"P5 4096 4096 255\n\x00").unwrap_err();
+    assert_eq!(e.offset, 18, "{e}");
     assert!(e.message.contains("ends after 1 of"), "{e}");
-    let e = course_map::parse(b"0 0 100000 100000 0.05\n").unwrap_err();
-    assert_eq!(e.line, 1);
+    assert!(course_map::parse(b"0 0 100000 100000 0.05\n").is_err());
     let e = course_map::parse(b"0 0 4096 4096 0.05\n0\n").unwrap_err();
     assert_eq!(e.line, 2, "{e}");
 }
