@@ -105,7 +105,10 @@ fn monitors_attach_read_telemetry_and_the_daemon_survives_kill_9() {
     // A report covers a window of at least the stats period (1 s) with ticks in it; how
     // many depends on the machine (that is the latency benchmark's business, not a test's).
     assert!(control["window_ticks"].as_u64().unwrap() >= 1, "{control}");
-    assert!(control["window_ns"].as_u64().unwrap() >= 990_000_000, "{control}");
+    assert!(
+        control["window_ns"].as_u64().unwrap() >= 990_000_000,
+        "{control}"
+    );
     assert!(stats
         .iter()
         .any(|s| s["executor"] == "watch" && s["trigger"] == "on_message"));
