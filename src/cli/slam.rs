@@ -1,7 +1,6 @@
 //! `mbot slam --log FILE`: a recorded run replayed through the real SLAM actor in lockstep,
 //! scored against the motion-capture ground truth beside the course's own SLAM_POSE.
 
-use super::scenario::Scenario;
 use anyhow::{bail, Context};
 use clap::Args;
 use mbot_actors::evaluation::{compare, estimate_clock_offset, ErrorStats, Trajectory};
@@ -79,11 +78,9 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
     // Start where the ground truth starts, as the course did.
     let start = truth.poses[0];
 
-    let mut scenario = Scenario::load(
-        Path::new("schedules/demo.toml"),
-        Path::new("configs/robots/sim.toml"),
-        args.seed,
-    )?;
+    let registry = super::registry(mbot_drivers::DriverKind::Sim);
+    let robot =
+        mbot_runtime::RobotConfig::with_name(&format!("slam-{}-{}", std::process::id(), args.seed));
     let text = format!(
         "name = \"slam-replay\"\n\
          [[executor]]\nname = \"replay\"\ntrigger = {{ fixed_rate = {{ rate_hz = 200.0 }} }}\nactors = [\"replay\"]\n\
@@ -97,20 +94,15 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
         start[2],
         args.particles
     );
-    scenario.schedule = Schedule::parse(Path::new("slam --log"), &text, &scenario.registry)?;
-    let slam_params = scenario.schedule.params.entry("slam".into()).or_default();
+    let mut schedule = Schedule::parse(Path::new("slam --log"), &text, &registry)?;
+    let slam_params = schedule.params.entry("slam".into()).or_default();
     for s in &args.settings {
         let (mut key, value) = super::scenario::parse_setting(s)?;
         key.insert(0, "slam".into());
         super::scenario::insert_path(slam_params, &key, value)?;
     }
-    let (bus, mut lockstep) = Lockstep::start_local(
-        &scenario.schedule,
-        &scenario.robot,
-        &scenario.registry,
-        MotorSafety::new(),
-        args.seed,
-    )?;
+    let (bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), args.seed)?;
     let poses = bus.subscriber(topics::POSE)?;
     let maps = bus.subscriber(topics::MAP)?;
     let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
@@ -177,7 +169,7 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
     mbot_viz::save_rgb_png(&png, image.width, image.height, &image.pixels)?;
 
     let realtime_factor = source.duration_ns() as f64 * 1e-9 / wall_s.max(1e-9);
-    let beams = ours.len();
+    let beams = mean_scored_beams(&source);
     let (course_rmse, course_offset) = match &course_score {
         Some((o, s, _)) => (
             [Some(s.rmse_x_m), Some(s.rmse_y_m), Some(s.rmse_theta_rad)],
@@ -192,7 +184,7 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
                 "log": path.display().to_string(),
                 "scans": scans,
                 "particles": args.particles,
-                "beams": beams_used_note(beams),
+                "beams": beams,
                 "rmse_x": our_stats.rmse_x_m,
                 "rmse_y": our_stats.rmse_y_m,
                 "rmse_theta": our_stats.rmse_theta_rad,
@@ -213,7 +205,7 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
         );
     } else {
         println!(
-            "{}: {scans} scans, {} particles",
+            "{}: {scans} scans, {} particles, {beams:.0} beams scored a scan",
             path.display(),
             args.particles
         );
@@ -247,8 +239,19 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The beams each update scored are reported by the filter per update; the log's scans have
-/// about 208 each and all are used by default.
-fn beams_used_note(_poses: usize) -> &'static str {
-    "all"
+/// Beams per scan the filter scores with its default selection (every beam with a range
+/// in [0.1, 12] m), averaged over the log's scans.
+fn mean_scored_beams(source: &ReplaySource) -> f64 {
+    let sensor = mbot_actors::localization::SensorConfig::default();
+    let (mut beams, mut scans) = (0usize, 0usize);
+    for m in source.iter() {
+        if let Message::Lidar(view) = m.message {
+            let r = |i| f64::from(view.range(i));
+            beams += (0..view.len())
+                .filter(|&i| r(i) >= sensor.min_range_m && r(i) <= sensor.max_range_m)
+                .count();
+            scans += 1;
+        }
+    }
+    beams as f64 / scans.max(1) as f64
 }
