@@ -3,6 +3,7 @@
 use super::motion::MotionController;
 use super::velocity::VelocityController;
 use super::wheel::{WheelController, WheelMode};
+use crate::odometry::{compose_delta, OdometryHistory};
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
 use mbot_runtime::msg::{MotorPwm, Path, Pose2D, Twist, WheelSpeeds};
 use mbot_runtime::{topics, Publisher, Subscriber};
@@ -31,8 +32,28 @@ struct MotionControl {
     controller: MotionController,
     paths: Subscriber<Path>,
     poses: Subscriber<Pose2D>,
-    pose: Option<[f64; 3]>,
+    odometry_in: Subscriber<Pose2D>,
+    history: OdometryHistory,
+    estimate: Option<Pose2D>,
+    odometry: Option<[f64; 3]>,
     out: Publisher<Twist>,
+}
+
+impl MotionControl {
+    /// The best pose now: the latest estimate (SLAM, or odometry itself) carried forward by
+    /// the odometry since the time it was computed at, so a slow estimate is not stale.
+    fn pose(&self) -> Option<[f64; 3]> {
+        let estimate = self.estimate?;
+        let at_estimate = [estimate.x_m, estimate.y_m, estimate.theta_rad];
+        match (self.odometry, self.history.at(estimate.utime_ref_ns)) {
+            (Some(now), Some(then)) => Some(compose_delta(
+                at_estimate,
+                [then.x_m, then.y_m, then.theta_rad],
+                now,
+            )),
+            _ => Some(at_estimate),
+        }
+    }
 }
 
 pub fn build_motion_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
@@ -41,7 +62,10 @@ pub fn build_motion_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, Ac
         controller: MotionController::new(&ctx.robot.motion),
         paths: ctx.bus.subscriber(topics::PATH)?,
         poses: ctx.bus.subscriber(topics::POSE)?,
-        pose: None,
+        odometry_in: ctx.bus.subscriber(topics::ODOMETRY)?,
+        history: OdometryHistory::new(),
+        estimate: None,
+        odometry: None,
         out: ctx.bus.publisher(topics::CMD_VEL)?,
     }))
 }
@@ -52,10 +76,16 @@ impl Actor for MotionControl {
     }
 
     fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
-        if let Some(p) = self.poses.latest()? {
-            self.pose = Some([p.x_m, p.y_m, p.theta_rad]);
+        while let Some(o) = self.odometry_in.receive()? {
+            self.history.push(o.stamp_ns, [o.x_m, o.y_m, o.theta_rad]);
+            self.odometry = Some([o.x_m, o.y_m, o.theta_rad]);
         }
-        let Some(pose) = self.pose else { return Ok(()) };
+        if let Some(p) = self.poses.latest()? {
+            self.estimate = Some(*p);
+        }
+        let Some(pose) = self.pose() else {
+            return Ok(());
+        };
         if let Some(path) = self.paths.latest()? {
             self.controller.set_path(path.waypoints(), pose);
         }

@@ -3,9 +3,11 @@
 
 mod actor;
 mod gyro;
+mod history;
 
 pub use actor::build;
 pub use gyro::{GyroBias, Gyrodometry, Heading, HeadingFusion};
+pub use history::{compose_delta, OdometryHistory};
 
 /// Integrates wheel travel into a pose.
 #[derive(Debug, Clone, PartialEq)]

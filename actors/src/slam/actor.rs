@@ -3,63 +3,12 @@
 //! and a subset of the particles.
 
 use super::{Slam, SlamConfig};
-use crate::mapping::{wire, TimedPose};
+use crate::mapping::wire;
+use crate::odometry::OdometryHistory;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
 use mbot_runtime::msg::{LidarScan, OccupancyGrid, Particles, Pose2D};
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
-
-/// Recent odometry poses, to find the odometry at a scan's first and last beam.
-struct OdometryHistory {
-    poses: [(u64, [f64; 3]); 128],
-    len: usize,
-    next: usize,
-}
-
-impl OdometryHistory {
-    fn new() -> Self {
-        Self {
-            poses: [(0, [0.0; 3]); 128],
-            len: 0,
-            next: 0,
-        }
-    }
-
-    fn push(&mut self, stamp_ns: u64, pose: [f64; 3]) {
-        self.poses[self.next] = (stamp_ns, pose);
-        self.next = (self.next + 1) % self.poses.len();
-        self.len = (self.len + 1).min(self.poses.len());
-    }
-
-    /// The pose at `t_ns`, interpolated between the two that bracket it; the nearest end
-    /// outside the history.
-    fn at(&self, t_ns: u64) -> Option<TimedPose> {
-        let n = self.len;
-        if n == 0 {
-            return None;
-        }
-        let cap = self.poses.len();
-        let get = |i: usize| self.poses[(self.next + cap - n + i) % cap];
-        let as_timed = |(s, p): (u64, [f64; 3])| TimedPose::new(s, p[0], p[1], p[2]);
-        let (first, last) = (get(0), get(n - 1));
-        if t_ns <= first.0 {
-            return Some(TimedPose {
-                stamp_ns: t_ns,
-                ..as_timed(first)
-            });
-        }
-        if t_ns >= last.0 {
-            return Some(TimedPose {
-                stamp_ns: t_ns,
-                ..as_timed(last)
-            });
-        }
-        (1..n).find_map(|i| {
-            let (a, b) = (get(i - 1), get(i));
-            (a.0 <= t_ns && t_ns <= b.0).then(|| as_timed(a).interpolate(&as_timed(b), t_ns))
-        })
-    }
-}
 
 struct SlamActor {
     slam: Slam,

@@ -17,7 +17,7 @@ use crate::localization::{
     ConfigError as FilterConfigError, FilterConfig, LikelihoodField, ParticleFilter,
 };
 use crate::mapping::{Grid, Mapper, MapperConfig, TimedPose};
-use crate::odometry::wrap;
+use crate::odometry::compose_delta;
 use mbot_runtime::msg::LidarScan;
 use serde::Deserialize;
 
@@ -79,19 +79,6 @@ pub struct Slam {
     start: [f64; 3],
     last_odometry: Option<[f64; 3]>,
     scans: u64,
-}
-
-/// `pose` moved by the odometry's change from `from` to `to`, expressed in the robot frame.
-pub fn compose_delta(pose: [f64; 3], from: [f64; 3], to: [f64; 3]) -> [f64; 3] {
-    let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
-    let (c, s) = (from[2].cos(), from[2].sin());
-    let (fx, fy) = (c * dx + s * dy, -s * dx + c * dy);
-    let (pc, ps) = (pose[2].cos(), pose[2].sin());
-    [
-        pose[0] + pc * fx - ps * fy,
-        pose[1] + ps * fx + pc * fy,
-        wrap(pose[2] + wrap(to[2] - from[2])),
-    ]
 }
 
 impl Slam {
@@ -168,22 +155,5 @@ impl Slam {
             beams_used,
             resampled,
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn composing_an_odometry_delta_moves_in_the_robot_frame() {
-        // Odometry drove 1 m along its x while the estimate faces +y: the estimate moves +y.
-        let p = compose_delta(
-            [2.0, 3.0, core::f64::consts::FRAC_PI_2],
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.1],
-        );
-        assert!((p[0] - 2.0).abs() < 1e-12 && (p[1] - 4.0).abs() < 1e-12);
-        assert!((p[2] - (core::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12);
     }
 }
