@@ -3,7 +3,6 @@
 
 use mbot_actors::mapping::{course_map, map_server, pgm, wire, Grid, MapFileError};
 use mbot_runtime::msg::{OccupancyGrid, MAX_GRID_CELLS};
-use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -233,53 +232,4 @@ fn a_failed_save_leaves_the_old_file_whole() {
     assert_eq!(std::fs::read(&path).unwrap(), before);
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
     std::fs::remove_dir_all(&dir).unwrap();
-}
-
-const SMALL_MAP: &[u8] = b"-1 -1 4 2 0.5\n0 -1 2 -128 \n127 0 0 5 \n";
-
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 2000, rng_seed: proptest::test_runner::RngSeed::Fixed(0x6d61_7073), failure_persistence: None, ..ProptestConfig::default() })]
-
-    #[test]
-    fn random_bytes_never_panic_the_pgm_loader(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
-        let _ = pgm::parse(&bytes);
-        for magic in [b"P5 ", b"P2 "] {
-            let mut with_magic = magic.to_vec();
-            with_magic.extend(&bytes);
-            let _ = pgm::parse(&with_magic);
-        }
-    }
-
-    #[test]
-    fn random_bytes_never_panic_the_map_loader(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
-        let _ = course_map::parse(&bytes);
-        let mut with_header = b"0 0 3 2 0.05\n".to_vec();
-        with_header.extend(&bytes);
-        let _ = course_map::parse(&with_header);
-    }
-
-    #[test]
-    fn random_text_never_panics_the_yaml_parser(text in "[a-z_:#\\[\\], .0-9\\-\"'\n ]{0,200}") {
-        let _ = map_server::parse_yaml(&text);
-    }
-
-    #[test]
-    fn edited_map_files_parse_or_fail_cleanly(at in 0usize..64, byte in any::<u8>(), cut in 0usize..64) {
-        let mut edited = SMALL_MAP.to_vec();
-        let i = at % edited.len();
-        edited[i] = byte;
-        edited.truncate(edited.len() - cut % edited.len());
-        if let Ok(g) = course_map::parse(&edited) {
-            // Whatever parses, formats and parses back the same.
-            prop_assert_eq!(course_map::parse(course_map::format(&g).as_bytes()).unwrap(), g);
-        }
-        let image = map_server::to_pgm(&course_map::parse(SMALL_MAP).unwrap());
-        let mut edited = image.clone();
-        let i = at % edited.len();
-        edited[i] = byte;
-        edited.truncate(edited.len() - cut % edited.len());
-        if let Ok(p) = pgm::parse(&edited) {
-            prop_assert_eq!(p.pixels.len(), p.width * p.height);
-        }
-    }
 }

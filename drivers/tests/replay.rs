@@ -566,15 +566,7 @@ fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
     let Message::Lidar(view) = logged.message else {
         unreachable!()
     };
-    let mut expected = Box::new(LidarScan {
-        stamp_ns: 0,
-        beam_count: 0,
-        _reserved: 0,
-        range_m: [0.0; 2048],
-        angle_rad: [0.0; 2048],
-        time_offset_ns: [0; 2048],
-        intensity: [0.0; 2048],
-    });
+    let mut expected = LidarScan::boxed_empty();
     // Stamped with the scan's own time counted from the log's first event (clamped at 0: the
     // robot's clock runs behind the logger's).
     let own_ns = (view.utime - src.first_utime_us()).max(0) as u64 * 1000;

@@ -145,15 +145,7 @@ fn touch(message: &Message, scan: &mut LidarScan) {
 }
 
 fn empty_scan() -> Box<LidarScan> {
-    Box::new(LidarScan {
-        stamp_ns: 0,
-        beam_count: 0,
-        _reserved: 0,
-        range_m: [0.0; 2048],
-        angle_rad: [0.0; 2048],
-        time_offset_ns: [0; 2048],
-        intensity: [0.0; 2048],
-    })
+    LidarScan::boxed_empty()
 }
 
 /// Everything a reader of `bytes` can do, with the invariants that must hold.

@@ -4,7 +4,7 @@
 
 use mbot_drivers::sim::{steady_speed, SimConfig, SimRobot};
 use mbot_drivers::{Encoders, Hardware, Imu, Lidar, MotorPwm};
-use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::LidarScan;
 use mbot_runtime::RobotConfig;
 
 const MS: u64 = 1_000_000;
@@ -18,15 +18,7 @@ fn sim(settings: &str, seed: u64) -> SimRobot {
 }
 
 fn empty_scan() -> Box<LidarScan> {
-    Box::new(LidarScan {
-        stamp_ns: 0,
-        beam_count: 0,
-        _reserved: 0,
-        range_m: [0.0; MAX_SCAN_BEAMS],
-        angle_rad: [0.0; MAX_SCAN_BEAMS],
-        time_offset_ns: [0; MAX_SCAN_BEAMS],
-        intensity: [0.0; MAX_SCAN_BEAMS],
-    })
+    LidarScan::boxed_empty()
 }
 
 /// Range from (x, y) along `angle` to the inner faces of the arena's walls (+-4.9 m).

@@ -77,3 +77,29 @@ fn huge_declared_sizes_are_refused_without_allocating() {
     let e = course_map::parse(b"0 0 4096 4096 0.05\n0\n").unwrap_err();
     assert_eq!(e.line, 2, "{e}");
 }
+
+const ROUND_TRIP_MAP: &[u8] = b"-1 -1 4 2 0.5\n0 -1 2 -128 \n127 0 0 5 \n";
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, rng_seed: proptest::test_runner::RngSeed::Fixed(0x6d61_7073), failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn whatever_map_parses_formats_back_the_same(at in 0usize..64, byte in any::<u8>(), cut in 0usize..64) {
+        let mut edited = ROUND_TRIP_MAP.to_vec();
+        let i = at % edited.len();
+        edited[i] = byte;
+        edited.truncate(edited.len() - cut % edited.len());
+        if let Ok(g) = course_map::parse(&edited) {
+            // Whatever parses, formats and parses back the same.
+            prop_assert_eq!(course_map::parse(course_map::format(&g).as_bytes()).unwrap(), g);
+        }
+        let image = map_server::to_pgm(&course_map::parse(ROUND_TRIP_MAP).unwrap());
+        let mut edited = image.clone();
+        let i = at % edited.len();
+        edited[i] = byte;
+        edited.truncate(edited.len() - cut % edited.len());
+        if let Ok(p) = pgm::parse(&edited) {
+            prop_assert_eq!(p.pixels.len(), p.width * p.height);
+        }
+    }
+}

@@ -8,7 +8,7 @@ use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter};
 use mbot_actors::mapping::course_map;
 use mbot_drivers::replay::{fill_scan, resolve_log_path, Message, ReplaySource};
 use mbot_runtime::clock::monotonic_ns;
-use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::LidarScan;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -42,15 +42,7 @@ fn scans_with_odometry(source: &ReplaySource) -> Vec<(Box<LidarScan>, [f64; 3])>
         match (m.channel, m.message) {
             ("ODOMETRY", Message::Pose(p)) => odometry = [p.x.into(), p.y.into(), p.theta.into()],
             ("LIDAR", Message::Lidar(view)) => {
-                let mut scan = Box::new(LidarScan {
-                    stamp_ns: 0,
-                    beam_count: 0,
-                    _reserved: 0,
-                    range_m: [0.0; MAX_SCAN_BEAMS],
-                    angle_rad: [0.0; MAX_SCAN_BEAMS],
-                    time_offset_ns: [0; MAX_SCAN_BEAMS],
-                    intensity: [0.0; MAX_SCAN_BEAMS],
-                });
+                let mut scan = LidarScan::boxed_empty();
                 fill_scan(&view, m.offset_ns, &mut scan);
                 out.push((scan, odometry));
             }

@@ -54,6 +54,19 @@ pub struct LidarScan {
 assert_no_padding!(LidarScan, 16 + 16 * MAX_SCAN_BEAMS);
 
 impl LidarScan {
+    /// An empty scan, on the heap (it is 32 KiB).
+    pub fn boxed_empty() -> Box<Self> {
+        Box::new(Self {
+            stamp_ns: 0,
+            beam_count: 0,
+            _reserved: 0,
+            range_m: [0.0; MAX_SCAN_BEAMS],
+            angle_rad: [0.0; MAX_SCAN_BEAMS],
+            time_offset_ns: [0; MAX_SCAN_BEAMS],
+            intensity: [0.0; MAX_SCAN_BEAMS],
+        })
+    }
+
     /// The valid beams as (range, angle, time offset) triples.
     pub fn beams(&self) -> impl Iterator<Item = (f32, f32, u32)> + '_ {
         let n = (self.beam_count as usize).min(MAX_SCAN_BEAMS);
