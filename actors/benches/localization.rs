@@ -10,7 +10,7 @@
 
 use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter, SensorModel};
 use mbot_actors::mapping::Grid;
-use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::LidarScan;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -39,15 +39,8 @@ fn room(cells: usize) -> Grid {
 
 /// A 360-beam scan from `pose`, by marching each ray in 5 mm steps.
 fn cast(grid: &Grid, pose: [f64; 3]) -> Box<LidarScan> {
-    let mut scan = Box::new(LidarScan {
-        stamp_ns: 0,
-        beam_count: 360,
-        _reserved: 0,
-        range_m: [0.0; MAX_SCAN_BEAMS],
-        angle_rad: [0.0; MAX_SCAN_BEAMS],
-        time_offset_ns: [0; MAX_SCAN_BEAMS],
-        intensity: [0.0; MAX_SCAN_BEAMS],
-    });
+    let mut scan = LidarScan::boxed_empty();
+    scan.beam_count = 360;
     for i in 0..360 {
         let a = (i as f64).to_radians() - std::f64::consts::PI;
         let (s, c) = (pose[2] + a).sin_cos();

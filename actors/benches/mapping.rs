@@ -8,7 +8,7 @@
 //! scan (the cache refilled each time). Each case is timed scan by scan; medians are printed.
 
 use mbot_actors::mapping::{Mapper, MapperConfig, TimedPose};
-use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::LidarScan;
 use std::f64::consts::TAU;
 use std::hint::black_box;
 use std::time::Instant;
@@ -48,15 +48,9 @@ fn range(x: f64, y: f64, angle: f64) -> f64 {
 }
 
 fn room_scan(before: TimedPose, after: TimedPose, phase: f64) -> Box<LidarScan> {
-    let mut s = Box::new(LidarScan {
-        stamp_ns: before.stamp_ns,
-        beam_count: BEAMS as u32,
-        _reserved: 0,
-        range_m: [0.0; MAX_SCAN_BEAMS],
-        angle_rad: [0.0; MAX_SCAN_BEAMS],
-        time_offset_ns: [0; MAX_SCAN_BEAMS],
-        intensity: [0.0; MAX_SCAN_BEAMS],
-    });
+    let mut s = LidarScan::boxed_empty();
+    s.beam_count = BEAMS as u32;
+    s.stamp_ns = before.stamp_ns;
     let period = after.stamp_ns - before.stamp_ns;
     for i in 0..BEAMS {
         let offset = (i as u64 * period / BEAMS as u64) as u32;

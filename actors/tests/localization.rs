@@ -8,7 +8,7 @@ use mbot_actors::localization::{
     ConfigError, FilterConfig, LikelihoodField, ParticleFilter, SensorConfig,
 };
 use mbot_actors::mapping::Grid;
-use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::LidarScan;
 use proptest::prelude::*;
 use serde::Deserialize;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -232,15 +232,8 @@ fn room_grid() -> Grid {
 
 /// 360 beams, all of range r.
 fn ring_scan(r: f32) -> Box<LidarScan> {
-    let mut scan = Box::new(LidarScan {
-        stamp_ns: 0,
-        beam_count: 360,
-        _reserved: 0,
-        range_m: [0.0; MAX_SCAN_BEAMS],
-        angle_rad: [0.0; MAX_SCAN_BEAMS],
-        time_offset_ns: [0; MAX_SCAN_BEAMS],
-        intensity: [0.0; MAX_SCAN_BEAMS],
-    });
+    let mut scan = LidarScan::boxed_empty();
+    scan.beam_count = 360;
     for i in 0..360 {
         scan.range_m[i] = r;
         scan.angle_rad[i] = (i as f32).to_radians();

@@ -4,7 +4,7 @@
 
 use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter};
 use mbot_actors::mapping::Grid;
-use mbot_runtime::msg::{LidarScan, Particle, Particles, MAX_PARTICLES, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::{LidarScan, Particle, Particles, MAX_PARTICLES};
 use mbot_testkit::{count_allocations, CountingAlloc};
 
 #[global_allocator]
@@ -31,15 +31,8 @@ fn filter_steps_allocate_nothing_after_construction() {
     };
     let mut field = LikelihoodField::from_grid(&config.sensor, &grid).unwrap();
     let mut pf = ParticleFilter::new(config, 3).unwrap();
-    let mut scan = Box::new(LidarScan {
-        stamp_ns: 0,
-        beam_count: 360,
-        _reserved: 0,
-        range_m: [0.0; MAX_SCAN_BEAMS],
-        angle_rad: [0.0; MAX_SCAN_BEAMS],
-        time_offset_ns: [0; MAX_SCAN_BEAMS],
-        intensity: [0.0; MAX_SCAN_BEAMS],
-    });
+    let mut scan = LidarScan::boxed_empty();
+    scan.beam_count = 360;
     for i in 0..360 {
         scan.range_m[i] = 1.0 + 0.5 * ((i as f32) * 0.1).sin();
         scan.angle_rad[i] = (i as f32).to_radians();

@@ -6,7 +6,7 @@ use mbot_actors::localization::{
 };
 use mbot_actors::mapping::Grid;
 use mbot_actors::odometry::wrap;
-use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::LidarScan;
 
 /// An 8 m x 6 m walled room with four boxes, on a 200 x 200 grid of 5 cm centred on (0, 0).
 fn room() -> Grid {
@@ -66,15 +66,8 @@ fn ray(g: &Grid, x: f64, y: f64, angle: f64, max_m: f64) -> Option<f64> {
 
 /// A 360-beam scan from `pose`: range noise, 5 % of beams with no return.
 fn scan(g: &Grid, pose: [f64; 3], rng: &mut Rng) -> Box<LidarScan> {
-    let mut scan = Box::new(LidarScan {
-        stamp_ns: 0,
-        beam_count: 360,
-        _reserved: 0,
-        range_m: [0.0; MAX_SCAN_BEAMS],
-        angle_rad: [0.0; MAX_SCAN_BEAMS],
-        time_offset_ns: [0; MAX_SCAN_BEAMS],
-        intensity: [0.0; MAX_SCAN_BEAMS],
-    });
+    let mut scan = LidarScan::boxed_empty();
+    scan.beam_count = 360;
     for i in 0..360 {
         let a = wrap((i as f64).to_radians());
         let r = ray(g, pose[0], pose[1], pose[2] + a, 12.0);

@@ -10,15 +10,9 @@ use mbot_testkit::{count_allocations, CountingAlloc};
 static ALLOC: CountingAlloc = CountingAlloc;
 
 fn scan(beams: usize, angle_step: f32, phase: f32) -> Box<LidarScan> {
-    let mut s = Box::new(LidarScan {
-        stamp_ns: 1_000_000,
-        beam_count: beams as u32,
-        _reserved: 0,
-        range_m: [0.0; MAX_SCAN_BEAMS],
-        angle_rad: [0.0; MAX_SCAN_BEAMS],
-        time_offset_ns: [0; MAX_SCAN_BEAMS],
-        intensity: [0.0; MAX_SCAN_BEAMS],
-    });
+    let mut s = LidarScan::boxed_empty();
+    s.beam_count = beams as u32;
+    s.stamp_ns = 1_000_000;
     for i in 0..beams {
         s.angle_rad[i] = phase + i as f32 * angle_step;
         s.time_offset_ns[i] = (i * 500_000) as u32;

@@ -493,22 +493,13 @@ fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
     );
     let schedule = Schedule::parse(Path::new("replay.toml"), &text, &registry).unwrap();
     let robot = RobotConfig::with_name(&format!("rp{}-lockstep", std::process::id()));
-    let clock = SimClock::new(0);
-    let run = RunContext {
-        schedule: &schedule,
-        robot: &robot,
-        registry: &registry,
-        clock: Clock::Simulated(clock.clone()),
-        safety: MotorSafety::new(),
-        seed: 1,
-    };
-    let bus = Bus::new(Transport::Local, &robot.name, "test").unwrap();
+    let (bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 1).unwrap();
     let scans = bus.subscriber(topics::SCAN).unwrap();
     let truth = bus.subscriber(topics::TRUE_POSE).unwrap();
     let encoders = bus.subscriber(topics::ENCODERS).unwrap();
     let imu = bus.subscriber(topics::IMU).unwrap();
     let odometry = bus.subscriber(topics::ODOMETRY).unwrap();
-    let mut lockstep = Lockstep::start(&run, &bus).unwrap();
 
     // The first tick is at 1 ms: the replay clock starts there. Run 3 s of log time, at
     // 1 kHz so that no subscriber buffer overflows (robot messages reached the logger in
@@ -523,7 +514,7 @@ fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
     {
         lockstep.step().unwrap();
         while let Some(s) = scans.receive().unwrap() {
-            assert!(s.stamp_ns >= last_stamp && s.stamp_ns <= clock.now_ns());
+            assert!(s.stamp_ns >= last_stamp && s.stamp_ns <= lockstep.clock().now_ns());
             last_stamp = s.stamp_ns;
             if first_scan.is_none() {
                 first_scan = Some(Box::new(*s));
