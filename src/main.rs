@@ -46,6 +46,8 @@ enum BenchCommand {
     Latency(bench::latency::LatencyArgs),
     /// Particle-filter update time on a log's real scans (the seed's Table V).
     Pf(bench::pf::PfArgs),
+    /// Whether the control chain keeps its deadlines while SLAM runs beside it.
+    Deadlines(bench::deadlines::DeadlinesArgs),
     /// The subscriber side of `bench latency`, started by it in a second process.
     #[command(hide = true)]
     LatencyPeer(bench::latency::PeerArgs),
@@ -76,6 +78,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(BenchCommand::Latency(args)) => bench::latency::run(args),
         Command::Bench(BenchCommand::LatencyPeer(args)) => bench::latency::peer(args),
         Command::Bench(BenchCommand::Pf(args)) => bench::pf::run(args),
+        Command::Bench(BenchCommand::Deadlines(args)) => bench::deadlines::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,27 +1,12 @@
 //! `mbot odometry` on a real log with motion-capture ground truth: the figures it reports.
 
-use std::path::PathBuf;
 use std::process::Command;
 
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("MBOT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("../shared/data"));
-    let dir = if dir.is_absolute() {
-        dir
-    } else {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir)
-    };
-    dir.join("lcm/logs").is_dir().then_some(dir)
-}
+mod common;
 
 #[test]
 fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_its_error() {
-    let Some(data) = data_dir() else {
-        eprintln!("skipped: no MBOT_DATA with lcm/logs (set MBOT_DATA to the shared data folder)");
-        return;
-    };
-    let log = data.join("lcm/logs/sweep_drive_square_10mx10m_5cm.log");
+    let log = common::square_log();
     let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
         .args(["odometry", "--log", log.to_str().unwrap(), "--json"])
         .output()
@@ -69,11 +54,7 @@ fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_it
 
 #[test]
 fn a_truncated_log_is_refused_with_its_byte_offset() {
-    let Some(data) = data_dir() else {
-        eprintln!("skipped: no MBOT_DATA with lcm/logs");
-        return;
-    };
-    let bytes = std::fs::read(data.join("lcm/logs/sweep_drive_square_10mx10m_5cm.log")).unwrap();
+    let bytes = std::fs::read(common::square_log()).unwrap();
     let dir = std::env::temp_dir().join(format!("mbot-odo-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let cut = dir.join("cut.log");

@@ -1,31 +1,13 @@
 //! `mbot slam --log` on the staff's square log: SLAM through the real actor in lockstep,
 //! scored against the motion-capture ground truth beside the course's own SLAM_POSE.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
-#[test]
-fn slam_on_the_staff_square_log_tracks_within_6_cm_and_beats_the_course_in_y_and_heading() {
-    let data = std::env::var_os("MBOT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("../shared/data"));
-    let data = if data.is_absolute() {
-        data
-    } else {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(data)
-    };
-    let log = data.join("lcm/logs/sweep_drive_square_10mx10m_5cm.log");
-    if !log.is_file() {
-        eprintln!(
-            "skipped: no {} (set MBOT_DATA to the shared data folder)",
-            log.display()
-        );
-        return;
-    }
-    let dir = std::env::temp_dir().join(format!("mbot-slam-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let prefix = dir.join("map");
-    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn slam(log: &Path, prefix: &Path, extra: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mbot"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .env("MBOT_LOG", "warn")
         .args([
@@ -34,10 +16,24 @@ fn slam_on_the_staff_square_log_tracks_within_6_cm_and_beats_the_course_in_y_and
             log.to_str().unwrap(),
             "--json",
             "--map-out",
-            prefix.to_str().unwrap(),
         ])
+        .arg(prefix)
+        .args(extra)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("mbot-slam-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn slam_on_the_staff_square_log_tracks_within_5_cm_and_beats_the_course_on_every_axis() {
+    let dir = temp_dir("square");
+    let prefix = dir.join("map");
+    let out = slam(&common::square_log(), &prefix, &[]);
     assert!(
         out.status.success(),
         "{}",
@@ -47,9 +43,17 @@ fn slam_on_the_staff_square_log_tracks_within_6_cm_and_beats_the_course_in_y_and
     let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));
     // 125 scans in the log; the first one builds the map.
     assert!(r["scans"].as_u64().unwrap() >= 120, "{r}");
-    assert!(f("rmse_x") <= 0.06 && f("rmse_y") <= 0.06, "{r}");
-    assert!(f("rmse_y") < f("course_rmse_y"), "{r}");
-    assert!(f("rmse_theta") < f("course_rmse_theta"), "{r}");
+    assert!(r["scored_poses"].as_u64().unwrap() >= 90, "{r}");
+    assert!(f("rmse_x") <= 0.05 && f("rmse_y") <= 0.05, "{r}");
+    for axis in ["x", "y", "theta"] {
+        let (ours, course) = (
+            f(&format!("rmse_{axis}")),
+            f(&format!("course_rmse_{axis}")),
+        );
+        assert!(ours < course, "{axis}: ours {ours}, course {course}: {r}");
+    }
+    // The scans were stamped when a rotation ended, so their beams were spread over it.
+    assert!(f("clock_offset_s") < -0.3, "{r}");
     // The map and its picture were written, and the map loads back.
     for ext in ["yaml", "pgm", "png"] {
         assert!(prefix.with_extension(ext).is_file(), "{ext} missing");
@@ -60,5 +64,23 @@ fn slam_on_the_staff_square_log_tracks_within_6_cm_and_beats_the_course_in_y_and
         grid.cells().iter().filter(|&&c| c > 0).count() > 300,
         "walls were mapped"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_truncated_log_is_refused_with_its_byte_offset_and_writes_no_map() {
+    let bytes = std::fs::read(common::square_log()).unwrap();
+    let dir = temp_dir("cut");
+    let cut = dir.join("cut.log");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let prefix = dir.join("map");
+    let out = slam(&cut, &prefix, &[]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("byte"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for ext in ["yaml", "pgm", "png"] {
+        assert!(!prefix.with_extension(ext).exists(), "{ext} written");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

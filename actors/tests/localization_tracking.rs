@@ -117,6 +117,81 @@ fn the_scan_is_likelier_at_the_true_pose_than_off_it() {
     }
 }
 
+/// A scan taken while turning at `rate` rad/s and driving at `v` m/s: beam i is cast from the
+/// pose the robot had `i` / 360 of `span_s` after the first beam.
+fn moving_scan(g: &Grid, start: [f64; 3], v: f64, rate: f64, span_s: f64) -> Box<LidarScan> {
+    let mut scan = LidarScan::boxed_empty();
+    scan.beam_count = 360;
+    for i in 0..360 {
+        let t = span_s * i as f64 / 360.0;
+        let th = start[2] + rate * t;
+        // Exact arc when turning, a line otherwise.
+        let (x, y) = if rate.abs() > 1e-9 {
+            let r = v / rate;
+            (
+                start[0] + r * (th.sin() - start[2].sin()),
+                start[1] - r * (th.cos() - start[2].cos()),
+            )
+        } else {
+            (
+                start[0] + v * t * start[2].cos(),
+                start[1] + v * t * start[2].sin(),
+            )
+        };
+        let a = wrap((i as f64).to_radians());
+        scan.range_m[i] = ray(g, x, y, th + a, 12.0).unwrap_or(0.0) as f32;
+        scan.angle_rad[i] = a as f32;
+        scan.time_offset_ns[i] = (t * 1e9) as u32;
+    }
+    scan
+}
+
+#[test]
+fn a_scan_taken_while_turning_scores_best_at_its_first_beam_pose_once_compensated() {
+    let g = room();
+    let config = SensorConfig::default();
+    let field = LikelihoodField::from_grid(&config, &g).unwrap();
+    let (start, rate, span_s) = ([-2.0, -1.0, 0.3], 1.6, 0.125);
+    let scan = moving_scan(&g, start, 0.0, rate, span_s);
+    let best_heading = |beams: &Beams| {
+        (-100..=100)
+            .map(|k| start[2] + f64::from(k) * 0.002)
+            .max_by(|a, b| {
+                let score = |th: f64| field.scan_log_likelihood(&[start[0], start[1], th], beams);
+                score(*a).total_cmp(&score(*b))
+            })
+            .unwrap()
+    };
+    let (mut smeared, mut compensated) = (Beams::new(), Beams::new());
+    smeared.load(&scan, &config);
+    // The odometry's change over the scan, in the first beam's frame.
+    compensated.load_moving(&scan, &config, [0.0, 0.0, rate * span_s * 359.0 / 360.0]);
+    let (plain, moving) = (best_heading(&smeared), best_heading(&compensated));
+    // Uncompensated, the best heading is the scan's middle one: ~0.1 rad ahead.
+    assert!(
+        (plain - start[2] - rate * span_s / 2.0).abs() < 0.03,
+        "{plain}"
+    );
+    assert!((moving - start[2]).abs() < 0.005, "{moving}");
+}
+
+#[test]
+fn a_scan_taken_while_driving_is_compensated_along_the_heading() {
+    let g = room();
+    let config = SensorConfig::default();
+    let field = LikelihoodField::from_grid(&config, &g).unwrap();
+    let (start, v, span_s) = ([-2.0, -1.0, 0.0], 2.0, 0.2);
+    let scan = moving_scan(&g, start, v, 0.0, span_s);
+    let mut beams = Beams::new();
+    beams.load_moving(&scan, &config, [v * span_s * 359.0 / 360.0, 0.0, 0.0]);
+    let at = |dx: f64| field.scan_log_likelihood(&[start[0] + dx, start[1], start[2]], &beams);
+    let best = (-40..=40)
+        .map(|k| f64::from(k) * 0.01)
+        .max_by(|a, b| at(*a).total_cmp(&at(*b)))
+        .unwrap();
+    assert!(best.abs() <= 0.03, "{best}");
+}
+
 /// A loop around the room's centre box with a reverse leg: (forward m, turn rad) per step.
 fn drive() -> Vec<(f64, f64)> {
     let mut steps = Vec::new();

@@ -3,7 +3,7 @@
 
 use mbot_actors::mapping::{course_map, map_server, pgm, wire, Grid, MapFileError};
 use mbot_runtime::msg::{OccupancyGrid, MAX_GRID_CELLS};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("mbot-mapping-{name}-{}", std::process::id()));
@@ -12,31 +12,15 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn data_dir() -> Option<PathBuf> {
-    let data = std::env::var_os("MBOT_DATA")
-        .map_or_else(|| PathBuf::from("../shared/data"), PathBuf::from);
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(data);
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        println!(
-            "skipped: no course data at {} (set MBOT_DATA)",
-            dir.display()
-        );
-        None
-    }
+fn data_dir() -> PathBuf {
+    mbot_testkit::data_dir()
 }
 
 fn course_maps() -> Vec<PathBuf> {
-    let Some(data) = data_dir() else {
-        return Vec::new();
-    };
+    let data = data_dir();
     let mut paths = Vec::new();
     for sub in ["lcm/maps", "astar"] {
-        let Ok(entries) = std::fs::read_dir(data.join(sub)) else {
-            println!("skipped: no {sub} in {}", data.display());
-            continue;
-        };
+        let entries = std::fs::read_dir(data.join(sub)).unwrap();
         paths.extend(
             entries
                 .map(|e| e.unwrap().path())

@@ -4,7 +4,8 @@
 //! truncated and corrupted copies, and the `replay` actor in lockstep.
 
 use mbot_drivers::replay::{
-    self, ccw_angle, fill_scan, summarize, LogError, LogReader, Message, MessageType, ReplaySource,
+    self, ccw_angle, fill_scan_timed, scan_period_and_span_ns, summarize, LogError, LogReader,
+    Message, MessageType, ReplaySource,
 };
 use mbot_runtime::bus::{Bus, Transport};
 use mbot_runtime::clock::{Clock, SimClock};
@@ -15,27 +16,24 @@ use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, ActorRegistry, RobotConfig, Schedule};
 use std::path::{Path, PathBuf};
 
-fn logs_dir() -> Option<PathBuf> {
+/// The recorded logs; the tests fail without them rather than pass having tested nothing.
+fn logs_dir() -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
     let data = std::env::var_os("MBOT_DATA")
         .map_or_else(|| PathBuf::from("../shared/data"), PathBuf::from);
     let dir = root.join(data).join("lcm/logs");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        println!("skipped: no LCM logs at {} (set MBOT_DATA)", dir.display());
-        None
-    }
+    assert!(
+        dir.is_dir(),
+        "no LCM logs at {}: set MBOT_DATA to the shared data folder",
+        dir.display()
+    );
+    dir
 }
 
-fn log(name: &str) -> Option<PathBuf> {
-    let path = logs_dir()?.join(name);
-    if path.is_file() {
-        Some(path)
-    } else {
-        println!("skipped: {} is missing", path.display());
-        None
-    }
+fn log(name: &str) -> PathBuf {
+    let path = logs_dir().join(name);
+    assert!(path.is_file(), "{} is missing", path.display());
+    path
 }
 
 const SQUARE: &str = "sweep_drive_square_10mx10m_5cm.log";
@@ -137,7 +135,7 @@ const LOGS: &[Expected] = &[
 
 #[test]
 fn every_log_has_the_measured_channels_counts_rates_and_duration() {
-    let Some(dir) = logs_dir() else { return };
+    let dir = logs_dir();
     for want in LOGS {
         let bytes = std::fs::read(dir.join(want.file)).unwrap();
         assert_eq!(bytes.len(), want.bytes, "{}", want.file);
@@ -182,7 +180,7 @@ fn every_log_has_the_measured_channels_counts_rates_and_duration() {
 
 #[test]
 fn every_message_decodes_with_its_fingerprint_checked() {
-    let Some(dir) = logs_dir() else { return };
+    let dir = logs_dir();
     for want in LOGS {
         let bytes = std::fs::read(dir.join(want.file)).unwrap();
         let mut checked = 0u64;
@@ -234,7 +232,7 @@ fn every_message_decodes_with_its_fingerprint_checked() {
 
 #[test]
 fn scans_have_about_208_beams_at_5_hz() {
-    let Some(path) = log(SQUARE) else { return };
+    let path = log(SQUARE);
     let src = ReplaySource::open(&path).unwrap();
     let mut beams = Vec::new();
     for m in src.iter() {
@@ -308,7 +306,7 @@ fn map_agreement(src: &ReplaySource, angle: impl Fn(f32) -> f32) -> f64 {
 
 #[test]
 fn lidar_thetas_are_clockwise_and_the_converted_angles_fit_the_courses_map() {
-    let Some(path) = log(SQUARE) else { return };
+    let path = log(SQUARE);
     let src = ReplaySource::open(&path).unwrap();
     let converted = map_agreement(&src, ccw_angle);
     let as_recorded = map_agreement(&src, |th| th);
@@ -346,7 +344,7 @@ fn temp_dir() -> PathBuf {
 
 #[test]
 fn truncated_copies_fail_at_the_offset_of_the_cut_event() {
-    let Some(path) = log(SQUARE) else { return };
+    let path = log(SQUARE);
     let bytes = std::fs::read(&path).unwrap();
     let spans = event_spans(&bytes);
     let dir = temp_dir();
@@ -403,7 +401,7 @@ fn truncated_copies_fail_at_the_offset_of_the_cut_event() {
 
 #[test]
 fn a_flipped_fingerprint_byte_names_the_offset_and_channel() {
-    let Some(path) = log(SQUARE) else { return };
+    let path = log(SQUARE);
     let bytes = std::fs::read(&path).unwrap();
     let events: Vec<_> = LogReader::new(&bytes).map(Result::unwrap).collect();
     for (channel, nth, byte) in [
@@ -443,7 +441,7 @@ fn a_flipped_fingerprint_byte_names_the_offset_and_channel() {
 
 #[test]
 fn a_corrupt_beam_count_is_refused_with_its_offset() {
-    let Some(path) = log(SQUARE) else { return };
+    let path = log(SQUARE);
     let mut bytes = std::fs::read(&path).unwrap();
     let e = LogReader::new(&bytes)
         .map(Result::unwrap)
@@ -461,7 +459,7 @@ fn a_corrupt_beam_count_is_refused_with_its_offset() {
 
 #[test]
 fn garbage_between_events_is_skipped_and_counted() {
-    let Some(path) = log(CONVEX) else { return };
+    let path = log(CONVEX);
     let bytes = std::fs::read(&path).unwrap();
     let spans = event_spans(&bytes);
     let at = spans[2000].0 as usize;
@@ -484,7 +482,7 @@ actors = ["replay"]
 
 #[test]
 fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
-    let Some(path) = log(SQUARE) else { return };
+    let path = log(SQUARE);
     let mut registry = ActorRegistry::default();
     replay::register(&mut registry);
     let text = format!(
@@ -559,11 +557,19 @@ fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
     };
     let mut expected = LidarScan::boxed_empty();
     // Stamped with the scan's own time counted from the log's first event (clamped at 0: the
-    // robot's clock runs behind the logger's).
+    // robot's clock runs behind the logger's). The recorder stamped each rotation at once
+    // when it ended (its beam times span 0.2 ms of a 203 ms period), so the beams are
+    // spread over the period before that stamp.
     let own_ns = (view.utime - src.first_utime_us()).max(0) as u64 * 1000;
-    fill_scan(&view, t0 + own_ns, &mut expected);
+    let (period_ns, beam_span_ns) = scan_period_and_span_ns(&src).unwrap();
+    assert_eq!((period_ns, beam_span_ns), (202_954_000, 200_000));
+    fill_scan_timed(&view, t0 + own_ns, Some(period_ns), &mut expected);
     let got = first_scan.unwrap();
-    assert_eq!(got.stamp_ns, t0 + own_ns);
+    let last_beam_ns = u64::from(got.time_offset_ns[207]);
+    // The last beam at the scan's stamp (the first scan's start clamps at the clock's 0).
+    assert_eq!(got.stamp_ns, (t0 + own_ns).saturating_sub(last_beam_ns));
+    assert_eq!(got.stamp_ns, expected.stamp_ns);
+    assert!((last_beam_ns as f64 - 202.954e6 * 207.0 / 208.0).abs() < 1e4);
     assert_eq!(got.beam_count, 208);
     assert!(got.beams().eq(expected.beams()));
     // The latest odometry is the last one logged in the span.

@@ -13,25 +13,14 @@ use std::path::{Path, PathBuf};
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;
 
-fn square_log() -> Option<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let data = std::env::var_os("MBOT_DATA")
-        .map_or_else(|| PathBuf::from("../shared/data"), PathBuf::from);
-    let path = root
-        .join(data)
-        .join("lcm/logs/sweep_drive_square_10mx10m_5cm.log");
-    if path.is_file() {
-        Some(path)
-    } else {
-        println!("skipped: no log at {} (set MBOT_DATA)", path.display());
-        None
-    }
+fn square_log() -> PathBuf {
+    mbot_testkit::data_file("lcm/logs/sweep_drive_square_10mx10m_5cm.log")
 }
 
 #[test]
 #[cfg(target_pointer_width = "64")]
 fn replay_ticks_allocate_nothing_but_iceoryx2s_per_loan_handle() {
-    let Some(path) = square_log() else { return };
+    let path = square_log();
     let mut registry = ActorRegistry::default();
     replay::register(&mut registry);
     let text = format!(

@@ -161,30 +161,16 @@ fn bad_map_files_name_line_and_byte() {
     );
 }
 
-fn data_dir() -> Option<PathBuf> {
-    let data = std::env::var_os("MBOT_DATA")
-        .map_or_else(|| PathBuf::from("../shared/data"), PathBuf::from);
-    let dir = root().join(data);
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        println!(
-            "skipped: no course data at {} (set MBOT_DATA)",
-            dir.display()
-        );
-        None
-    }
+fn data_dir() -> PathBuf {
+    mbot_testkit::data_dir()
 }
 
 #[test]
 fn the_course_maps_load_with_their_declared_size() {
-    let Some(data) = data_dir() else { return };
+    let data = data_dir();
     let mut loaded = 0;
     for sub in ["astar", "lcm/maps"] {
-        let Ok(entries) = std::fs::read_dir(data.join(sub)) else {
-            println!("skipped: no {sub} in {}", data.display());
-            continue;
-        };
+        let entries = std::fs::read_dir(data.join(sub)).unwrap();
         let mut paths: Vec<_> = entries
             .map(|e| e.unwrap().path())
             .filter(|p| p.extension().is_some_and(|e| e == "map"))
@@ -241,12 +227,7 @@ fn load_data(data: &Path, name: &str) -> Option<World> {
 fn a_simulator_scans_a_course_map() {
     use mbot_drivers::sim::{SimConfig, SimRobot};
     use mbot_drivers::{Hardware, Lidar};
-    let Some(data) = data_dir() else { return };
-    let path = data.join("lcm/maps/convex_10mx10m_5cm.map");
-    if !path.is_file() {
-        println!("skipped: {} is missing", path.display());
-        return;
-    }
+    let path = mbot_testkit::data_file("lcm/maps/convex_10mx10m_5cm.map");
     let grid = course_map::parse(&std::fs::read(&path).unwrap()).unwrap();
     // Start at the centroid of the free (mapped, log-odds < 0) cells.
     let free: Vec<(usize, usize)> = (0..grid.height())

@@ -140,7 +140,7 @@ impl Drop for CpuHog {
 
 /// Lateness over the stats windows: exact for one window. Over several, p50 is the
 /// tick-weighted mean of the window p50s and p99 the worst window's p99 (an upper bound).
-pub fn combine_windows(windows: &[ExecutorStats]) -> (u64, u64, u64) {
+pub(crate) fn combine_windows(windows: &[ExecutorStats]) -> (u64, u64, u64) {
     let used: Vec<_> = windows.iter().filter(|w| w.window_ticks > 0).collect();
     let ticks: u64 = used.iter().map(|w| w.window_ticks).sum();
     if ticks == 0 {

@@ -14,6 +14,8 @@ use std::time::Instant;
 pub enum SimCommand {
     /// Drive a square with the motion stack and measure how far off it ends.
     DriveSquare(DriveSquareArgs),
+    /// Drive a route on SLAM's pose through a world and score SLAM against ground truth.
+    Slam(super::sim_slam::SimSlamArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -58,6 +60,7 @@ pub struct DriveSquareArgs {
 pub fn run(cmd: &SimCommand) -> anyhow::Result<()> {
     match cmd {
         SimCommand::DriveSquare(args) => drive_square(args),
+        SimCommand::Slam(args) => super::sim_slam::run(args),
     }
 }
 

@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context};
 use clap::Args;
-use mbot_actors::evaluation::{compare, estimate_clock_offset, ErrorStats, Trajectory};
+use mbot_actors::evaluation::{compare_within, estimate_clock_offset, ErrorStats, Trajectory};
 use mbot_actors::mapping::{map_server, picture, wire, Grid};
 use mbot_drivers::replay::{resolve_log_path, Message, ReplaySource};
 use mbot_runtime::executor::lockstep::Lockstep;
@@ -18,13 +18,17 @@ pub struct SlamArgs {
     /// An LCM log with LIDAR, ODOMETRY and TRUE_POSE (a leading $MBOT_DATA/ is expanded).
     #[arg(long)]
     pub log: PathBuf,
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 1000)]
     pub particles: usize,
     /// Write the map as PREFIX.yaml + PREFIX.pgm and a picture as PREFIX.png.
     #[arg(long, default_value = "slam-map")]
     pub map_out: PathBuf,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// When each beam was taken: `auto` (spread when the recorded times span under 1% of
+    /// the scan period), `recorded`, or `spread` over the scan period before the stamp.
+    #[arg(long, default_value = "auto")]
+    pub scan_times: String,
     /// SLAM settings, `key=value` as in `[params.slam.slam]` (e.g. `filter.sensor.sigma_m=0.05`).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub settings: Vec<String>,
@@ -32,26 +36,18 @@ pub struct SlamArgs {
     pub json: bool,
 }
 
-/// Maximum errors on each axis.
-fn max_axis_errors(estimate: &Trajectory, truth: &Trajectory) -> [f64; 3] {
-    let mut m = [0.0f64; 3];
-    for (&t, p) in estimate.t_s.iter().zip(&estimate.poses) {
-        if let Some(q) = truth.at(t) {
-            m[0] = m[0].max((p[0] - q[0]).abs());
-            m[1] = m[1].max((p[1] - q[1]).abs());
-            m[2] = m[2].max(mbot_actors::odometry::wrap(p[2] - q[2]).abs());
-        }
-    }
-    m
-}
+/// The longest TRUE_POSE gap an estimate is scored across. The 2017 logs' motion capture
+/// arrives in bursts every ~80 ms, with stalls of up to 0.76 s in which the robot turned.
+const MAX_TRUTH_GAP_S: f64 = 0.15;
 
 /// Puts `estimate` on the truth's clock (the offset that best matches turn rates) and scores it.
-fn score(estimate: &Trajectory, truth: &Trajectory) -> anyhow::Result<(f64, ErrorStats, [f64; 3])> {
+fn score(estimate: &Trajectory, truth: &Trajectory) -> anyhow::Result<(f64, ErrorStats)> {
     let offset = estimate_clock_offset(estimate, truth, 1.0, 0.005)
         .context("too little overlap with TRUE_POSE")?;
     let truth = truth.shifted(offset);
-    let stats = compare(estimate, &truth).context("no overlap with TRUE_POSE")?;
-    Ok((offset, stats, max_axis_errors(estimate, &truth)))
+    let stats =
+        compare_within(estimate, &truth, MAX_TRUTH_GAP_S).context("no overlap with TRUE_POSE")?;
+    Ok((offset, stats))
 }
 
 pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
@@ -85,10 +81,11 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
         "name = \"slam-replay\"\n\
          [[executor]]\nname = \"replay\"\ntrigger = {{ fixed_rate = {{ rate_hz = 200.0 }} }}\nactors = [\"replay\"]\n\
          [[executor]]\nname = \"slam\"\ntrigger = {{ on_message = {{ topic = \"scan\" }} }}\nactors = [\"slam\"]\n\
-         [params.replay]\nlog = {}\n\
+         [params.replay]\nlog = {}\nscan_times = {}\n\
          [params.slam]\nstart_pose = [{}, {}, {}]\nmap_every_scans = 1\n\
          [params.slam.slam.filter]\nparticles = {}\n",
         toml::Value::String(path.display().to_string()),
+        toml::Value::String(args.scan_times.clone()),
         start[0],
         start[1],
         start[2],
@@ -138,7 +135,8 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
 
     // Our poses are stamped by the replay's clock (time since the log's start); the truth's by
     // motion capture. The turn-rate fit finds the offset for each estimate alike.
-    let (our_offset, our_stats, our_max) = score(&ours, &truth)?;
+    let (our_offset, our_stats) = score(&ours, &truth)?;
+    let our_max = our_stats.max_axis;
     let course_score = if course.len() > 1 {
         Some(score(&course, &truth)?)
     } else {
@@ -171,7 +169,7 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
     let realtime_factor = source.duration_ns() as f64 * 1e-9 / wall_s.max(1e-9);
     let beams = mean_scored_beams(&source);
     let (course_rmse, course_offset) = match &course_score {
-        Some((o, s, _)) => (
+        Some((o, s)) => (
             [Some(s.rmse_x_m), Some(s.rmse_y_m), Some(s.rmse_theta_rad)],
             Some(*o),
         ),
@@ -183,6 +181,8 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
             json!({
                 "log": path.display().to_string(),
                 "scans": scans,
+                "scored_poses": our_stats.samples,
+                "course_scored_poses": course_score.as_ref().map(|(_, s)| s.samples),
                 "particles": args.particles,
                 "beams": beams,
                 "rmse_x": our_stats.rmse_x_m,
@@ -223,12 +223,17 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
             our_max[1],
             our_max[2]
         );
-        if let Some((_, s, m)) = &course_score {
+        if let Some((_, s)) = &course_score {
+            let m = s.max_axis;
             println!(
                 "{:<10} {:>8.4} {:>8.4} {:>10.4} {:>9.4} {:>9.4} {:>10.4}",
                 "course", s.rmse_x_m, s.rmse_y_m, s.rmse_theta_rad, m[0], m[1], m[2]
             );
         }
+        println!(
+            "scored at {} poses (ours) where TRUE_POSE has no gap over {MAX_TRUTH_GAP_S} s",
+            our_stats.samples
+        );
         println!("update: mean {mean_update_ms:.3} ms, worst window p99 {:.3} ms; {realtime_factor:.0}x real time", worst_p99_ns as f64 * 1e-6);
         println!(
             "map: {} (+ .pgm), picture: {} (blue truth, red SLAM)",

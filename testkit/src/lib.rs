@@ -91,3 +91,28 @@ pub fn count_allocations<R>(f: impl FnOnce() -> R) -> (R, AllocCounts) {
     COUNTING.with(|c| c.set(false));
     (result, COUNTS.with(Cell::get))
 }
+
+/// The shared data folder (`$MBOT_DATA`, default `../shared/data`, relative to the workspace
+/// root). Tests that read recorded data fail without it rather than pass having tested
+/// nothing.
+pub fn data_dir() -> std::path::PathBuf {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the testkit lives in the workspace");
+    let data = std::env::var_os("MBOT_DATA")
+        .map_or_else(|| std::path::PathBuf::from("../shared/data"), Into::into);
+    let dir = root.join(data);
+    assert!(
+        dir.join("lcm").is_dir() && dir.join("astar").is_dir(),
+        "no recorded data at {}: set MBOT_DATA to the shared data folder",
+        dir.display()
+    );
+    dir
+}
+
+/// A file of the shared data folder, which must exist.
+pub fn data_file(relative: &str) -> std::path::PathBuf {
+    let path = data_dir().join(relative);
+    assert!(path.is_file(), "{} is missing", path.display());
+    path
+}

@@ -57,6 +57,20 @@ impl Trajectory {
         ])
     }
 
+    /// The time between the samples either side of `t_s` (0 on a sample); None outside the
+    /// span.
+    pub fn gap_around(&self, t_s: f64) -> Option<f64> {
+        let (first, last) = self.span_s()?;
+        if t_s < first || t_s > last {
+            return None;
+        }
+        let i = self.t_s.partition_point(|&t| t < t_s);
+        if self.t_s[i] == t_s {
+            return Some(0.0);
+        }
+        Some(self.t_s[i] - self.t_s[i - 1])
+    }
+
     /// Yaw rate sampled every `step_s` over [from, to], by central differences.
     fn yaw_rates(&self, from: f64, to: f64, step_s: f64) -> Vec<Option<f64>> {
         let n = ((to - from) / step_s).floor().max(0.0) as usize;
@@ -149,6 +163,8 @@ pub struct ErrorStats {
     pub rmse_xy_m: f64,
     pub rmse_theta_rad: f64,
     pub max_xy_m: f64,
+    /// Largest error on each axis: x m, y m, theta rad.
+    pub max_axis: [f64; 3],
     pub final_xy_m: f64,
     pub final_theta_rad: f64,
 }
@@ -156,15 +172,33 @@ pub struct ErrorStats {
 /// Compares `estimate` with `truth` (already on the same clock and frame) at each of the
 /// estimate's times that the truth covers.
 pub fn compare(estimate: &Trajectory, truth: &Trajectory) -> Option<ErrorStats> {
+    compare_within(estimate, truth, f64::INFINITY)
+}
+
+/// [`compare`], skipping the estimate's times that fall in a gap of the truth longer than
+/// `max_gap_s`: motion capture that lost the robot for a while says nothing about where it
+/// was, and a line drawn across the gap is not ground truth.
+pub fn compare_within(
+    estimate: &Trajectory,
+    truth: &Trajectory,
+    max_gap_s: f64,
+) -> Option<ErrorStats> {
     let (mut sx, mut sy, mut st, mut max, mut n) = (0.0, 0.0, 0.0, 0.0f64, 0usize);
+    let mut max_axis = [0.0f64; 3];
     let mut last = None;
     for (&t, p) in estimate.t_s.iter().zip(&estimate.poses) {
+        if truth.gap_around(t).is_some_and(|g| g > max_gap_s) {
+            continue;
+        }
         let Some(q) = truth.at(t) else { continue };
         let (ex, ey, et) = (p[0] - q[0], p[1] - q[1], wrap(p[2] - q[2]));
         sx += ex * ex;
         sy += ey * ey;
         st += et * et;
         max = max.max(ex.hypot(ey));
+        for (m, e) in max_axis.iter_mut().zip([ex, ey, et]) {
+            *m = m.max(e.abs());
+        }
         n += 1;
         last = Some((ex.hypot(ey), et.abs()));
     }
@@ -177,6 +211,7 @@ pub fn compare(estimate: &Trajectory, truth: &Trajectory) -> Option<ErrorStats> 
         rmse_xy_m: ((sx + sy) / k).sqrt(),
         rmse_theta_rad: (st / k).sqrt(),
         max_xy_m: max,
+        max_axis,
         final_xy_m,
         final_theta_rad,
     })
@@ -279,7 +314,32 @@ mod tests {
         assert!((s.rmse_x_m - 0.03).abs() < 1e-9 && (s.rmse_y_m - 0.04).abs() < 1e-9);
         assert!((s.rmse_xy_m - 0.05).abs() < 1e-9 && (s.final_xy_m - 0.05).abs() < 1e-9);
         assert!(s.rmse_theta_rad < 1e-9);
+        assert!((s.max_axis[0] - 0.03).abs() < 1e-9 && (s.max_axis[1] - 0.04).abs() < 1e-9);
         assert_eq!(s.samples, 501);
+    }
+
+    #[test]
+    fn estimate_times_inside_a_truth_gap_are_not_scored() {
+        let mut truth = Trajectory::default();
+        for i in 0..=10 {
+            truth.push(f64::from(i) * 0.1, [f64::from(i), 0.0, 0.0]);
+        }
+        // Motion capture lost the robot for 0.5 s, and the robot went somewhere else.
+        truth.t_s.drain(3..7);
+        truth.poses.drain(3..7);
+        let mut estimate = Trajectory::default();
+        for i in 0..=10 {
+            estimate.push(f64::from(i) * 0.1, [f64::from(i), 0.0, 0.0]);
+        }
+        assert_eq!(truth.gap_around(0.45), Some(0.5));
+        assert_eq!(truth.gap_around(0.2), Some(0.0));
+        let all = compare(&estimate, &truth).unwrap();
+        let dense = compare_within(&estimate, &truth, 0.15).unwrap();
+        assert_eq!((all.samples, dense.samples), (11, 7));
+        assert!(all.rmse_x_m < 1e-9 && dense.rmse_x_m < 1e-9);
+        estimate.poses[5][0] += 1.0;
+        assert!(compare(&estimate, &truth).unwrap().rmse_x_m > 0.2);
+        assert!(compare_within(&estimate, &truth, 0.15).unwrap().rmse_x_m < 1e-9);
     }
 
     #[test]

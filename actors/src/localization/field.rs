@@ -125,14 +125,32 @@ impl Beams {
 
     /// Loads the beams of `scan` the config selects; returns how many (never allocates).
     pub fn load(&mut self, scan: &LidarScan, config: &SensorConfig) -> usize {
+        self.load_moving(scan, config, [0.0; 3])
+    }
+
+    /// [`Self::load`] for a robot that moved by `motion` (x m, y m, theta rad, in the frame
+    /// of the first beam) while the scan was taken: each beam is cast from the pose it was
+    /// taken at, interpolated by its time, so a scan taken while turning is scored unsmeared
+    /// and the filter's pose is the pose at the first beam.
+    pub fn load_moving(
+        &mut self,
+        scan: &LidarScan,
+        config: &SensorConfig,
+        motion: [f64; 3],
+    ) -> usize {
         self.x.clear();
         self.y.clear();
         let (lo, hi) = (config.min_range_m as f32, config.max_range_m as f32);
-        for (range, angle, _) in scan.beams().step_by(config.beam_stride) {
+        let span_ns = scan.beams().map(|(_, _, dt)| dt).max().unwrap_or(0);
+        let moving = span_ns > 0 && motion != [0.0; 3];
+        let inv_span = if moving { 1.0 / span_ns as f32 } else { 0.0 };
+        let [mx, my, mt] = motion.map(|v| v as f32);
+        for (range, angle, dt) in scan.beams().step_by(config.beam_stride) {
             if range.is_finite() && range >= lo && range <= hi && angle.is_finite() {
-                let (s, c) = angle.sin_cos();
-                self.x.push(range * c);
-                self.y.push(range * s);
+                let f = dt as f32 * inv_span;
+                let (s, c) = (angle + f * mt).sin_cos();
+                self.x.push(f * mx + range * c);
+                self.y.push(f * my + range * s);
             }
         }
         let n = self.x.len();

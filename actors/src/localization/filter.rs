@@ -152,7 +152,19 @@ impl ParticleFilter {
     /// Weighs the particles by a scan (beams in the robot frame, LIDAR at the robot's
     /// centre) against `field`, which should be built from the same `sensor` config.
     pub fn update(&mut self, scan: &LidarScan, field: &LikelihoodField) -> UpdateReport {
-        self.beams_used = self.beams.load(scan, &self.config.sensor);
+        self.update_moving(scan, field, [0.0; 3])
+    }
+
+    /// [`Self::update`] for a scan taken while the robot moved by `motion` (x m, y m,
+    /// theta rad, in the frame of the scan's first beam; the odometry's change over the
+    /// scan): the particles stay poses at the first beam.
+    pub fn update_moving(
+        &mut self,
+        scan: &LidarScan,
+        field: &LikelihoodField,
+        motion: [f64; 3],
+    ) -> UpdateReport {
+        self.beams_used = self.beams.load_moving(scan, &self.config.sensor, motion);
         if self.beams_used > 0 {
             self.score(field);
             normalize_log_weights(&mut self.log_w, &mut self.w);

@@ -35,10 +35,8 @@ pub struct SlamConfig {
 impl Default for SlamConfig {
     fn default() -> Self {
         Self {
-            filter: FilterConfig {
-                particles: 200,
-                ..FilterConfig::default()
-            },
+            // 1000 particles: ~1 ms a scan here, and steadier from seed to seed than 200.
+            filter: FilterConfig::default(),
             mapper: MapperConfig::default(),
             initial_spread: [0.01, 0.01, 0.01],
             field_every_scans: 1,
@@ -58,6 +56,17 @@ impl From<FilterConfigError> for SlamError {
     fn from(e: FilterConfigError) -> Self {
         SlamError::Filter(e.0.to_string())
     }
+}
+
+/// `to` in the frame of `from`.
+fn relative_pose(from: [f64; 3], to: [f64; 3]) -> [f64; 3] {
+    let (s, c) = from[2].sin_cos();
+    let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
+    [
+        c * dx + s * dy,
+        -s * dx + c * dy,
+        crate::odometry::wrap(to[2] - from[2]),
+    ]
 }
 
 /// What one scan did.
@@ -133,7 +142,8 @@ impl Slam {
             None => self.start,
             Some(last) => {
                 self.filter.predict(last, odo_start);
-                let report = self.filter.update(scan, &self.field);
+                let motion = relative_pose(odo_start, odo_end);
+                let report = self.filter.update_moving(scan, &self.field, motion);
                 beams_used = report.beams_used;
                 resampled = self.filter.resample_if_needed();
                 self.filter.estimate()

@@ -17,6 +17,44 @@ struct Params {
     /// The log file; a leading `$MBOT_DATA/` is replaced by that variable (default
     /// `../shared/data`).
     log: PathBuf,
+    /// When each beam of a scan was taken: `spread` spreads the beams evenly over the scan
+    /// period before the scan's stamp; `recorded` keeps the recorded times; `auto` (the
+    /// default) spreads when the recorded times span under 1% of the period, as in the 2017
+    /// logs, whose driver stamped a whole rotation of the Sweep at once when it ended.
+    #[serde(default)]
+    scan_times: ScanTimes,
+}
+
+/// `[params.replay] scan_times`.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScanTimes {
+    #[default]
+    Auto,
+    Recorded,
+    Spread,
+}
+
+/// The median period between scans and the median span of their recorded beam times, by
+/// the scans' own clock; None without two scans.
+pub fn scan_period_and_span_ns(source: &ReplaySource) -> Option<(u64, u64)> {
+    let (mut periods, mut spans, mut last) = (Vec::new(), Vec::new(), None);
+    for m in source.iter() {
+        if let Message::Lidar(view) = m.message {
+            if let Some(prev) = last.replace(view.utime) {
+                periods.push(view.utime.saturating_sub(prev).max(0) as u64 * 1000);
+            }
+            if !view.is_empty() {
+                let span_us = view.time_us(view.len() - 1).saturating_sub(view.time_us(0));
+                spans.push(span_us.max(0) as u64 * 1000);
+            }
+        }
+    }
+    let median = |v: &mut Vec<u64>| {
+        v.sort_unstable();
+        v.get(v.len() / 2).copied()
+    };
+    Some((median(&mut periods)?, median(&mut spans)?))
 }
 
 /// The log path with a leading `$MBOT_DATA/` replaced by the variable (or its default).
@@ -46,16 +84,34 @@ pub fn ccw_angle(theta_cw: f32) -> f32 {
 /// runtime's convention, beam times relative to the first beam, intensities. Beams beyond
 /// [`MAX_SCAN_BEAMS`] are dropped.
 pub fn fill_scan(scan: &LidarView, stamp_ns: u64, out: &mut LidarScan) {
+    fill_scan_timed(scan, stamp_ns, None, out)
+}
+
+/// [`fill_scan`], with the beams spread evenly over `spread_ns` before `stamp_ns` when it is
+/// given: the last beam at the stamp, the first `spread_ns * (n - 1) / n` earlier.
+pub fn fill_scan_timed(
+    scan: &LidarView,
+    stamp_ns: u64,
+    spread_ns: Option<u64>,
+    out: &mut LidarScan,
+) {
     let n = scan.len().min(MAX_SCAN_BEAMS);
     let t0 = if n > 0 { scan.time_us(0) } else { 0 };
-    out.stamp_ns = stamp_ns;
+    let step_ns = spread_ns.map(|p| p / scan.len().max(1) as u64);
+    out.stamp_ns = match step_ns {
+        Some(step) => stamp_ns.saturating_sub(step * n.saturating_sub(1) as u64),
+        None => stamp_ns,
+    };
     out.beam_count = n as u32;
     out._reserved = 0;
     for i in 0..n {
         out.range_m[i] = scan.range(i);
         out.angle_rad[i] = ccw_angle(scan.theta(i));
-        let dt_us = scan.time_us(i).saturating_sub(t0).max(0);
-        out.time_offset_ns[i] = dt_us.saturating_mul(1000).min(i64::from(u32::MAX)) as u32;
+        let dt_ns = match step_ns {
+            Some(step) => step.saturating_mul(i as u64),
+            None => (scan.time_us(i).saturating_sub(t0).max(0) as u64).saturating_mul(1000),
+        };
+        out.time_offset_ns[i] = dt_ns.min(u64::from(u32::MAX)) as u32;
         out.intensity[i] = scan.intensity(i);
     }
 }
@@ -108,6 +164,8 @@ struct Outputs {
     imu: Publisher<ImuSample>,
     true_pose: Publisher<Pose2D>,
     last_encoder_utime: Option<i64>,
+    /// Spread each scan's beams over this period before its stamp.
+    scan_spread_ns: Option<u64>,
 }
 
 impl Outputs {
@@ -115,7 +173,7 @@ impl Outputs {
         match (m.channel, &m.message) {
             ("LIDAR", Message::Lidar(scan)) => self
                 .scan
-                .publish_with(|out| fill_scan(scan, stamp_ns, out))?,
+                .publish_with(|out| fill_scan_timed(scan, stamp_ns, self.scan_spread_ns, out))?,
             ("ODOMETRY", Message::Pose(p)) => self.odometry.publish(&pose2d(p, stamp_ns))?,
             ("TRUE_POSE", Message::Pose(p)) => self.true_pose.publish(&pose2d(p, stamp_ns))?,
             ("MBOT_IMU", Message::Imu(imu)) => self.imu.publish(&imu_sample(imu, stamp_ns))?,
@@ -168,6 +226,18 @@ pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
             "replay log has bad sync words; skipped bytes"
         );
     }
+    let scan_spread_ns = match (params.scan_times, scan_period_and_span_ns(&source)) {
+        (ScanTimes::Spread, Some((period_ns, _))) => Some(period_ns),
+        (ScanTimes::Auto, Some((period_ns, span_ns))) if span_ns * 100 < period_ns => {
+            tracing::info!(
+                period_ms = period_ns as f64 * 1e-6,
+                recorded_span_ms = span_ns as f64 * 1e-6,
+                "scans were stamped at once; beams spread over the scan period before the stamp"
+            );
+            Some(period_ns)
+        }
+        _ => None,
+    };
     tracing::info!(
         log = %path.display(),
         messages = source.len(),
@@ -183,6 +253,7 @@ pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
             imu: ctx.bus.publisher(topics::IMU)?,
             true_pose: ctx.bus.publisher(topics::TRUE_POSE)?,
             last_encoder_utime: None,
+            scan_spread_ns,
         },
         epoch_ns: None,
         finished: false,

@@ -76,7 +76,10 @@ pub mod types;
 pub mod views;
 mod wire;
 
-pub use actor::{ccw_angle, fill_scan, resolve_log_path, ReplayActor};
+pub use actor::{
+    ccw_angle, fill_scan, fill_scan_timed, resolve_log_path, scan_period_and_span_ns, ReplayActor,
+    ScanTimes,
+};
 pub use error::{DecodeError, LogError};
 pub use reader::{Event, LogReader};
 pub use source::{ReplaySource, Replayed};

@@ -1,0 +1,233 @@
+//! `mbot bench deadlines`: whether the 50 Hz control chain keeps its deadlines while SLAM
+//! runs beside it. The real schedule (control chain on the simulator in real time, SLAM on
+//! every scan) runs on the threaded executors for a while, then the same schedule without
+//! the SLAM executor, round after round; the figures are the executors' own telemetry.
+
+use super::scheduler::combine_windows;
+use anyhow::{anyhow, Context, Result};
+use clap::Args;
+use mbot_drivers::DriverKind;
+use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::clock::monotonic_ns;
+use mbot_runtime::executor::threaded::{ThreadedConfig, ThreadedRun};
+use mbot_runtime::msg::ExecutorStats;
+use mbot_runtime::safety::MotorSafety;
+use mbot_runtime::shutdown::StopToken;
+use mbot_runtime::{topics, RobotConfig, Schedule};
+use serde_json::json;
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Debug, Args)]
+pub struct DeadlinesArgs {
+    /// The schedule: a fixed-rate executor under test beside the others.
+    #[arg(long, default_value = "schedules/slam.toml")]
+    pub schedule: PathBuf,
+    /// The executor whose deadlines are measured.
+    #[arg(long, default_value = "control")]
+    pub executor: String,
+    /// Seconds per run.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Rounds of (with the others, alone).
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One run's figures.
+#[derive(Debug, Clone)]
+struct Run {
+    with_others: bool,
+    ticks: u64,
+    missed: u64,
+    late_p50_ns: u64,
+    late_p99_ns: u64,
+    late_max_ns: u64,
+    run_p50_ns: u64,
+    run_p99_ns: u64,
+    fifo: bool,
+    /// Ticks and worst-window run-time p99 of every other executor.
+    others: Vec<(String, u64, u64)>,
+}
+
+fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run> {
+    let registry = crate::cli::registry(DriverKind::Sim);
+    let mut schedule = Schedule::load(&args.schedule, &registry)?;
+    anyhow::ensure!(
+        schedule.executors.iter().any(|e| e.name == args.executor),
+        "{}: no executor '{}'",
+        args.schedule.display(),
+        args.executor
+    );
+    if !with_others {
+        schedule.executors.retain(|e| e.name == args.executor);
+    }
+    let robot = format!("deadlines{}-{round}-{with_others}", std::process::id());
+    let bus = Bus::new(Transport::Local, &robot, "bench")?;
+    let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
+    if schedule.lock_memory {
+        mbot_runtime::rt::lock_memory();
+    }
+    let config = ThreadedConfig {
+        schedule,
+        robot: RobotConfig::with_name(&robot),
+        registry,
+        safety: MotorSafety::new(),
+        seed: 1,
+        transport: Transport::Local,
+    };
+    let run = ThreadedRun::start(config, StopToken::new()).context("starting the schedule")?;
+    let mut windows: Vec<ExecutorStats> = Vec::new();
+    let end_ns = monotonic_ns() + (args.seconds * 1e9) as u64;
+    while monotonic_ns() < end_ns && !run.any_finished() {
+        std::thread::sleep(Duration::from_millis(100));
+        while let Some(s) = stats.receive()? {
+            windows.push(*s);
+        }
+    }
+    let report = run.stop_and_join();
+    if let Some(failure) = report.failure {
+        return Err(anyhow!(failure).context("an executor failed"));
+    }
+    while let Some(s) = stats.receive()? {
+        windows.push(*s);
+    }
+    let ours: Vec<_> = windows
+        .iter()
+        .filter(|w| w.name() == args.executor)
+        .copied()
+        .collect();
+    let totals = report
+        .executors
+        .iter()
+        .find(|t| t.name() == args.executor)
+        .context("the executor reported nothing")?;
+    let (late_p50_ns, late_p99_ns, late_max_ns) = combine_windows(&ours);
+    let others = report
+        .executors
+        .iter()
+        .filter(|t| t.name() != args.executor)
+        .map(|t| {
+            let p99 = windows
+                .iter()
+                .filter(|w| w.name() == t.name())
+                .map(|w| w.run_p99_ns)
+                .max()
+                .unwrap_or(0);
+            (t.name().to_string(), t.total_ticks, p99)
+        })
+        .collect();
+    Ok(Run {
+        with_others,
+        ticks: totals.total_ticks,
+        missed: totals.total_missed,
+        late_p50_ns,
+        late_p99_ns,
+        late_max_ns: late_max_ns.max(totals.late_max_total_ns),
+        run_p50_ns: median(ours.iter().map(|w| w.run_p50_ns).collect()),
+        run_p99_ns: ours.iter().map(|w| w.run_p99_ns).max().unwrap_or(0),
+        fifo: totals.fifo != 0,
+        others,
+    })
+}
+
+fn median(mut v: Vec<u64>) -> u64 {
+    v.sort_unstable();
+    v.get(v.len() / 2).copied().unwrap_or(0)
+}
+
+pub fn run(args: &DeadlinesArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.seconds > 0.0 && args.rounds > 0,
+        "--seconds and --rounds must be positive"
+    );
+    let mut runs = Vec::new();
+    for round in 0..args.rounds {
+        for with_others in [true, false] {
+            eprintln!(
+                "round {}: '{}' {} for {} s",
+                round + 1,
+                args.executor,
+                if with_others {
+                    "with the others"
+                } else {
+                    "alone"
+                },
+                args.seconds
+            );
+            runs.push(measure(args, with_others, round)?);
+        }
+    }
+    let summary = |with: bool| {
+        let rs: Vec<&Run> = runs.iter().filter(|r| r.with_others == with).collect();
+        let m = |f: fn(&Run) -> u64| median(rs.iter().map(|r| f(r)).collect());
+        json!({
+            "late_p50_us": m(|r| r.late_p50_ns) as f64 * 1e-3,
+            "late_p99_us": m(|r| r.late_p99_ns) as f64 * 1e-3,
+            "late_max_us": m(|r| r.late_max_ns) as f64 * 1e-3,
+            "run_p50_us": m(|r| r.run_p50_ns) as f64 * 1e-3,
+            "run_p99_us": m(|r| r.run_p99_ns) as f64 * 1e-3,
+            "missed": rs.iter().map(|r| r.missed).sum::<u64>(),
+            "ticks": rs.iter().map(|r| r.ticks).sum::<u64>(),
+        })
+    };
+    let (with, alone) = (summary(true), summary(false));
+    if args.json {
+        let list: Vec<_> = runs
+            .iter()
+            .map(|r| {
+                json!({
+                    "with_others": r.with_others,
+                    "ticks": r.ticks,
+                    "missed": r.missed,
+                    "late_p50_us": r.late_p50_ns as f64 * 1e-3,
+                    "late_p99_us": r.late_p99_ns as f64 * 1e-3,
+                    "late_max_us": r.late_max_ns as f64 * 1e-3,
+                    "run_p50_us": r.run_p50_ns as f64 * 1e-3,
+                    "run_p99_us": r.run_p99_ns as f64 * 1e-3,
+                    "fifo": r.fifo,
+                    "others": r.others.iter().map(|(n, t, p)| json!({"name": n, "ticks": t, "run_p99_us": *p as f64 * 1e-3})).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        println!(
+            "{}",
+            json!({"schedule": args.schedule.display().to_string(), "executor": args.executor,
+                   "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone})
+        );
+    } else {
+        println!(
+            "{} '{}', {} rounds of {} s (medians; misses summed)",
+            args.schedule.display(),
+            args.executor,
+            args.rounds,
+            args.seconds
+        );
+        println!(
+            "{:<12} {:>8} {:>7} {:>12} {:>12} {:>12} {:>11}",
+            "", "ticks", "missed", "late_p50_us", "late_p99_us", "late_max_us", "run_p50_us"
+        );
+        for (label, s) in [("with others", &with), ("alone", &alone)] {
+            println!(
+                "{label:<12} {:>8} {:>7} {:>12.1} {:>12.1} {:>12.1} {:>11.1}",
+                s["ticks"],
+                s["missed"],
+                s["late_p50_us"].as_f64().unwrap_or(0.0),
+                s["late_p99_us"].as_f64().unwrap_or(0.0),
+                s["late_max_us"].as_f64().unwrap_or(0.0),
+                s["run_p50_us"].as_f64().unwrap_or(0.0)
+            );
+        }
+        for r in runs.iter().filter(|r| r.with_others) {
+            for (name, ticks, p99) in &r.others {
+                println!(
+                    "  beside it: '{name}' ran {ticks} times, run p99 {:.1} us",
+                    *p99 as f64 * 1e-3
+                );
+            }
+        }
+    }
+    Ok(())
+}

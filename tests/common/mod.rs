@@ -1,0 +1,27 @@
+//! What the integration tests share.
+
+use std::path::PathBuf;
+
+/// The shared data folder: `$MBOT_DATA`, default `../shared/data`, relative to the project.
+/// The tests that read recorded data fail without it rather than pass having tested nothing.
+pub fn data_dir() -> PathBuf {
+    let dir = std::env::var_os("MBOT_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("../shared/data"));
+    let dir = if dir.is_absolute() {
+        dir
+    } else {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir)
+    };
+    assert!(
+        dir.join("lcm/logs").is_dir(),
+        "no recorded data at {}: set MBOT_DATA to the shared data folder",
+        dir.display()
+    );
+    dir
+}
+
+/// The staff's square log, the one the SLAM and odometry figures are measured on.
+pub fn square_log() -> PathBuf {
+    data_dir().join("lcm/logs/sweep_drive_square_10mx10m_5cm.log")
+}

@@ -1,0 +1,56 @@
+//! `mbot sim slam`: a route driven on SLAM's pose through the obstacles world, SLAM scored
+//! against the simulator's ground truth.
+
+use std::process::Command;
+
+fn sim_slam(prefix: &std::path::Path, extra: &[&str]) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("MBOT_LOG", "warn")
+        .args([
+            "sim",
+            "slam",
+            "--world",
+            "obstacles",
+            "--loops",
+            "1",
+            "--json",
+        ])
+        .arg("--map-out")
+        .arg(prefix)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn slam_in_the_loop_tracks_the_obstacles_world_within_3_cm_and_3_hundredths_of_a_radian() {
+    let dir = std::env::temp_dir().join(format!("mbot-sim-slam-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let prefix = dir.join("map");
+    let r = sim_slam(&prefix, &[]);
+    let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));
+    assert_eq!(r["finished"], true, "{r}");
+    assert_eq!(r["collisions"], 0, "{r}");
+    // The route is 6 waypoints, ~12 m and 6 turns: over 400 scans at 8 Hz.
+    assert!(r["scans"].as_u64().unwrap() > 400, "{r}");
+    for k in ["rmse_x", "rmse_y", "rmse_theta"] {
+        assert!(f(k) < 0.03, "{k}: {r}");
+    }
+    // Scored beam by beam from the pose each was taken at, turns do not drag the heading.
+    assert!(f("max_err_theta") < 0.06, "{r}");
+    let grid = mbot_actors::mapping::map_server::load(&prefix.with_extension("yaml")).unwrap();
+    assert!(grid.cells().iter().filter(|&&c| c > 0).count() > 500);
+    // The same seed drives the same run.
+    let again = sim_slam(&dir.join("again"), &[]);
+    for k in ["rmse_x", "rmse_y", "rmse_theta", "scans"] {
+        assert_eq!(r[k], again[k], "{k}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
