@@ -64,6 +64,8 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
     if !with_others {
         schedule.executors.retain(|e| e.name == args.executor);
     }
+    // One stats window for a whole run (up to a minute), so p99 is over all its ticks.
+    schedule.stats_period_s = 60.0;
     let robot = format!("deadlines{}-{round}-{with_others}", std::process::id());
     let bus = Bus::new(Transport::Local, &robot, "bench")?;
     let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
