@@ -48,6 +48,8 @@ enum BenchCommand {
     Pf(bench::pf::PfArgs),
     /// Whether the control chain keeps its deadlines while SLAM runs beside it.
     Deadlines(bench::deadlines::DeadlinesArgs),
+    /// A* planning time and the course's pass rule on its six test grids (Table VII).
+    Astar(bench::astar::AstarArgs),
     /// The subscriber side of `bench latency`, started by it in a second process.
     #[command(hide = true)]
     LatencyPeer(bench::latency::PeerArgs),
@@ -79,6 +81,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(BenchCommand::LatencyPeer(args)) => bench::latency::peer(args),
         Command::Bench(BenchCommand::Pf(args)) => bench::pf::run(args),
         Command::Bench(BenchCommand::Deadlines(args)) => bench::deadlines::run(args),
+        Command::Bench(BenchCommand::Astar(args)) => bench::astar::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

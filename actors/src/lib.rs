@@ -8,12 +8,14 @@
 //! - [`control`]: the waypoint motion controller, the robot-frame velocity controller
 //!   (eq. 7) and the wheel controller (open loop, eq. 3, or closed loop with the wheel PID).
 //! - [`safety`]: a geofence that stops the motors when the robot leaves its area.
-//! - [`planning`]: a straight-line planner, run on demand.
+//! - [`planning`]: the A* planner (and a straight-line one), run on demand.
+//! - [`exploration`]: frontier exploration that maps a world and comes home.
 //! - [`demo`]: a velocity pattern that drives the demo schedule.
 
 pub mod control;
 pub mod demo;
 pub mod evaluation;
+pub mod exploration;
 pub mod localization;
 pub mod mapping;
 pub mod odometry;
@@ -34,4 +36,6 @@ pub fn register(registry: &mut ActorRegistry) {
     registry.register("twist_pattern", demo::build);
     registry.register("geofence", safety::build);
     registry.register("line_planner", planning::build);
+    registry.register("astar_planner", planning::build_astar);
+    registry.register("explorer", exploration::build);
 }

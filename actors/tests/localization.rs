@@ -2,7 +2,6 @@
 //! floor, reverse motion, the distance transform against brute force, systematic
 //! resampling, the circular mean, the config, and determinism.
 
-use mbot_actors::localization::field::edt_1d;
 use mbot_actors::localization::resample::{circular_mean, systematic_resample};
 use mbot_actors::localization::{
     ConfigError, FilterConfig, LikelihoodField, ParticleFilter, SensorConfig,
@@ -152,17 +151,6 @@ proptest! {
             prop_assert!((count - want).abs() < 1.0 + 1e-9, "index {} drawn {} times for n w = {}", i, count, want);
         }
     }
-}
-
-#[test]
-fn the_1d_transform_handles_lines_without_sites() {
-    let f = [f64::INFINITY; 5];
-    let (mut d, mut v, mut z) = ([0.0; 5], [0; 5], [0.0; 6]);
-    edt_1d(&f, &mut d, &mut v, &mut z);
-    assert!(d.iter().all(|x| x.is_infinite()));
-    let f = [f64::INFINITY, 4.0, f64::INFINITY, f64::INFINITY, 0.0];
-    edt_1d(&f, &mut d, &mut v, &mut z);
-    assert_eq!(d, [5.0, 4.0, 4.0, 1.0, 0.0]);
 }
 
 #[test]

@@ -8,16 +8,21 @@
 //!   are), by [`pgm`] images in P5 or P2;
 //! - [`course_map`]: the course's `.map` text grids (its A* test grids and arena maps).
 //!
+//! and [`distance`], the exact Euclidean distance transform over a grid that the likelihood
+//! field and the planner both build on.
+//!
 //! One crate for both users: the simulator loads its worlds through it, mapping saves and
 //! loads its maps through it. Every parser reports where input is bad (file, line, key or
 //! byte offset) and never panics on any input; [`files`] writes atomically, so a failure never
 //! leaves half a file.
 
 pub mod course_map;
+pub mod distance;
 pub mod files;
 pub mod grid;
 pub mod map_server;
 pub mod pgm;
 
+pub use distance::DistanceTransform;
 pub use files::MapFileError;
 pub use grid::Grid;

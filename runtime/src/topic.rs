@@ -140,6 +140,8 @@ pub mod topics {
         PATH: Path = "path", Qos::STATE;
         /// The occupancy map.
         MAP: OccupancyGrid = "map", Qos::BULK;
+        /// What the explorer is doing, and where it is heading.
+        EXPLORATION: ExplorationStatus = "exploration", Qos::STATE;
         /// Localization particles for display.
         PARTICLES: Particles = "particles", Qos::BULK;
         /// Executor telemetry, one sample per executor per reporting window.

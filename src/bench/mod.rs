@@ -1,5 +1,6 @@
 //! `mbot bench ...`: measurements, printed as text or one JSON object.
 
+pub mod astar;
 pub mod deadlines;
 mod ipc;
 pub mod latency;

@@ -7,6 +7,7 @@ pub mod monitor;
 pub mod odometry;
 pub mod scenario;
 pub mod sim;
+pub mod sim_explore;
 pub mod sim_slam;
 pub mod slam;
 

@@ -16,6 +16,8 @@ pub enum SimCommand {
     DriveSquare(DriveSquareArgs),
     /// Drive a route on SLAM's pose through a world and score SLAM against ground truth.
     Slam(super::sim_slam::SimSlamArgs),
+    /// Explore a world with the whole stack, come home, and score the map against the world.
+    Explore(super::sim_explore::SimExploreArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -61,6 +63,7 @@ pub fn run(cmd: &SimCommand) -> anyhow::Result<()> {
     match cmd {
         SimCommand::DriveSquare(args) => drive_square(args),
         SimCommand::Slam(args) => super::sim_slam::run(args),
+        SimCommand::Explore(args) => super::sim_explore::run(args),
     }
 }
 

@@ -2,10 +2,10 @@
 //! transform, or the seed's end-point scoring, both as one table of per-cell beam
 //! log-likelihoods so the per-particle loop is the same for both.
 //!
-//! - Distance transform: Felzenszwalb and Huttenlocher's two-pass lower envelope of
-//!   parabolas (columns, then rows), exact, O(cells). Squared distances in cells are
-//!   integers, so the table is filled through a small lookup by squared distance and no
-//!   `exp` or `ln` runs per cell.
+//! - Distance transform: [`mbot_maps::distance`] (Felzenszwalb and Huttenlocher, exact,
+//!   O(cells), shared with the planner). Squared distances in cells are integers, so the
+//!   table is filled through a small lookup by squared distance and no `exp` or `ln` runs
+//!   per cell.
 //! - Likelihood field (the default): a beam ending at distance d from the nearest occupied
 //!   cell has likelihood `z_hit * exp(-d^2 / (2 sigma^2)) + z_rand`, d clamped at
 //!   `max_distance_m`; an end point off the map scores as if at `max_distance_m`.
@@ -26,6 +26,7 @@
 
 use super::ConfigError;
 use crate::mapping::Grid;
+use mbot_maps::DistanceTransform;
 use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
 use serde::Deserialize;
 
@@ -196,10 +197,7 @@ pub struct LikelihoodField {
     log_lik: Vec<f32>,
     far_log_lik: f32,
     lut: Vec<f32>,
-    line_f: Vec<f64>,
-    line_d: Vec<f64>,
-    hull_v: Vec<usize>,
-    hull_z: Vec<f64>,
+    transform: DistanceTransform,
 }
 
 impl LikelihoodField {
@@ -217,10 +215,7 @@ impl LikelihoodField {
             log_lik: Vec::new(),
             far_log_lik: far,
             lut: Vec::new(),
-            line_f: Vec::new(),
-            line_d: Vec::new(),
-            hull_v: Vec::new(),
-            hull_z: Vec::new(),
+            transform: DistanceTransform::new(),
         })
     }
 
@@ -252,46 +247,9 @@ impl LikelihoodField {
         self.origin_m = grid.origin_m();
         self.dist_sq.resize(w * h, 0.0);
         self.log_lik.resize(w * h, 0.0);
-        let n = w.max(h);
-        self.line_f.resize(n, 0.0);
-        self.line_d.resize(n, 0.0);
-        self.hull_v.resize(n, 0);
-        self.hull_z.resize(n + 1, 0.0);
+        // Unknown cells are no sites: only what was seen occupied reflects a beam.
+        self.transform.compute_grid(grid, 0, &mut self.dist_sq);
         let cells = grid.cells();
-        // Pass 1: along each column (y), from the occupied cells.
-        for x in 0..w {
-            for y in 0..h {
-                self.line_f[y] = if cells[y * w + x] > 0 {
-                    0.0
-                } else {
-                    f64::INFINITY
-                };
-            }
-            edt_1d(
-                &self.line_f[..h],
-                &mut self.line_d[..h],
-                &mut self.hull_v,
-                &mut self.hull_z,
-            );
-            for y in 0..h {
-                self.dist_sq[y * w + x] = self.line_d[y] as f32;
-            }
-        }
-        // Pass 2: along each row (x), from the column distances.
-        for row in self.dist_sq.chunks_exact_mut(w) {
-            for (f, &d) in self.line_f.iter_mut().zip(row.iter()) {
-                *f = f64::from(d);
-            }
-            edt_1d(
-                &self.line_f[..w],
-                &mut self.line_d[..w],
-                &mut self.hull_v,
-                &mut self.hull_z,
-            );
-            for (d, &e) in row.iter_mut().zip(self.line_d.iter()) {
-                *d = e as f32;
-            }
-        }
         // The table, through a lookup by integer squared distance.
         let res = self.resolution_m;
         let max_cells = self.config.max_distance_m / res;
@@ -390,49 +348,5 @@ impl LikelihoodField {
         for (p, lw) in poses.iter().zip(log_w.iter_mut()) {
             *lw += scale * self.scan_log_likelihood(p, beams);
         }
-    }
-}
-
-/// Squared Euclidean distance transform of one line (Felzenszwalb and Huttenlocher):
-/// `d[q] = min_p (q - p)^2 + f[p]`, where `f` is infinite at the points that are no site.
-/// `v` holds at least `f.len()` entries, `z` one more.
-pub fn edt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
-    let n = f.len();
-    let mut k = 0usize;
-    let mut any = false;
-    for q in 0..n {
-        if f[q].is_infinite() {
-            continue;
-        }
-        if !any {
-            (v[0], z[0], z[1], any) = (q, f64::NEG_INFINITY, f64::INFINITY, true);
-            continue;
-        }
-        let fq = f[q] + (q * q) as f64;
-        let s = loop {
-            let p = v[k];
-            let s = (fq - (f[p] + (p * p) as f64)) / (2 * (q - p)) as f64;
-            if s > z[k] {
-                break s; // z[0] is -inf, so k never goes below 0
-            }
-            k -= 1;
-        };
-        k += 1;
-        v[k] = q;
-        z[k] = s;
-        z[k + 1] = f64::INFINITY;
-    }
-    if !any {
-        d[..n].fill(f64::INFINITY);
-        return;
-    }
-    k = 0;
-    for (q, out) in d[..n].iter_mut().enumerate() {
-        while z[k + 1] < q as f64 {
-            k += 1;
-        }
-        let p = v[k];
-        let dq = q.abs_diff(p) as f64;
-        *out = dq * dq + f[p];
     }
 }

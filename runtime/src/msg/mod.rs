@@ -8,12 +8,14 @@
 //! Padding would break that argument, so each type's size is asserted at compile time.
 
 mod bench;
+mod exploration;
 mod maps;
 mod motion;
 mod sensors;
 mod telemetry;
 
 pub use bench::{BenchLarge, BenchMedium, BenchPayload, BenchSmall};
+pub use exploration::{ExplorationState, ExplorationStatus};
 pub use maps::{OccupancyGrid, Particle, Particles, MAX_GRID_CELLS, MAX_PARTICLES};
 pub use motion::{MotorPwm, Path, Pose2D, Twist, WheelSpeeds, MAX_PATH_POSES};
 pub use sensors::{EncoderTicks, ImuSample, LidarScan, MAX_SCAN_BEAMS};

@@ -1,0 +1,95 @@
+//! The `explorer` actor: the state machine on the latest map and pose, at a low fixed rate.
+
+use super::{Explorer, ExplorerConfig, Request};
+use crate::mapping::wire;
+use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::msg::{ExplorationStatus, OccupancyGrid, Path, Pose2D, MAX_PATH_POSES};
+use mbot_runtime::{topics, Publisher, Subscriber};
+
+struct ExplorerActor {
+    explorer: Explorer,
+    maps: Subscriber<OccupancyGrid>,
+    poses: Subscriber<Pose2D>,
+    paths: Subscriber<Path>,
+    pose: Option<[f64; 3]>,
+    path: Vec<[f64; 2]>,
+    goal_out: Publisher<Pose2D>,
+    path_out: Publisher<Path>,
+    status_out: Publisher<ExplorationStatus>,
+}
+
+pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    let config: ExplorerConfig = ctx.params()?;
+    let explorer = Explorer::new(config).map_err(|e| ActorError::Params {
+        actor: ctx.actor.into(),
+        reason: e.to_string(),
+    })?;
+    Ok(Box::new(ExplorerActor {
+        explorer,
+        maps: ctx.bus.subscriber(topics::MAP)?,
+        poses: ctx.bus.subscriber(topics::POSE)?,
+        paths: ctx.bus.subscriber(topics::PATH)?,
+        pose: None,
+        path: Vec::with_capacity(MAX_PATH_POSES),
+        goal_out: ctx.bus.publisher(topics::GOAL)?,
+        path_out: ctx.bus.publisher(topics::PATH)?,
+        status_out: ctx.bus.publisher(topics::EXPLORATION)?,
+    }))
+}
+
+impl Actor for ExplorerActor {
+    fn name(&self) -> &str {
+        "explorer"
+    }
+
+    fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        let now = ctx.now_ns();
+        if let Some(m) = self.maps.latest()? {
+            let grid = wire::from_wire(&m).map_err(|e| ActorError::Failed(e.to_string()))?;
+            self.explorer.set_map(grid);
+        }
+        if let Some(p) = self.poses.latest()? {
+            self.pose = Some([p.x_m, p.y_m, p.theta_rad]);
+        }
+        if let Some(p) = self.paths.latest()? {
+            self.path.clear();
+            self.path.extend(
+                p.waypoints()
+                    .iter()
+                    .map(|w| [f64::from(w[0]), f64::from(w[1])]),
+            );
+        }
+        match self.explorer.step(now, self.pose, &self.path) {
+            Request::Nothing => {}
+            Request::Goal([x, y]) => {
+                self.path.clear();
+                self.goal_out.publish(&Pose2D {
+                    stamp_ns: now,
+                    x_m: x,
+                    y_m: y,
+                    theta_rad: 0.0,
+                    utime_ref_ns: now,
+                })?;
+            }
+            Request::Stop => {
+                self.path.clear();
+                self.path_out.publish_with(|p: &mut Path| {
+                    p.stamp_ns = now;
+                    p.pose_count = 0;
+                    p._reserved = 0;
+                })?;
+            }
+        }
+        let goal = self.explorer.goal().unwrap_or([f64::NAN; 2]);
+        self.status_out.publish(&ExplorationStatus {
+            stamp_ns: now,
+            state: self.explorer.state() as u32,
+            frontiers: self.explorer.frontier_count() as u32,
+            unreachable_frontiers: self.explorer.unreachable_count() as u32,
+            targets: self.explorer.targets_chosen() as u32,
+            target_x_m: goal[0] as f32,
+            target_y_m: goal[1] as f32,
+        })?;
+        Ok(())
+    }
+}

@@ -1,0 +1,172 @@
+//! `mbot sim explore`: the whole stack maps a world it has never seen and comes home.
+
+use mbot_actors::mapping::{map_server, Grid};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mbot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mbot"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("MBOT_LOG", "error")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mbot-explore-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn explore(world: &[&str], dir: &Path, extra: &[&str]) -> serde_json::Value {
+    let prefix = dir.join("map");
+    let mut args = vec![
+        "sim",
+        "explore",
+        "--json",
+        "--map-out",
+        prefix.to_str().unwrap(),
+    ];
+    args.extend_from_slice(world);
+    args.extend_from_slice(extra);
+    let out = mbot(&args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        std::fs::metadata(prefix.with_extension("png"))
+            .unwrap()
+            .len()
+            > 1000
+    );
+    map_server::load(&prefix.with_extension("yaml")).unwrap();
+    r
+}
+
+/// The bar for every world: 95% of the reachable free area mapped, home within
+/// 0.10 m, no collision, and the explorer says it completed.
+fn assert_explored(r: &serde_json::Value) {
+    let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));
+    assert_eq!(r["state"], "COMPLETED_EXPLORATION", "{r}");
+    assert!(f("coverage") >= 0.95, "{r}");
+    assert!(f("return_home_error_m") <= 0.10, "{r}");
+    assert_eq!(r["collisions"], 0, "{r}");
+    assert!(f("map_agreement") >= 0.85, "{r}");
+}
+
+#[test]
+fn the_arena_is_mapped_and_the_robot_comes_home() {
+    let dir = temp_dir("arena");
+    assert_explored(&explore(&["--world", "arena"], &dir, &[]));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_obstacles_world_is_mapped_around_every_obstacle() {
+    let dir = temp_dir("obstacles");
+    let r = explore(&["--world", "obstacles"], &dir, &[]);
+    assert_explored(&r);
+    // Mapping behind the obstacles takes driving.
+    assert!(r["path_length_m"].as_f64().unwrap() > 10.0, "{r}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_maze_is_mapped_corridor_by_corridor() {
+    let dir = temp_dir("maze");
+    let r = explore(&["--world", "maze"], &dir, &[]);
+    assert_explored(&r);
+    assert!(r["path_length_m"].as_f64().unwrap() > 50.0, "{r}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A house the stack has never seen: an outline with a wall across and another across its
+/// left part, each with a doorway where `seed` puts it.
+fn house(seed: u64) -> Grid {
+    let mut state = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+    let mut next = |lo: i64, hi: i64| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        lo + (state % (hi - lo) as u64) as i64
+    };
+    // 7 m x 5 m inside, 0.1 m walls, in a grid with a margin of unknown around it.
+    let (w, h) = (160, 120);
+    let mut g = Grid::new(w, h, 0.05, [-1.0, -1.0]);
+    let (x0, y0, x1, y1) = (18, 18, 18 + 2 + 140, 18 + 2 + 100);
+    for y in 0..h as i64 {
+        for x in 0..w as i64 {
+            let inside = x >= x0 && x < x1 && y >= y0 && y < y1;
+            let wall = inside && (x < x0 + 2 || x >= x1 - 2 || y < y0 + 2 || y >= y1 - 2);
+            g.set(
+                x,
+                y,
+                if !inside {
+                    0
+                } else if wall {
+                    100
+                } else {
+                    -100
+                },
+            );
+        }
+    }
+    // A wall across at x = 4 m with a 0.8 m door, and one across the left part at y = 2.5 m.
+    let (wall_x, door_y) = (x0 + 80, next(y0 + 10, y1 - 26));
+    for y in y0..y1 {
+        if !(door_y..door_y + 16).contains(&y) {
+            g.set(wall_x, y, 100);
+            g.set(wall_x + 1, y, 100);
+        }
+    }
+    let (wall_y, door_x) = (y0 + 50, next(x0 + 10, wall_x - 26));
+    for x in x0..wall_x {
+        if !(door_x..door_x + 16).contains(&x) {
+            g.set(x, wall_y, 100);
+            g.set(x, wall_y + 1, 100);
+        }
+    }
+    g
+}
+
+#[test]
+fn a_house_it_has_never_seen_is_mapped_and_the_same_seed_explores_it_the_same_way() {
+    let dir = temp_dir("house");
+    let yaml = dir.join("house.yaml");
+    map_server::save(&house(7), &yaml).unwrap();
+    let world = ["--world-file", yaml.to_str().unwrap()];
+    let r = explore(&world, &dir, &["--seed", "3"]);
+    assert_explored(&r);
+    let again = explore(&world, &dir, &["--seed", "3"]);
+    for k in [
+        "coverage",
+        "map_agreement",
+        "path_length_m",
+        "sim_time_s",
+        "return_home_error_m",
+    ] {
+        assert_eq!(r[k], again[k], "{k}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_list_names_the_builtin_worlds_and_bad_worlds_are_refused() {
+    let out = mbot(&["sim", "explore", "--list"]);
+    assert!(out.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout),
+        "arena\nobstacles\nmaze\n"
+    );
+    let out = mbot(&["sim", "explore", "--world", "atlantis"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("atlantis"));
+    // A start inside a wall of the arena (its walls are at +-4.9 to 5 m).
+    let out = mbot(&["sim", "explore", "--world", "arena", "--start", "4.95,0,0"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not free"));
+}
