@@ -5,6 +5,7 @@ pub mod daemon;
 pub mod log;
 pub mod monitor;
 pub mod odometry;
+pub mod outputs;
 pub mod scenario;
 pub mod sim;
 pub mod sim_explore;

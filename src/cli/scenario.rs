@@ -55,6 +55,17 @@ impl Scenario {
         Ok(())
     }
 
+    /// Lays `key=value` settings (dotted keys for nested tables) over `[params.<actor>]`.
+    pub fn apply_settings(&mut self, actor: &str, settings: &[String]) -> anyhow::Result<()> {
+        let mut params = self.schedule.params_of(actor);
+        for s in settings {
+            let (path, value) = parse_setting(s)?;
+            insert_path(&mut params, &path, value)?;
+        }
+        self.schedule.params.insert(actor.to_string(), params);
+        Ok(())
+    }
+
     /// Builds and starts every executor on a process-local bus, with a simulated clock at 0.
     pub fn start(&self) -> anyhow::Result<(Bus, Lockstep)> {
         Lockstep::start_local(

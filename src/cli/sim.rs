@@ -1,10 +1,10 @@
 //! `mbot sim ...`: scenarios on the simulator, with the real schedules, in lockstep.
 
-use super::scenario::{insert_path, parse_setting, Scenario};
+use super::scenario::Scenario;
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
 use mbot_actors::evaluation::{distance_to_polyline, relative_to};
-use mbot_runtime::msg::{Path as PathMsg, RuntimeEventKind, MAX_PATH_POSES};
+use mbot_runtime::msg::{Path as PathMsg, MAX_PATH_POSES};
 use mbot_runtime::topics;
 use serde_json::json;
 use std::path::PathBuf;
@@ -96,24 +96,14 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
         WheelModeArg::Open => "open",
     };
     scenario.set_param("wheel_control", "mode", mode)?;
-    let mut driver = scenario.schedule.params_of("driver_read");
-    for s in &args.sim_settings {
-        let (path, value) = parse_setting(s)?;
-        insert_path(&mut driver, &path, value)?;
-    }
-    scenario
-        .schedule
-        .params
-        .insert("driver_read".into(), driver);
+    scenario.apply_settings("driver_read", &args.sim_settings)?;
 
     let (bus, mut lockstep) = scenario.start()?;
     let truth_sub = bus.subscriber(topics::TRUE_POSE)?;
     let odometry_sub = bus.subscriber(topics::ODOMETRY)?;
-    let commands = bus.subscriber(topics::CMD_VEL)?;
     let setpoints = bus.subscriber(topics::WHEEL_SPEED_CMD)?;
     let measured = bus.subscriber(topics::WHEEL_SPEEDS)?;
-    let events = bus.subscriber(topics::EVENTS)?;
-    let mut collisions = 0u64;
+    let mut watch = super::outputs::RunWatch::new(&bus)?;
     let paths = bus.publisher(topics::PATH)?;
 
     let wall = Instant::now();
@@ -141,7 +131,6 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
     })?;
 
     let (mut truth, mut odometry) = (Vec::new(), Vec::new());
-    let (mut moved, mut still_ticks) = (false, 0u32);
     // How well the wheels follow their set points, while driving.
     let (mut speed_sq, mut speed_n) = (0.0f64, 0u64);
     let limit_ns = (args.max_sim_s * 1e9) as u64;
@@ -160,17 +149,8 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
                 speed_n += 2;
             }
         }
-        while let Some(e) = events.receive()? {
-            collisions +=
-                u64::from(RuntimeEventKind::from_wire(e.kind) == Some(RuntimeEventKind::Collision));
-        }
-        if let Some(c) = commands.latest()? {
-            let idle = c.v_mps == 0.0 && c.w_radps == 0.0;
-            moved |= !idle;
-            still_ticks = if idle && moved { still_ticks + 1 } else { 0 };
-        }
         // Done when the controller has been idle for a second after driving.
-        if still_ticks >= 50 {
+        if watch.poll()? {
             break true;
         }
         if t >= limit_ns {
@@ -210,7 +190,7 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
                 "odometry_final_error_m": odometry_final_error_m,
                 "max_cross_track_m": max_cross_track_m,
                 "wheel_speed_rmse_mps": wheel_speed_rmse_mps,
-                "collisions": collisions,
+                "collisions": watch.collisions,
                 "sim_time_s": sim_s,
                 "wall_time_s": wall_s,
                 "plot": args.plot.display().to_string(),
@@ -228,7 +208,7 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
         println!("odometry's own final error:       {odometry_final_error_m:.3} m");
         println!("max cross-track error:            {max_cross_track_m:.3} m");
         println!("wheel speed error (RMS):          {wheel_speed_rmse_mps:.4} m/s");
-        println!("collisions with the world:        {collisions}");
+        println!("collisions with the world:        {}", watch.collisions);
         println!(
             "simulated {sim_s:.1} s in {wall_s:.2} s ({:.0}x real time)",
             sim_s / wall_s.max(1e-9)

@@ -1,12 +1,12 @@
 //! `mbot sim explore`: the whole stack (control, SLAM, exploration, planning) in lockstep on
 //! the simulator, from a start inside a world it has never seen; scored against the world.
 
-use super::scenario::{insert_path, parse_setting, Scenario};
+use super::scenario::{insert_path, Scenario};
 use anyhow::{bail, Context};
 use clap::Args;
-use mbot_actors::mapping::{picture, wire, Grid};
+use mbot_actors::mapping::{wire, Grid};
 use mbot_drivers::sim::World;
-use mbot_runtime::msg::{ExplorationState, RuntimeEventKind};
+use mbot_runtime::msg::ExplorationState;
 use mbot_runtime::topics;
 use serde_json::json;
 use std::collections::VecDeque;
@@ -184,14 +184,11 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
         "start_pose".into(),
         toml::Value::Array(start.iter().map(|&v| v.into()).collect()),
     );
-    for s in &args.sim_settings {
-        let (path, value) = parse_setting(s)?;
-        insert_path(&mut driver, &path, value)?;
-    }
     scenario
         .schedule
         .params
         .insert("driver_read".into(), driver);
+    scenario.apply_settings("driver_read", &args.sim_settings)?;
     // SLAM starts at the true start (the map's frame is the world's), its map centred there.
     let mut slam = scenario.schedule.params_of("slam");
     slam.insert(
@@ -231,10 +228,10 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
     let truth_sub = bus.subscriber(topics::TRUE_POSE)?;
     let maps = bus.subscriber(topics::MAP)?;
     let status = bus.subscriber(topics::EXPLORATION)?;
-    let events = bus.subscriber(topics::EVENTS)?;
+    let mut watch = super::outputs::RunWatch::new(&bus)?;
     let wall = Instant::now();
     let limit_ns = (args.max_sim_s * 1e9) as u64;
-    let (mut truth, mut collisions, mut grid) = (Vec::<[f64; 3]>::new(), 0u64, None::<Grid>);
+    let (mut truth, mut grid) = (Vec::<[f64; 3]>::new(), None::<Grid>);
     let mut state = ExplorationState::Initializing;
     let (mut targets, mut frontiers) = (0u32, 0u32);
     loop {
@@ -245,10 +242,7 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
         if let Some(m) = maps.latest()? {
             grid = Some(wire::from_wire(&m)?);
         }
-        while let Some(e) = events.receive()? {
-            collisions +=
-                u64::from(RuntimeEventKind::from_wire(e.kind) == Some(RuntimeEventKind::Collision));
-        }
+        watch.poll()?;
         if let Some(s) = status.latest()? {
             state = s.state().unwrap_or(state);
             (targets, frontiers) = (s.targets, s.frontiers);
@@ -261,6 +255,7 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
     let settle_ns = lockstep.clock().now_ns() + 2_000_000_000;
     while lockstep.clock().now_ns() < settle_ns {
         lockstep.step()?;
+        watch.poll()?;
         while let Some(p) = truth_sub.receive()? {
             truth.push([p.x_m, p.y_m, p.theta_rad]);
         }
@@ -272,6 +267,7 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
     let wall_s = wall.elapsed().as_secs_f64();
     lockstep.stop();
 
+    let collisions = watch.collisions;
     let grid = grid.context("SLAM published no map")?;
     let end = *truth
         .last()
@@ -283,19 +279,12 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
         .sum();
     let (coverage, map_agreement) = score_map(&world, &grid, [start[0], start[1]]);
 
-    let yaml = args.map_out.with_extension("yaml");
-    mbot_actors::mapping::map_server::save(&grid, &yaml)?;
-    let png = args.map_out.with_extension("png");
     let driven: Vec<[f64; 2]> = truth.iter().map(|p| [p[0], p[1]]).collect();
-    let image = picture::render(
+    let (yaml, png) = super::outputs::save_map(
         &grid,
-        3,
-        &[picture::Trajectory {
-            points: &driven,
-            rgb: [40, 80, 220],
-        }],
-    );
-    mbot_viz::save_rgb_png(&png, image.width, image.height, &image.pixels)?;
+        &args.map_out,
+        &[(&driven, super::outputs::TRUTH_RGB)],
+    )?;
 
     let name = args.world.clone().unwrap_or_else(|| world_param.clone());
     if args.json {

@@ -1,12 +1,12 @@
 //! `mbot sim slam --world NAME`: a route driven on SLAM's pose through a built-in world, in
 //! lockstep with the real schedule, SLAM scored against the simulator's ground truth.
 
-use super::scenario::{insert_path, parse_setting, Scenario};
+use super::scenario::{insert_path, Scenario};
 use anyhow::{bail, Context};
 use clap::Args;
 use mbot_actors::evaluation::{compare, Trajectory};
-use mbot_actors::mapping::{map_server, picture, wire, Grid};
-use mbot_runtime::msg::{Path as PathMsg, RuntimeEventKind, MAX_PATH_POSES};
+use mbot_actors::mapping::{wire, Grid};
+use mbot_runtime::msg::{Path as PathMsg, MAX_PATH_POSES};
 use mbot_runtime::topics;
 use serde_json::json;
 use std::path::PathBuf;
@@ -87,12 +87,9 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
         bail!("{waypoints} waypoints: a path carries 1 to {MAX_PATH_POSES}");
     }
     let mut scenario = Scenario::load(&args.schedule, &args.robot, args.seed)?;
-    let mut driver = scenario.schedule.params_of("driver_read");
-    driver.insert("world".into(), args.world.clone().into());
-    for s in &args.sim_settings {
-        let (path, value) = parse_setting(s)?;
-        insert_path(&mut driver, &path, value)?;
-    }
+    scenario.set_param("driver_read", "world", args.world.clone())?;
+    scenario.apply_settings("driver_read", &args.sim_settings)?;
+    let driver = scenario.schedule.params_of("driver_read");
     let start = match driver.get("start_pose").and_then(|v| v.as_array()) {
         Some(a) if a.len() == 3 => {
             let f = |i: usize| a[i].as_float().or(a[i].as_integer().map(|v| v as f64));
@@ -100,10 +97,6 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
         }
         _ => [0.0; 3],
     };
-    scenario
-        .schedule
-        .params
-        .insert("driver_read".into(), driver);
     let start_value = toml::Value::Array(start.iter().map(|&v| v.into()).collect());
     scenario.set_param("slam", "start_pose", start_value)?;
     let mut slam_params = scenario.schedule.params_of("slam");
@@ -118,10 +111,9 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
     let truth_sub = bus.subscriber(topics::TRUE_POSE)?;
     let poses = bus.subscriber(topics::POSE)?;
     let odometry_sub = bus.subscriber(topics::ODOMETRY)?;
-    let commands = bus.subscriber(topics::CMD_VEL)?;
     let scans_sub = bus.subscriber(topics::SCAN)?;
     let maps = bus.subscriber(topics::MAP)?;
-    let events = bus.subscriber(topics::EVENTS)?;
+    let mut watch = super::outputs::RunWatch::new(&bus)?;
     let paths = bus.publisher(topics::PATH)?;
 
     let wall = Instant::now();
@@ -141,9 +133,8 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
         Trajectory::default(),
         Trajectory::default(),
     );
-    let (mut beams, mut scans_seen, mut collisions) = (0usize, 0usize, 0u64);
+    let (mut beams, mut scans_seen) = (0usize, 0usize);
     let mut grid: Option<Grid> = None;
-    let (mut moved, mut still_ticks) = (false, 0u32);
     let limit_ns = (args.max_sim_s * 1e9) as u64;
     let finished = loop {
         let t = lockstep.step()?;
@@ -170,16 +161,7 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
         if let Some(m) = maps.latest()? {
             grid = Some(wire::from_wire(&m)?);
         }
-        while let Some(e) = events.receive()? {
-            collisions +=
-                u64::from(RuntimeEventKind::from_wire(e.kind) == Some(RuntimeEventKind::Collision));
-        }
-        if let Some(c) = commands.latest()? {
-            let idle = c.v_mps == 0.0 && c.w_radps == 0.0;
-            moved |= !idle;
-            still_ticks = if idle && moved { still_ticks + 1 } else { 0 };
-        }
-        if still_ticks >= 50 {
+        if watch.poll()? {
             break true;
         }
         if t >= limit_ns {
@@ -203,26 +185,16 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
     let max = stats.max_axis;
 
     let grid = grid.context("SLAM published no map")?;
-    let yaml = args.map_out.with_extension("yaml");
-    map_server::save(&grid, &yaml)?;
-    let png = args.map_out.with_extension("png");
     let xy = |t: &Trajectory| t.poses.iter().map(|p| [p[0], p[1]]).collect::<Vec<_>>();
     let (truth_xy, ours_xy) = (xy(&truth), xy(&ours));
-    let image = picture::render(
+    let (yaml, png) = super::outputs::save_map(
         &grid,
-        3,
+        &args.map_out,
         &[
-            picture::Trajectory {
-                points: &truth_xy,
-                rgb: [40, 80, 220],
-            },
-            picture::Trajectory {
-                points: &ours_xy,
-                rgb: [220, 40, 40],
-            },
+            (&truth_xy, super::outputs::TRUTH_RGB),
+            (&ours_xy, super::outputs::ESTIMATE_RGB),
         ],
-    );
-    mbot_viz::save_rgb_png(&png, image.width, image.height, &image.pixels)?;
+    )?;
     let mean_beams = beams as f64 / scans_seen.max(1) as f64;
     let realtime_factor = sim_s / wall_s.max(1e-9);
 
@@ -244,7 +216,7 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
                 "max_err_theta": max[2],
                 "final_err_xy": stats.final_xy_m,
                 "odometry_rmse_xy": odometry_stats.map(|s| s.rmse_xy_m),
-                "collisions": collisions,
+                "collisions": watch.collisions,
                 "mean_update_ms": mean_update_ms,
                 "p99_update_ms": slam.run_p99_ns as f64 * 1e-6,
                 "realtime_factor": realtime_factor,
@@ -269,7 +241,7 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
         if let Some(o) = odometry_stats {
             println!("odometry alone: rmse xy {:.4} m", o.rmse_xy_m);
         }
-        println!("collisions: {collisions}");
+        println!("collisions: {}", watch.collisions);
         println!(
             "update: mean {mean_update_ms:.3} ms, p99 {:.3} ms; simulated {sim_s:.1} s at {realtime_factor:.0}x real time",
             slam.run_p99_ns as f64 * 1e-6

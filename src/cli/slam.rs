@@ -4,7 +4,7 @@
 use anyhow::{bail, Context};
 use clap::Args;
 use mbot_actors::evaluation::{compare_within, estimate_clock_offset, ErrorStats, Trajectory};
-use mbot_actors::mapping::{map_server, picture, wire, Grid};
+use mbot_actors::mapping::{wire, Grid};
 use mbot_drivers::replay::{resolve_log_path, Message, ReplaySource};
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::safety::MotorSafety;
@@ -144,27 +144,17 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
     };
 
     let grid = grid.context("SLAM published no map")?;
-    let yaml = args.map_out.with_extension("yaml");
-    map_server::save(&grid, &yaml)?;
-    let png = args.map_out.with_extension("png");
     let truth_aligned = truth.shifted(our_offset);
     let xy = |t: &Trajectory| t.poses.iter().map(|p| [p[0], p[1]]).collect::<Vec<_>>();
     let (truth_xy, ours_xy) = (xy(&truth_aligned), xy(&ours));
-    let image = picture::render(
+    let (yaml, png) = super::outputs::save_map(
         &grid,
-        3,
+        &args.map_out,
         &[
-            picture::Trajectory {
-                points: &truth_xy,
-                rgb: [40, 80, 220],
-            },
-            picture::Trajectory {
-                points: &ours_xy,
-                rgb: [220, 40, 40],
-            },
+            (&truth_xy, super::outputs::TRUTH_RGB),
+            (&ours_xy, super::outputs::ESTIMATE_RGB),
         ],
-    );
-    mbot_viz::save_rgb_png(&png, image.width, image.height, &image.pixels)?;
+    )?;
 
     let realtime_factor = source.duration_ns() as f64 * 1e-9 / wall_s.max(1e-9);
     let beams = mean_scored_beams(&source);

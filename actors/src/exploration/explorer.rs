@@ -476,7 +476,10 @@ mod tests {
             panic!("no goal")
         };
         // Allowed: 20 s plus 10 s per metre of the cost model's way there (under 100 m).
-        assert_eq!(e.step(20 * S, Some([0.5, 1.0, 0.0]), &[goal]), Request::Nothing);
+        assert_eq!(
+            e.step(20 * S, Some([0.5, 1.0, 0.0]), &[goal]),
+            Request::Nothing
+        );
         assert_eq!(e.given_up_count(), 0);
         let next = e.step(1100 * S, Some([0.5, 1.0, 0.0]), &[goal]);
         assert_eq!(e.given_up_count(), 1);
