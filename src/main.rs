@@ -32,6 +32,8 @@ enum Command {
     Sim(cli::sim::SimCommand),
     /// SLAM on a recorded log, scored against its ground truth.
     Slam(cli::slam::SlamArgs),
+    /// Global localization on a recorded log against a map, from an unknown start.
+    Localize(cli::localize::LocalizeArgs),
     /// Recorded logs.
     #[command(subcommand)]
     Log(cli::log::LogCommand),
@@ -74,6 +76,7 @@ fn main() -> std::process::ExitCode {
         Command::Monitor(cmd) => cli::monitor::run(cmd),
         Command::Log(cmd) => cli::log::run(cmd),
         Command::Slam(args) => cli::slam::run(args),
+        Command::Localize(args) => cli::localize::run(args),
         Command::Sim(cmd) => cli::sim::run(cmd),
         Command::Calibrate(args) => cli::calibrate::run(args),
         Command::Odometry(args) => cli::odometry::run(args),

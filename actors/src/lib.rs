@@ -10,6 +10,8 @@
 //! - [`safety`]: a geofence that stops the motors when the robot leaves its area.
 //! - [`planning`]: the A* planner (and a straight-line one), run on demand.
 //! - [`exploration`]: frontier exploration that maps a world and comes home.
+//! - [`wander`]: spin and drive where the LIDAR shows room, for a robot that does not know
+//!   where it is.
 //! - [`demo`]: a velocity pattern that drives the demo schedule.
 
 pub mod control;
@@ -22,6 +24,7 @@ pub mod odometry;
 pub mod planning;
 pub mod safety;
 pub mod slam;
+pub mod wander;
 
 use mbot_runtime::ActorRegistry;
 
@@ -38,4 +41,6 @@ pub fn register(registry: &mut ActorRegistry) {
     registry.register("line_planner", planning::build);
     registry.register("astar_planner", planning::build_astar);
     registry.register("explorer", exploration::build);
+    registry.register("wander", wander::build);
+    registry.register("global_localizer", localization::build_global);
 }

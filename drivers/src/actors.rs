@@ -49,6 +49,7 @@ pub struct DriverRead<H: Hardware> {
     scan: Publisher<mbot_runtime::msg::LidarScan>,
     truth: Publisher<Pose2D>,
     events: Publisher<RuntimeEvent>,
+    teleports: Subscriber<Pose2D>,
     last: Option<(i64, i64, u64)>,
     collisions: u64,
 }
@@ -63,6 +64,7 @@ pub fn build_read<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>,
         scan: ctx.bus.publisher(topics::SCAN)?,
         truth: ctx.bus.publisher(topics::TRUE_POSE)?,
         events: ctx.bus.publisher(topics::EVENTS)?,
+        teleports: ctx.bus.subscriber(topics::SIM_TELEPORT)?,
         last: None,
         collisions: 0,
     }))
@@ -77,6 +79,11 @@ impl<H: Hardware> Actor for DriverRead<H> {
         let now = ctx.now_ns();
         let mut hw = self.hw.borrow_mut();
         hw.advance_to(now).map_err(hw_err)?;
+        if let Some(p) = self.teleports.latest()? {
+            // Refused (real hardware, or not free): the robot stays, and `true_pose` says
+            // so; nothing on this loop logs.
+            let _ = hw.teleport([p.x_m, p.y_m, p.theta_rad]);
+        }
         let (left, right) = hw.read_ticks().map_err(hw_err)?;
         let (pl, pr, pt) = self.last.unwrap_or((left, right, now));
         self.last = Some((left, right, now));

@@ -69,6 +69,15 @@ pub trait Hardware: MotorPwm + Encoders + Imu + Lidar + 'static {
     /// Lets the motors move again after the safety hook was released.
     fn resume(&mut self) {}
 
+    /// Puts the robot somewhere else (a kidnapping, for localization tests); only a
+    /// simulator can.
+    fn teleport(&mut self, _pose: [f64; 3]) -> Result<(), DriverError> {
+        Err(DriverError::Device {
+            device: "platform",
+            reason: "only a simulated robot can be moved by a command".into(),
+        })
+    }
+
     /// A handle that zeroes the motors from any thread (the motor-safety hook).
     fn emergency_stopper(&self) -> Box<dyn Fn() + Send + Sync>;
 }

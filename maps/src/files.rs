@@ -59,6 +59,18 @@ pub(crate) fn read(path: &Path) -> Result<Vec<u8>, MapFileError> {
     std::fs::read(path).map_err(io_error(path))
 }
 
+/// A data path with a leading `$MBOT_DATA/` replaced by that variable (default
+/// `../shared/data`): schedules name recorded logs and maps that way.
+pub fn resolve_data_path(path: &Path) -> std::path::PathBuf {
+    match path.strip_prefix("$MBOT_DATA") {
+        Ok(rest) => {
+            let data = std::env::var_os("MBOT_DATA").unwrap_or_else(|| "../shared/data".into());
+            std::path::PathBuf::from(data).join(rest)
+        }
+        Err(_) => path.to_path_buf(),
+    }
+}
+
 /// Writes `bytes` to a temporary file beside `path`, flushes it to disk and renames it over
 /// `path`: readers see the old file or the whole new one, never a part. On failure the
 /// temporary file is removed and `path` is untouched.

@@ -142,6 +142,11 @@ pub mod topics {
         MAP: OccupancyGrid = "map", Qos::BULK;
         /// What the explorer is doing, and where it is heading.
         EXPLORATION: ExplorationStatus = "exploration", Qos::STATE;
+        /// How global localization is doing.
+        LOCALIZATION: LocalizationStatus = "localization", Qos::STATE;
+        /// Where to put a simulated robot (tests of localization: a kidnapping). Real
+        /// hardware refuses it.
+        SIM_TELEPORT: Pose2D = "sim_teleport", Qos::STATE;
         /// Localization particles for display.
         PARTICLES: Particles = "particles", Qos::BULK;
         /// Executor telemetry, one sample per executor per reporting window.

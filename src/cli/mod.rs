@@ -2,6 +2,7 @@
 
 pub mod calibrate;
 pub mod daemon;
+pub mod localize;
 pub mod log;
 pub mod monitor;
 pub mod odometry;
@@ -9,6 +10,7 @@ pub mod outputs;
 pub mod scenario;
 pub mod sim;
 pub mod sim_explore;
+pub mod sim_localize;
 pub mod sim_slam;
 pub mod slam;
 

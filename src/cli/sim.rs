@@ -18,6 +18,8 @@ pub enum SimCommand {
     Slam(super::sim_slam::SimSlamArgs),
     /// Explore a world with the whole stack, come home, and score the map against the world.
     Explore(super::sim_explore::SimExploreArgs),
+    /// Localize from unknown start poses on a given map, trial after trial.
+    Localize(super::sim_localize::SimLocalizeArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -64,6 +66,7 @@ pub fn run(cmd: &SimCommand) -> anyhow::Result<()> {
         SimCommand::DriveSquare(args) => drive_square(args),
         SimCommand::Slam(args) => super::sim_slam::run(args),
         SimCommand::Explore(args) => super::sim_explore::run(args),
+        SimCommand::Localize(args) => super::sim_localize::run(args),
     }
 }
 

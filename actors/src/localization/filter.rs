@@ -75,6 +75,37 @@ pub struct UpdateReport {
     pub effective_sample_size: f64,
 }
 
+/// Adds `scale * scan log-likelihood` of each particle to `out`, on `config.threads`
+/// threads for large sets.
+fn accumulate_scores(
+    config: &FilterConfig,
+    particles: &[[f64; 3]],
+    beams: &Beams,
+    field: &LikelihoodField,
+    scale: f64,
+    out: &mut [f64],
+) {
+    let n = particles.len();
+    let threads = config.threads.min(n);
+    if threads <= 1 || n < config.parallel_min_particles {
+        field.accumulate(particles, beams, scale, out);
+        return;
+    }
+    // Fixed chunks; each particle's score is computed alone, so the result is the same
+    // for any thread count.
+    let chunk = n.div_ceil(threads);
+    std::thread::scope(|s| {
+        let mut parts = particles.chunks(chunk).zip(out.chunks_mut(chunk));
+        let first = parts.next();
+        for (p, lw) in parts {
+            s.spawn(move || field.accumulate(p, beams, scale, lw));
+        }
+        if let Some((p, lw)) = first {
+            field.accumulate(p, beams, scale, lw);
+        }
+    });
+}
+
 /// Monte-Carlo localization over an occupancy grid's likelihood field.
 #[derive(Debug, Clone)]
 pub struct ParticleFilter {
@@ -176,30 +207,46 @@ impl ParticleFilter {
     }
 
     fn score(&mut self, field: &LikelihoodField) {
-        let n = self.particles.len();
         let scale = self.config.sensor.log_likelihood_scale;
-        let threads = self.config.threads.min(n);
-        if threads <= 1 || n < self.config.parallel_min_particles {
-            field.accumulate(&self.particles, &self.beams, scale, &mut self.log_w);
-            return;
+        accumulate_scores(
+            &self.config,
+            &self.particles,
+            &self.beams,
+            field,
+            scale,
+            &mut self.log_w,
+        );
+    }
+
+    /// Scores the particles against a scan without touching their weights: `out[i]`
+    /// becomes particle i's unscaled scan log-likelihood (the sum over the beams used; 0
+    /// when no beam is usable). `out` needs at least [`Self::len`] entries. Returns the beams
+    /// used. With [`Self::reweight`], a caller can temper or cap the scores first.
+    pub fn score_scan(
+        &mut self,
+        scan: &LidarScan,
+        field: &LikelihoodField,
+        motion: [f64; 3],
+        out: &mut [f64],
+    ) -> usize {
+        self.beams_used = self.beams.load_moving(scan, &self.config.sensor, motion);
+        let out = &mut out[..self.particles.len()];
+        out.fill(0.0);
+        if self.beams_used > 0 {
+            accumulate_scores(&self.config, &self.particles, &self.beams, field, 1.0, out);
         }
-        // Fixed chunks; each particle's score is computed alone, so the result is the same
-        // for any thread count.
-        let chunk = n.div_ceil(threads);
-        let beams = &self.beams;
-        std::thread::scope(|s| {
-            let mut parts = self
-                .particles
-                .chunks(chunk)
-                .zip(self.log_w.chunks_mut(chunk));
-            let first = parts.next();
-            for (p, lw) in parts {
-                s.spawn(move || field.accumulate(p, beams, scale, lw));
-            }
-            if let Some((p, lw)) = first {
-                field.accumulate(p, beams, scale, lw);
-            }
-        });
+        self.beams_used
+    }
+
+    /// Adds `increments[i]` to particle i's log weight and normalizes. Returns the log of
+    /// the previous weights' mean of `exp(increments)`: the log-likelihood of the
+    /// observation under the filter's prediction (NaN when every weight became zero, after
+    /// which they are uniform).
+    pub fn reweight(&mut self, increments: &[f64]) -> f64 {
+        for (lw, &d) in self.log_w.iter_mut().zip(increments) {
+            *lw += d;
+        }
+        normalize_log_weights(&mut self.log_w, &mut self.w)
     }
 
     /// Resamples (systematic) when the effective sample size is below
@@ -234,6 +281,48 @@ impl ParticleFilter {
         }
         self.resample_to(m);
         Ok(())
+    }
+
+    /// Keeps the first `keep` particles (after a resampling they are a fair sample of the
+    /// filter's belief) and appends `m - keep` new ones from `pose(i, rng)`; all equally
+    /// weighted after. `keep` is clamped to the current count, `m` to 1..=capacity.
+    pub fn replace_tail(
+        &mut self,
+        keep: usize,
+        m: usize,
+        mut pose: impl FnMut(usize, &mut Rng) -> [f64; 3],
+    ) {
+        let m = m.clamp(1, self.config.capacity());
+        let keep = keep.min(self.particles.len()).min(m);
+        self.particles.truncate(keep);
+        for i in keep..m {
+            let p = pose(i, &mut self.rng);
+            self.particles
+                .push([p[0], p[1], crate::odometry::wrap(p[2])]);
+        }
+        self.log_w.resize(m, 0.0);
+        self.w.resize(m, 0.0);
+        self.set_uniform();
+    }
+
+    /// The particles, to move them in place (roughening, injection); the weights stay.
+    pub fn particles_mut(&mut self) -> &mut [[f64; 3]] {
+        &mut self.particles
+    }
+
+    /// Particles held now.
+    pub fn len(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// Never true: a filter holds at least one particle.
+    pub fn is_empty(&self) -> bool {
+        self.particles.is_empty()
+    }
+
+    /// The most particles the buffers hold without allocating.
+    pub fn capacity(&self) -> usize {
+        self.config.capacity()
     }
 
     /// The weighted mean pose, theta by circular mean.

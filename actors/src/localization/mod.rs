@@ -18,6 +18,10 @@
 //!    the effective sample size `1 / sum w^2` falls below half the count ([`resample`]).
 //! 4. [`ParticleFilter::estimate`]: the weighted mean, theta by circular mean.
 //!
+//! [`GlobalLocalizer`] ([`global`]) runs the same filter without a start pose: particles
+//! stratified over the map's free space, tempered updates, KLD-sized, with random injection,
+//! a convergence test on the spread and relocalization when a converged track goes wrong.
+//!
 //! Design points:
 //!
 //! - No allocation after construction: particles, weights, resampling indices and beams
@@ -34,17 +38,24 @@
 //!   score is computed alone in a fixed beam order, so the particles are bit-identical for
 //!   any thread count. With `threads > 1`, each update above `parallel_min_particles`
 //!   spawns scoped threads, which allocates; the default (1) does not.
-//! - Beam times (`time_offset_ns`) are not used: every beam is taken at the scan's pose.
+//! - Beam times (`time_offset_ns`) are used by `update_moving`: each beam is scored from the
+//!   pose it was taken at, interpolated along the odometry's change over the scan.
 
 pub mod action;
 pub mod field;
 pub mod filter;
+pub mod global;
+mod global_actor;
 pub mod resample;
 pub mod rng;
 
 pub use action::{ActionConfig, Motion};
 pub use field::{Beams, LikelihoodField, SensorConfig, SensorModel};
 pub use filter::{FilterConfig, ParticleFilter, UpdateReport};
+pub use global::{
+    GlobalConfig, GlobalError, GlobalLocalizer, GlobalMethod, GlobalReport, GlobalState,
+};
+pub use global_actor::build as build_global;
 pub use rng::Rng;
 
 /// A localization config that cannot work, with what is wrong.

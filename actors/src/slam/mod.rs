@@ -58,17 +58,6 @@ impl From<FilterConfigError> for SlamError {
     }
 }
 
-/// `to` in the frame of `from`.
-fn relative_pose(from: [f64; 3], to: [f64; 3]) -> [f64; 3] {
-    let (s, c) = from[2].sin_cos();
-    let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
-    [
-        c * dx + s * dy,
-        -s * dx + c * dy,
-        crate::odometry::wrap(to[2] - from[2]),
-    ]
-}
-
 /// What one scan did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SlamStep {
@@ -142,7 +131,7 @@ impl Slam {
             None => self.start,
             Some(last) => {
                 self.filter.predict(last, odo_start);
-                let motion = relative_pose(odo_start, odo_end);
+                let motion = crate::evaluation::relative_to(odo_start, odo_end);
                 let report = self.filter.update_moving(scan, &self.field, motion);
                 beams_used = report.beams_used;
                 resampled = self.filter.resample_if_needed();

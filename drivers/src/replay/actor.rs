@@ -59,13 +59,7 @@ pub fn scan_period_and_span_ns(source: &ReplaySource) -> Option<(u64, u64)> {
 
 /// The log path with a leading `$MBOT_DATA/` replaced by the variable (or its default).
 pub fn resolve_log_path(path: &Path) -> PathBuf {
-    match path.strip_prefix("$MBOT_DATA") {
-        Ok(rest) => {
-            let data = std::env::var_os("MBOT_DATA").unwrap_or_else(|| "../shared/data".into());
-            PathBuf::from(data).join(rest)
-        }
-        Err(_) => path.to_path_buf(),
-    }
+    mbot_maps::files::resolve_data_path(path)
 }
 
 /// A recorded LIDAR angle (clockwise from straight ahead, in [0, 2pi)) as the runtime's

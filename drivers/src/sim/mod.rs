@@ -384,6 +384,21 @@ impl Hardware for SimRobot {
         self.halted.store(false, Ordering::SeqCst);
     }
 
+    fn teleport(&mut self, pose: [f64; 3]) -> Result<(), DriverError> {
+        let [x, y, theta] = pose;
+        if !pose.iter().all(|v| v.is_finite())
+            || self.world.disc_overlaps(x, y, self.config.robot_radius_m)
+        {
+            return Err(DriverError::Device {
+                device: "simulator",
+                reason: format!("cannot put the robot at ({x}, {y}): not free"),
+            });
+        }
+        self.pose = [x, y, wrap_angle(theta)];
+        self.contact = false;
+        Ok(())
+    }
+
     fn emergency_stopper(&self) -> Box<dyn Fn() + Send + Sync> {
         let halted = self.halted.clone();
         Box::new(move || halted.store(true, Ordering::SeqCst))

@@ -9,6 +9,7 @@
 
 mod bench;
 mod exploration;
+mod localization;
 mod maps;
 mod motion;
 mod sensors;
@@ -16,6 +17,7 @@ mod telemetry;
 
 pub use bench::{BenchLarge, BenchMedium, BenchPayload, BenchSmall};
 pub use exploration::{ExplorationState, ExplorationStatus};
+pub use localization::{LocalizationState, LocalizationStatus};
 pub use maps::{OccupancyGrid, Particle, Particles, MAX_GRID_CELLS, MAX_PARTICLES};
 pub use motion::{MotorPwm, Path, Pose2D, Twist, WheelSpeeds, MAX_PATH_POSES};
 pub use sensors::{EncoderTicks, ImuSample, LidarScan, MAX_SCAN_BEAMS};

@@ -1,0 +1,120 @@
+//! The `global_localizer` actor: localization on a given map from an unknown start, woken
+//! by every scan (an on-message executor). It publishes the estimate on `pose` once the
+//! particles agree, its state and spread on `localization`, and the particles.
+
+use super::{GlobalConfig, GlobalLocalizer, GlobalState};
+use crate::evaluation::relative_to;
+use crate::odometry::OdometryHistory;
+use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::msg::{LidarScan, LocalizationState, LocalizationStatus, Particles, Pose2D};
+use mbot_runtime::{topics, Publisher, Subscriber};
+use serde::Deserialize;
+use std::path::PathBuf;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Params {
+    /// The map: a map_server YAML (+ PGM) or a course `.map` file.
+    map: PathBuf,
+    #[serde(default)]
+    localizer: GlobalConfig,
+}
+
+struct GlobalLocalizerActor {
+    localizer: GlobalLocalizer,
+    scans: Subscriber<LidarScan>,
+    odometry_in: Subscriber<Pose2D>,
+    history: OdometryHistory,
+    last_odometry: Option<[f64; 3]>,
+    pose_out: Publisher<Pose2D>,
+    status_out: Publisher<LocalizationStatus>,
+    particles_out: Publisher<Particles>,
+}
+
+pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    let p: Params = ctx.params()?;
+    let params_error = |reason: String| ActorError::Params {
+        actor: ctx.actor.into(),
+        reason,
+    };
+    let path = mbot_maps::files::resolve_data_path(&p.map);
+    let grid = match path.extension().and_then(|e| e.to_str()) {
+        Some("map") => crate::mapping::course_map::load(&path),
+        _ => crate::mapping::map_server::load(&path),
+    }
+    .map_err(|e| params_error(format!("map {}: {e}", path.display())))?;
+    let localizer = GlobalLocalizer::new(p.localizer, &grid, ctx.seed_for("global"))
+        .map_err(|e| params_error(e.to_string()))?;
+    Ok(Box::new(GlobalLocalizerActor {
+        localizer,
+        scans: ctx.bus.subscriber(topics::SCAN)?,
+        odometry_in: ctx.bus.subscriber(topics::ODOMETRY)?,
+        history: OdometryHistory::new(),
+        last_odometry: None,
+        pose_out: ctx.bus.publisher(topics::POSE)?,
+        status_out: ctx.bus.publisher(topics::LOCALIZATION)?,
+        particles_out: ctx.bus.publisher(topics::PARTICLES)?,
+    }))
+}
+
+impl Actor for GlobalLocalizerActor {
+    fn name(&self) -> &str {
+        "global_localizer"
+    }
+
+    fn tick(&mut self, _ctx: &TickContext) -> Result<(), ActorError> {
+        while let Some(o) = self.odometry_in.receive()? {
+            self.history.push(o.stamp_ns, [o.x_m, o.y_m, o.theta_rad]);
+        }
+        let Some(scan) = self.scans.latest()? else {
+            return Ok(());
+        };
+        let span_ns = scan
+            .beams()
+            .map(|(_, _, dt)| u64::from(dt))
+            .max()
+            .unwrap_or(0);
+        let (Some(start), Some(end)) = (
+            self.history.at(scan.stamp_ns),
+            self.history.at(scan.stamp_ns + span_ns),
+        ) else {
+            return Ok(());
+        };
+        let odo_start = [start.x_m, start.y_m, start.theta_rad];
+        let odo_end = [end.x_m, end.y_m, end.theta_rad];
+        if let Some(last) = self.last_odometry.replace(odo_start) {
+            self.localizer.predict(last, odo_start);
+        }
+        let report = self
+            .localizer
+            .update(&scan, relative_to(odo_start, odo_end));
+        let state = match self.localizer.state() {
+            GlobalState::Searching => LocalizationState::Searching,
+            GlobalState::Converged => LocalizationState::Converged,
+            GlobalState::Relocalizing => LocalizationState::Relocalizing,
+        };
+        if state == LocalizationState::Converged {
+            let [x, y, theta] = report.estimate;
+            self.pose_out.publish(&Pose2D {
+                stamp_ns: scan.stamp_ns,
+                x_m: x,
+                y_m: y,
+                theta_rad: theta,
+                utime_ref_ns: start.stamp_ns,
+            })?;
+        }
+        self.status_out.publish(&LocalizationStatus {
+            stamp_ns: scan.stamp_ns,
+            state: state as u32,
+            particles: report.particles as u32,
+            spread_m: report.spread.0 as f32,
+            spread_rad: report.spread.1 as f32,
+            mean_log_likelihood: report.mean_log_likelihood as f32,
+            relocalizations: self.localizer.relocalizations(),
+        })?;
+        let filter = self.localizer.filter();
+        self.particles_out
+            .publish_with(|out| filter.write_particles(scan.stamp_ns, out))?;
+        Ok(())
+    }
+}

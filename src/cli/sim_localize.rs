@@ -1,0 +1,363 @@
+//! `mbot sim localize`: global localization from unknown start poses, trial after trial, in
+//! lockstep on the simulator; each trial's truth is hidden from the localizer.
+
+use super::outputs::RunWatch;
+use super::scenario::Scenario;
+use anyhow::{bail, Context};
+use clap::{Args, ValueEnum};
+use mbot_actors::localization::Rng;
+use mbot_drivers::sim::World;
+use mbot_runtime::msg::{LocalizationState, Pose2D};
+use mbot_runtime::topics;
+use serde_json::json;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The built-in worlds, with the map file each is the picture of.
+pub const LOCALIZE_WORLDS: [(&str, &str); 3] = [
+    ("arena", "configs/worlds/arena.yaml"),
+    ("obstacles", "configs/worlds/obstacles.yaml"),
+    ("maze", "configs/worlds/maze.yaml"),
+];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// Particles over the free space, adaptive count, injection, tempering.
+    FreeSpace,
+    /// The seed team's: a uniform grid over the map's rectangle, four headings.
+    Seed,
+}
+
+#[derive(Debug, Args)]
+pub struct SimLocalizeArgs {
+    #[arg(long, conflicts_with = "world_file")]
+    pub world: Option<String>,
+    /// A map_server YAML (+ PGM) of a connected indoor space: the world and the given map.
+    #[arg(long)]
+    pub world_file: Option<PathBuf>,
+    #[arg(long)]
+    pub list: bool,
+    #[arg(long, default_value_t = 10)]
+    pub trials: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[arg(long, value_enum, default_value_t = MethodArg::FreeSpace)]
+    pub method: MethodArg,
+    /// Also run the seed team's method on the same trials and report it beside.
+    #[arg(long)]
+    pub compare_seed: bool,
+    /// Once converged, move the robot to a random pose; it must notice and converge again.
+    #[arg(long)]
+    pub kidnap: bool,
+    #[arg(long, default_value = "schedules/localize.toml")]
+    pub schedule: PathBuf,
+    #[arg(long, default_value = "configs/robots/sim.toml")]
+    pub robot: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Within this of the truth counts as localized: 0.10 m and 0.10 rad, held for 10 s.
+const POSITION_TOLERANCE_M: f64 = 0.10;
+const HEADING_TOLERANCE_RAD: f64 = 0.10;
+const HOLD_S: f64 = 10.0;
+/// A trial must converge within this (and then hold).
+const CONVERGE_WITHIN_S: f64 = 60.0;
+
+/// One trial's outcome.
+#[derive(Debug, Clone, Default)]
+struct Trial {
+    converged_s: Option<f64>,
+    final_error_m: f64,
+    wrong_convergences: u32,
+    collisions: u64,
+    /// After the kidnapping: time to converge again.
+    recovered_s: Option<f64>,
+}
+
+/// A pose whose disc of `clearance_m` is free, drawn from `rng`.
+fn random_free_pose(world: &World, rng: &mut Rng, clearance_m: f64) -> anyhow::Result<[f64; 3]> {
+    let o = world.origin();
+    let r = world.resolution_m();
+    let (w, h) = (world.width() as f64 * r, world.height() as f64 * r);
+    for _ in 0..100_000 {
+        let (x, y) = (o[0] + rng.uniform() * w, o[1] + rng.uniform() * h);
+        if !world.disc_overlaps(x, y, clearance_m) && inside_walls(world, x, y) {
+            let theta = (rng.uniform() * 2.0 - 1.0) * std::f64::consts::PI;
+            return Ok([x, y, theta]);
+        }
+    }
+    bail!("no free pose found in the world")
+}
+
+/// Whether (x, y) is enclosed: a wall lies in each of the four directions.
+fn inside_walls(world: &World, x: f64, y: f64) -> bool {
+    let r = world.resolution_m();
+    let reach = (world.width().max(world.height()) as f64) * r;
+    [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)]
+        .iter()
+        .all(|(dx, dy)| {
+            let mut d = 0.0;
+            while d < reach {
+                if world.is_occupied(x + dx * d, y + dy * d) {
+                    return true;
+                }
+                d += r / 2.0;
+            }
+            false
+        })
+}
+
+fn pose_error(a: &Pose2D, truth: [f64; 3]) -> (f64, f64) {
+    (
+        (a.x_m - truth[0]).hypot(a.y_m - truth[1]),
+        mbot_actors::odometry::wrap(a.theta_rad - truth[2]).abs(),
+    )
+}
+
+/// Runs one trial from `start`; with `kidnap_to`, moves the robot there once localized.
+fn run_trial(
+    args: &SimLocalizeArgs,
+    world_param: &str,
+    map: &str,
+    method: MethodArg,
+    start: [f64; 3],
+    kidnap_to: Option<[f64; 3]>,
+    seed: u64,
+) -> anyhow::Result<Trial> {
+    let mut scenario = Scenario::load(&args.schedule, &args.robot, seed)?;
+    scenario.set_param("driver_read", "world", world_param)?;
+    let start_value = toml::Value::Array(start.iter().map(|&v| v.into()).collect());
+    scenario.set_param("driver_read", "start_pose", start_value)?;
+    scenario.set_param("global_localizer", "map", map)?;
+    let method_name = match method {
+        MethodArg::FreeSpace => "free_space",
+        MethodArg::Seed => "seed",
+    };
+    scenario.apply_settings(
+        "global_localizer",
+        &[format!("localizer.method=\"{method_name}\"")],
+    )?;
+    let (bus, mut lockstep) = scenario.start()?;
+    let truth_sub = bus.subscriber(topics::TRUE_POSE)?;
+    let poses = bus.subscriber(topics::POSE)?;
+    let status = bus.subscriber(topics::LOCALIZATION)?;
+    let teleport = bus.publisher(topics::SIM_TELEPORT)?;
+    let mut watch = RunWatch::new(&bus)?;
+
+    let mut truth = start;
+    // The truth over the run: an estimate is scored against the truth at its own stamp.
+    let mut truths = mbot_actors::evaluation::Trajectory::default();
+    let mut trial = Trial::default();
+    // Start of the current run of estimates within tolerance, if any.
+    let mut within_since: Option<f64> = None;
+    let mut phase_start_s = 0.0;
+    let mut kidnapped = false;
+    let mut was_converged = false;
+    let mut in_wrong = false;
+    let total_s = CONVERGE_WITHIN_S + HOLD_S + if kidnap_to.is_some() { 80.0 } else { 0.0 };
+    loop {
+        let t_ns = lockstep.step()?;
+        let t = t_ns as f64 * 1e-9;
+        watch.poll()?;
+        while let Some(p) = truth_sub.receive()? {
+            truth = [p.x_m, p.y_m, p.theta_rad];
+            truths.push(p.stamp_ns as f64 * 1e-9, truth);
+        }
+        if let Some(s) = status.latest()? {
+            let converged = s.state() == Some(LocalizationState::Converged);
+            was_converged = converged;
+        }
+        while let Some(p) = poses.receive()? {
+            let at = truths.at(p.stamp_ns as f64 * 1e-9).unwrap_or(truth);
+            let (e_m, e_rad) = pose_error(&p, at);
+            trial.final_error_m = e_m;
+            let ok = e_m <= POSITION_TOLERANCE_M && e_rad <= HEADING_TOLERANCE_RAD;
+            // A converged estimate far off: counted once per run of such estimates.
+            // (After a kidnapping the old track is wrong by construction: not counted.)
+            let wrong = was_converged && !kidnapped && e_m > 3.0 * POSITION_TOLERANCE_M;
+            if wrong && !in_wrong {
+                trial.wrong_convergences += 1;
+            }
+            in_wrong = wrong;
+            within_since = match (ok, within_since) {
+                (true, None) => Some(t),
+                (true, since) => since,
+                (false, _) => None,
+            };
+        }
+        let held = within_since.is_some_and(|since| t - since >= HOLD_S);
+        if held && !kidnapped {
+            let since = within_since.unwrap_or(t);
+            if since - phase_start_s <= CONVERGE_WITHIN_S {
+                trial.converged_s = Some(since - phase_start_s);
+            }
+            let Some(to) = kidnap_to else { break };
+            teleport.publish(&Pose2D {
+                stamp_ns: t_ns,
+                x_m: to[0],
+                y_m: to[1],
+                theta_rad: to[2],
+                utime_ref_ns: t_ns,
+            })?;
+            kidnapped = true;
+            within_since = None;
+            phase_start_s = t;
+            continue;
+        }
+        if held && kidnapped {
+            let since = within_since.unwrap_or(t);
+            if since - phase_start_s <= CONVERGE_WITHIN_S {
+                trial.recovered_s = Some(since - phase_start_s);
+            }
+            break;
+        }
+        if t - phase_start_s > CONVERGE_WITHIN_S + HOLD_S || t > total_s {
+            break;
+        }
+    }
+    lockstep.stop();
+    trial.collisions = watch.collisions;
+    Ok(trial)
+}
+
+fn percentile(mut v: Vec<f64>, q: f64) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((v.len() - 1) as f64 * q).round() as usize;
+    Some(v[i])
+}
+
+struct Summary {
+    success_rate: f64,
+    median_converge_s: Option<f64>,
+    p95_converge_s: Option<f64>,
+    median_error_m: Option<f64>,
+    wrong_convergences: u32,
+    collisions: u64,
+    recovery_rate: Option<f64>,
+}
+
+fn summarize(trials: &[Trial], kidnap: bool) -> Summary {
+    let n = trials.len().max(1) as f64;
+    let times: Vec<f64> = trials.iter().filter_map(|t| t.converged_s).collect();
+    let errors: Vec<f64> = trials
+        .iter()
+        .filter(|t| t.converged_s.is_some())
+        .map(|t| t.final_error_m)
+        .collect();
+    Summary {
+        success_rate: times.len() as f64 / n,
+        median_converge_s: percentile(times.clone(), 0.5),
+        p95_converge_s: percentile(times, 0.95),
+        median_error_m: percentile(errors, 0.5),
+        wrong_convergences: trials.iter().map(|t| t.wrong_convergences).sum(),
+        collisions: trials.iter().map(|t| t.collisions).sum(),
+        recovery_rate: kidnap
+            .then(|| trials.iter().filter(|t| t.recovered_s.is_some()).count() as f64 / n),
+    }
+}
+
+pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
+    if args.list {
+        for (w, _) in LOCALIZE_WORLDS {
+            println!("{w}");
+        }
+        return Ok(());
+    }
+    let (world_param, map) = match (&args.world, &args.world_file) {
+        (Some(w), None) => {
+            let Some((_, map)) = LOCALIZE_WORLDS.iter().find(|(n, _)| n == w) else {
+                bail!(
+                    "no built-in world '{w}' (built in: arena, obstacles, maze); a map file goes with --world-file"
+                );
+            };
+            (w.clone(), map.to_string())
+        }
+        (None, Some(f)) => (f.display().to_string(), f.display().to_string()),
+        _ => bail!("give --world NAME or --world-file YAML (--list prints the built-in worlds)"),
+    };
+    if args.trials == 0 {
+        bail!("--trials must be at least 1");
+    }
+    let world = World::load(&world_param).with_context(|| format!("world '{world_param}'"))?;
+    let mut rng = Rng::new(args.seed);
+    let mut plans = Vec::new();
+    for _ in 0..args.trials {
+        let start = random_free_pose(&world, &mut rng, 0.2)?;
+        let kidnap = if args.kidnap {
+            Some(random_free_pose(&world, &mut rng, 0.2)?)
+        } else {
+            None
+        };
+        plans.push((start, kidnap));
+    }
+    let wall = Instant::now();
+    let mut methods = vec![args.method];
+    if args.compare_seed && args.method != MethodArg::Seed {
+        methods.push(MethodArg::Seed);
+    }
+    let mut results = Vec::new();
+    for &method in &methods {
+        let mut trials = Vec::new();
+        for (i, &(start, kidnap)) in plans.iter().enumerate() {
+            let seed = args.seed.wrapping_mul(1_000_003).wrapping_add(i as u64);
+            trials.push(
+                run_trial(args, &world_param, &map, method, start, kidnap, seed)
+                    .with_context(|| format!("trial {i}"))?,
+            );
+        }
+        results.push(summarize(&trials, args.kidnap));
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let ours = &results[0];
+    let seed_rate = results.get(1).map(|s| s.success_rate);
+    let name = args.world.clone().unwrap_or_else(|| world_param.clone());
+    if args.json {
+        println!(
+            "{}",
+            json!({
+                "world": name,
+                "trials": args.trials,
+                "success_rate": ours.success_rate,
+                "median_converge_s": ours.median_converge_s,
+                "p95_converge_s": ours.p95_converge_s,
+                "median_error_m": ours.median_error_m,
+                "wrong_convergences": ours.wrong_convergences,
+                "collisions": ours.collisions,
+                "seed_method_success_rate": seed_rate,
+                "kidnap_recovery_rate": ours.recovery_rate,
+                "wall_time_s": wall_s,
+            })
+        );
+    } else {
+        println!("{name}: {} trials", args.trials);
+        println!(
+            "success {:.0}%, converged in median {} s (p95 {} s), median error {} m",
+            ours.success_rate * 100.0,
+            ours.median_converge_s
+                .map_or("-".into(), |v| format!("{v:.1}")),
+            ours.p95_converge_s
+                .map_or("-".into(), |v| format!("{v:.1}")),
+            ours.median_error_m
+                .map_or("-".into(), |v| format!("{v:.3}"))
+        );
+        println!(
+            "wrong convergences {}, collisions {}",
+            ours.wrong_convergences, ours.collisions
+        );
+        if let Some(r) = ours.recovery_rate {
+            println!("kidnapped robot recovered in {:.0}% of trials", r * 100.0);
+        }
+        if let Some(r) = seed_rate {
+            println!(
+                "the seed's method on the same trials: success {:.0}%",
+                r * 100.0
+            );
+        }
+        println!("wall time {wall_s:.1} s");
+    }
+    Ok(())
+}

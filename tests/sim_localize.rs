@@ -1,0 +1,62 @@
+//! `mbot sim localize`: localization from unknown start poses on a given map.
+
+use std::process::Command;
+
+fn localize(args: &[&str]) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("MBOT_LOG", "error")
+        .args(["sim", "localize", "--json"])
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn f(r: &serde_json::Value, k: &str) -> f64 {
+    r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"))
+}
+
+#[test]
+fn every_trial_in_the_obstacles_world_localizes_within_10_cm_without_touching_a_wall() {
+    let r = localize(&["--world", "obstacles", "--trials", "8", "--seed", "4"]);
+    assert_eq!(f(&r, "success_rate"), 1.0, "{r}");
+    assert_eq!(r["collisions"], 0, "{r}");
+    assert_eq!(r["wrong_convergences"], 0, "{r}");
+    assert!(f(&r, "median_converge_s") < 20.0, "{r}");
+    assert!(f(&r, "median_error_m") < 0.10, "{r}");
+    // The same seed gives the same trials.
+    let again = localize(&["--world", "obstacles", "--trials", "8", "--seed", "4"]);
+    for k in ["success_rate", "median_converge_s", "median_error_m"] {
+        assert_eq!(r[k], again[k], "{k}");
+    }
+}
+
+#[test]
+fn a_kidnapped_robot_notices_and_localizes_again() {
+    let r = localize(&[
+        "--world",
+        "obstacles",
+        "--trials",
+        "4",
+        "--kidnap",
+        "--seed",
+        "2",
+    ]);
+    assert_eq!(f(&r, "success_rate"), 1.0, "{r}");
+    assert_eq!(f(&r, "kidnap_recovery_rate"), 1.0, "{r}");
+    assert_eq!(r["collisions"], 0, "{r}");
+}
+
+#[test]
+fn the_maze_is_localized_without_a_collision() {
+    let r = localize(&["--world", "maze", "--trials", "6", "--seed", "5"]);
+    // Its corridors look alike: a few trials converge on a twin (see the note on rates).
+    assert!(f(&r, "success_rate") >= 0.6, "{r}");
+    assert_eq!(r["collisions"], 0, "{r}");
+}
