@@ -1,6 +1,9 @@
 //! The filter on a synthetic room: scans are ray cast here from the true pose (exact grid
 //! traversal), odometry is the true motion with scale errors, drift and noise.
 
+mod common;
+
+use common::{ray, scan};
 use mbot_actors::localization::{
     Beams, FilterConfig, LikelihoodField, ParticleFilter, Rng, SensorConfig, SensorModel,
 };
@@ -28,57 +31,6 @@ fn room() -> Grid {
     fill(-3.6, 0.2, -3.2, 1.0);
     fill(1.5, -2.9, 1.8, -2.3);
     g
-}
-
-/// Range along a ray into the first occupied cell (Amanatides-Woo traversal, plus 1 mm so
-/// the end point lies in that cell from either side, as in a map built from such scans);
-/// None beyond `max_m` or off the map.
-fn ray(g: &Grid, x: f64, y: f64, angle: f64, max_m: f64) -> Option<f64> {
-    let res = g.resolution_m();
-    let (gx, gy) = ((x - g.origin_m()[0]) / res, (y - g.origin_m()[1]) / res);
-    let (s, c) = angle.sin_cos();
-    let (mut cx, mut cy) = (gx.floor() as i64, gy.floor() as i64);
-    let axis = |p: f64, cell: i64, d: f64| {
-        if d > 0.0 {
-            (1, (cell as f64 + 1.0 - p) / d, 1.0 / d)
-        } else if d < 0.0 {
-            (-1, (p - cell as f64) / -d, -1.0 / d)
-        } else {
-            (0, f64::INFINITY, f64::INFINITY)
-        }
-    };
-    let ((sx, mut tx, dx), (sy, mut ty, dy)) = (axis(gx, cx, c), axis(gy, cy, s));
-    let mut t = 0.0;
-    while t * res <= max_m {
-        match g.get(cx, cy) {
-            None => return None,
-            Some(v) if v > 0 => return Some(t * res + 1e-3),
-            _ => {}
-        }
-        if tx < ty {
-            (t, tx, cx) = (tx, tx + dx, cx + sx);
-        } else {
-            (t, ty, cy) = (ty, ty + dy, cy + sy);
-        }
-    }
-    None
-}
-
-/// A 360-beam scan from `pose`: range noise, 5 % of beams with no return.
-fn scan(g: &Grid, pose: [f64; 3], rng: &mut Rng) -> Box<LidarScan> {
-    let mut scan = LidarScan::boxed_empty();
-    scan.beam_count = 360;
-    for i in 0..360 {
-        let a = wrap((i as f64).to_radians());
-        let r = ray(g, pose[0], pose[1], pose[2] + a, 12.0);
-        let dropped = rng.uniform() < 0.05;
-        scan.range_m[i] = match r {
-            Some(r) if !dropped => (r + 0.01 * rng.normal()) as f32,
-            _ => 0.0,
-        };
-        scan.angle_rad[i] = a as f32;
-    }
-    scan
 }
 
 #[test]

@@ -185,8 +185,7 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
     let max = stats.max_axis;
 
     let grid = grid.context("SLAM published no map")?;
-    let xy = |t: &Trajectory| t.poses.iter().map(|p| [p[0], p[1]]).collect::<Vec<_>>();
-    let (truth_xy, ours_xy) = (xy(&truth), xy(&ours));
+    let (truth_xy, ours_xy) = (truth.xy(), ours.xy());
     let (yaml, png) = super::outputs::save_map(
         &grid,
         &args.map_out,

@@ -145,8 +145,7 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
 
     let grid = grid.context("SLAM published no map")?;
     let truth_aligned = truth.shifted(our_offset);
-    let xy = |t: &Trajectory| t.poses.iter().map(|p| [p[0], p[1]]).collect::<Vec<_>>();
-    let (truth_xy, ours_xy) = (xy(&truth_aligned), xy(&ours));
+    let (truth_xy, ours_xy) = (truth_aligned.xy(), ours.xy());
     let (yaml, png) = super::outputs::save_map(
         &grid,
         &args.map_out,

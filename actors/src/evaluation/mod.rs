@@ -33,6 +33,11 @@ impl Trajectory {
         Some((*self.t_s.first()?, *self.t_s.last()?))
     }
 
+    /// The positions, for drawing.
+    pub fn xy(&self) -> Vec<[f64; 2]> {
+        self.poses.iter().map(|p| [p[0], p[1]]).collect()
+    }
+
     /// The pose at `t_s`, linearly interpolated (heading along the shorter arc); None outside
     /// the trajectory's span.
     pub fn at(&self, t_s: f64) -> Option<[f64; 3]> {

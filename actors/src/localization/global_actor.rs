@@ -69,15 +69,7 @@ impl Actor for GlobalLocalizerActor {
         let Some(scan) = self.scans.latest()? else {
             return Ok(());
         };
-        let span_ns = scan
-            .beams()
-            .map(|(_, _, dt)| u64::from(dt))
-            .max()
-            .unwrap_or(0);
-        let (Some(start), Some(end)) = (
-            self.history.at(scan.stamp_ns),
-            self.history.at(scan.stamp_ns + span_ns),
-        ) else {
+        let Some((start, end)) = self.history.over_scan(&scan) else {
             return Ok(());
         };
         let odo_start = [start.x_m, start.y_m, start.theta_rad];

@@ -45,6 +45,16 @@ impl OdometryHistory {
         self.len = (self.len + 1).min(self.poses.len());
     }
 
+    /// The odometry at a scan's first and last beam; None before any odometry.
+    pub fn over_scan(&self, scan: &mbot_runtime::msg::LidarScan) -> Option<(TimedPose, TimedPose)> {
+        let span_ns = scan
+            .beams()
+            .map(|(_, _, dt)| u64::from(dt))
+            .max()
+            .unwrap_or(0);
+        Some((self.at(scan.stamp_ns)?, self.at(scan.stamp_ns + span_ns)?))
+    }
+
     /// The pose at `t_ns`, interpolated between the two that bracket it; the nearest end
     /// outside the history.
     pub fn at(&self, t_ns: u64) -> Option<TimedPose> {

@@ -70,15 +70,7 @@ impl Actor for SlamActor {
         let Some(scan) = self.scans.latest()? else {
             return Ok(());
         };
-        let span_ns = scan
-            .beams()
-            .map(|(_, _, dt)| u64::from(dt))
-            .max()
-            .unwrap_or(0);
-        let (Some(start), Some(end)) = (
-            self.history.at(scan.stamp_ns),
-            self.history.at(scan.stamp_ns + span_ns),
-        ) else {
+        let Some((start, end)) = self.history.over_scan(&scan) else {
             return Ok(());
         };
         let step = self.slam.process(&scan, start, end);
