@@ -1,5 +1,8 @@
 //! `mbot sim localize`: localization from unknown start poses on a given map.
 
+mod worlds;
+
+use mbot_actors::mapping::map_server;
 use std::process::Command;
 
 fn localize(args: &[&str]) -> serde_json::Value {
@@ -54,9 +57,32 @@ fn a_kidnapped_robot_notices_and_localizes_again() {
 }
 
 #[test]
-fn the_maze_is_localized_without_a_collision() {
-    let r = localize(&["--world", "maze", "--trials", "6", "--seed", "5"]);
-    // Its corridors look alike: a few trials converge on a twin (see the note on rates).
-    assert!(f(&r, "success_rate") >= 0.6, "{r}");
+fn the_maze_is_localized_without_settling_on_a_look_alike_corridor() {
+    let r = localize(&["--world", "maze", "--trials", "8", "--seed", "5"]);
+    // Before the wall-crossing test, look-alike corridors won in about one trial in six;
+    // one trial in 30 or so still fails to settle within 60 s (it never settles wrong).
+    assert!(f(&r, "success_rate") >= 0.85, "{r}");
+    assert_eq!(r["wrong_convergences"], 0, "{r}");
     assert_eq!(r["collisions"], 0, "{r}");
+}
+
+#[test]
+fn a_house_it_has_never_seen_is_localized_in_every_trial() {
+    let dir = std::env::temp_dir().join(format!("mbot-localize-house-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let yaml = dir.join("house.yaml");
+    map_server::save(&worlds::house(11), &yaml).unwrap();
+    let r = localize(&[
+        "--world-file",
+        yaml.to_str().unwrap(),
+        "--trials",
+        "8",
+        "--seed",
+        "3",
+    ]);
+    assert_eq!(f(&r, "success_rate"), 1.0, "{r}");
+    assert_eq!(r["wrong_convergences"], 0, "{r}");
+    assert_eq!(r["collisions"], 0, "{r}");
+    assert!(f(&r, "median_converge_s") < 20.0, "{r}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -54,6 +54,9 @@ pub struct LocalizeArgs {
     pub scan_times: String,
     #[arg(long)]
     pub json: bool,
+    /// Write the localizer's state at every scan, beside TRUE_POSE, as CSV.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
 }
 
 /// Reads a map by its extension: map_server YAML, else the course's `.map` grid.
@@ -194,6 +197,13 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
     let mut first: Option<Convergence> = None;
     let mut last: Option<(f64, GlobalReport)> = None;
     let mut moved = (0.0f64, 0.0f64);
+    // The largest fraction of beams through walls while converged: how well the map fits.
+    let mut max_crossing_converged: Option<f64> = None;
+    let mut trace = args.trace.as_ref().map(|_| {
+        String::from(
+            "t_s,converged,particles,spread_m,spread_rad,mean_log_likelihood,wall_crossing_fraction,x_m,y_m,theta_rad,true_x_m,true_y_m,true_theta_rad\n",
+        )
+    });
     for (i, s) in tracks.scans.iter().enumerate() {
         let t0 = s.scan.stamp_ns as f64 * 1e-9;
         let t1 = t0 + s.span_ns as f64 * 1e-9;
@@ -213,7 +223,32 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
                 report,
             });
         }
+        if report.converged {
+            max_crossing_converged = Some(
+                max_crossing_converged.map_or(report.wall_crossing_fraction, |m: f64| {
+                    m.max(report.wall_crossing_fraction)
+                }),
+            );
+        }
+        if let Some(out) = trace.as_mut() {
+            let truth = tracks.truth.at(t0);
+            let [x, y, theta] = report.estimate;
+            let [tx, ty, tt] = truth.map_or([f64::NAN; 3], |p| p);
+            out.push_str(&format!(
+                "{t0:.3},{},{},{:.4},{:.4},{:.4},{:.4},{x:.4},{y:.4},{theta:.4},{tx:.4},{ty:.4},{tt:.4}\n",
+                u8::from(report.converged),
+                report.particles,
+                report.spread.0,
+                report.spread.1,
+                report.mean_log_likelihood,
+                report.wall_crossing_fraction,
+            ));
+        }
         last = Some((t0, report));
+    }
+    if let (Some(path), Some(csv)) = (&args.trace, &trace) {
+        mbot_actors::mapping::files::write_atomically(path, csv.as_bytes())
+            .with_context(|| format!("trace {}", path.display()))?;
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let (last_t, last_report) = last.context("no scan was scored")?;
@@ -253,6 +288,8 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
                 "final_error_m": final_error.map(|e| e.0),
                 "final_error_theta": final_error.map(|e| e.1),
                 "relocalizations": loc.relocalizations(),
+                "wall_crossing_fraction": first.as_ref().map(|c| c.report.wall_crossing_fraction),
+                "max_wall_crossing_fraction_converged": max_crossing_converged,
                 "wall_s": wall_s,
                 "log": path.display().to_string(),
                 "map": map_path.display().to_string(),

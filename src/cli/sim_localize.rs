@@ -55,6 +55,12 @@ pub struct SimLocalizeArgs {
     pub robot: PathBuf,
     #[arg(long)]
     pub json: bool,
+    /// Print each trial's start pose and outcome as it finishes (to stderr).
+    #[arg(long)]
+    pub per_trial: bool,
+    /// Write the localizer's state at every scan of every trial, beside the truth, as CSV.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
 }
 
 /// Within this of the truth counts as localized: 0.10 m and 0.10 rad, held for 10 s.
@@ -116,15 +122,29 @@ fn pose_error(a: &Pose2D, truth: [f64; 3]) -> (f64, f64) {
 }
 
 /// Runs one trial from `start`; with `kidnap_to`, moves the robot there once localized.
+/// What a trial runs in and with.
+struct TrialSetup<'a> {
+    world_param: &'a str,
+    map: &'a str,
+    method: MethodArg,
+    seed: u64,
+    index: usize,
+}
+
 fn run_trial(
     args: &SimLocalizeArgs,
-    world_param: &str,
-    map: &str,
-    method: MethodArg,
+    setup: &TrialSetup,
     start: [f64; 3],
     kidnap_to: Option<[f64; 3]>,
-    seed: u64,
+    trace: &mut Option<String>,
 ) -> anyhow::Result<Trial> {
+    let TrialSetup {
+        world_param,
+        map,
+        method,
+        seed,
+        index: trial_index,
+    } = *setup;
     let mut scenario = Scenario::load(&args.schedule, &args.robot, seed)?;
     scenario.set_param("driver_read", "world", world_param)?;
     let start_value = toml::Value::Array(start.iter().map(|&v| v.into()).collect());
@@ -164,13 +184,41 @@ fn run_trial(
             truth = [p.x_m, p.y_m, p.theta_rad];
             truths.push(p.stamp_ns as f64 * 1e-9, truth);
         }
-        if let Some(s) = status.latest()? {
-            let converged = s.state() == Some(LocalizationState::Converged);
-            was_converged = converged;
+        while let Some(s) = status.receive()? {
+            was_converged = s.state() == Some(LocalizationState::Converged);
+            if let Some(out) = trace.as_mut() {
+                let at = truths.at(s.stamp_ns as f64 * 1e-9).unwrap_or(truth);
+                out.push_str(&format!(
+                    "{trial_index},{:.3},{},{},{:.4},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
+                    s.stamp_ns as f64 * 1e-9,
+                    s.state().map_or("?", LocalizationState::as_str),
+                    s.particles,
+                    s.spread_m,
+                    s.spread_rad,
+                    s.mean_log_likelihood,
+                    s.relocalizations,
+                    at[0],
+                    at[1],
+                    at[2],
+                    s.wall_crossing_fraction,
+                    s.mean_pose[0],
+                    s.mean_pose[1],
+                    s.mean_pose[2]
+                ));
+            }
         }
         while let Some(p) = poses.receive()? {
             let at = truths.at(p.stamp_ns as f64 * 1e-9).unwrap_or(truth);
             let (e_m, e_rad) = pose_error(&p, at);
+            if let Some(out) = trace.as_mut() {
+                out.push_str(&format!(
+                    "{trial_index},{:.3},estimate,,,,,,{:.4},{:.4},{:.4},,,,\n",
+                    p.stamp_ns as f64 * 1e-9,
+                    p.x_m,
+                    p.y_m,
+                    p.theta_rad
+                ));
+            }
             trial.final_error_m = e_m;
             let ok = e_m <= POSITION_TOLERANCE_M && e_rad <= HEADING_TOLERANCE_RAD;
             // A converged estimate far off: counted once per run of such estimates.
@@ -219,6 +267,26 @@ fn run_trial(
     lockstep.stop();
     trial.collisions = watch.collisions;
     Ok(trial)
+}
+
+fn trial_line(i: usize, start: [f64; 3], t: &Trial, kidnap: bool) -> String {
+    let secs = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1} s"));
+    format!(
+        "trial {i}: start ({:.2}, {:.2}, {:.2}): converged {}, error {:.3} m, wrong {}, \
+         collisions {}{}",
+        start[0],
+        start[1],
+        start[2],
+        secs(t.converged_s),
+        t.final_error_m,
+        t.wrong_convergences,
+        t.collisions,
+        if kidnap {
+            format!(", recovered {}", secs(t.recovered_s))
+        } else {
+            String::new()
+        }
+    )
 }
 
 fn percentile(mut v: Vec<f64>, q: f64) -> Option<f64> {
@@ -300,16 +368,32 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
         methods.push(MethodArg::Seed);
     }
     let mut results = Vec::new();
+    let mut trace = args.trace.as_ref().map(|_| {
+        String::from("trial,t_s,state,particles,spread_m,spread_rad,mean_log_likelihood,relocalizations,x_m,y_m,theta_rad,wall_crossing_fraction,mean_x_m,mean_y_m,mean_theta_rad\n")
+    });
     for &method in &methods {
         let mut trials = Vec::new();
         for (i, &(start, kidnap)) in plans.iter().enumerate() {
             let seed = args.seed.wrapping_mul(1_000_003).wrapping_add(i as u64);
-            trials.push(
-                run_trial(args, &world_param, &map, method, start, kidnap, seed)
-                    .with_context(|| format!("trial {i}"))?,
-            );
+            let setup = TrialSetup {
+                world_param: &world_param,
+                map: &map,
+                method,
+                seed,
+                index: i,
+            };
+            let trial = run_trial(args, &setup, start, kidnap, &mut trace)
+                .with_context(|| format!("trial {i}"))?;
+            if args.per_trial {
+                eprintln!("{}", trial_line(i, start, &trial, kidnap.is_some()));
+            }
+            trials.push(trial);
         }
         results.push(summarize(&trials, args.kidnap));
+    }
+    if let (Some(path), Some(csv)) = (&args.trace, &trace) {
+        mbot_actors::mapping::files::write_atomically(path, csv.as_bytes())
+            .with_context(|| format!("trace {}", path.display()))?;
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let ours = &results[0];

@@ -103,11 +103,14 @@ impl SensorConfig {
     }
 }
 
-/// A scan's beam end points in the robot frame (m), preallocated for a full scan.
+/// A scan's beam end points in the robot frame (m), preallocated for a full scan, and
+/// where each beam started (the robot moves while a scan is taken).
 #[derive(Debug, Clone)]
 pub struct Beams {
     x: Vec<f32>,
     y: Vec<f32>,
+    origin_x: Vec<f32>,
+    origin_y: Vec<f32>,
 }
 
 impl Default for Beams {
@@ -121,6 +124,8 @@ impl Beams {
         Self {
             x: Vec::with_capacity(MAX_SCAN_BEAMS),
             y: Vec::with_capacity(MAX_SCAN_BEAMS),
+            origin_x: Vec::with_capacity(MAX_SCAN_BEAMS),
+            origin_y: Vec::with_capacity(MAX_SCAN_BEAMS),
         }
     }
 
@@ -141,6 +146,8 @@ impl Beams {
     ) -> usize {
         self.x.clear();
         self.y.clear();
+        self.origin_x.clear();
+        self.origin_y.clear();
         let (lo, hi) = (config.min_range_m as f32, config.max_range_m as f32);
         let span_ns = scan.beams().map(|(_, _, dt)| dt).max().unwrap_or(0);
         let moving = span_ns > 0 && motion != [0.0; 3];
@@ -152,6 +159,8 @@ impl Beams {
                 let (s, c) = (angle + f * mt).sin_cos();
                 self.x.push(f * mx + range * c);
                 self.y.push(f * my + range * s);
+                self.origin_x.push(f * mx);
+                self.origin_y.push(f * my);
             }
         }
         let n = self.x.len();
@@ -160,9 +169,13 @@ impl Beams {
                 let j = i * n / config.max_beams; // j >= i: an in-place forward copy
                 self.x[i] = self.x[j];
                 self.y[i] = self.y[j];
+                self.origin_x[i] = self.origin_x[j];
+                self.origin_y[i] = self.origin_y[j];
             }
             self.x.truncate(config.max_beams);
             self.y.truncate(config.max_beams);
+            self.origin_x.truncate(config.max_beams);
+            self.origin_y.truncate(config.max_beams);
         }
         self.x.len()
     }
@@ -178,6 +191,15 @@ impl Beams {
     /// End points as (x, y) in the robot frame (m).
     pub fn points(&self) -> impl Iterator<Item = (f32, f32)> + '_ {
         self.x.iter().copied().zip(self.y.iter().copied())
+    }
+
+    /// Each beam as (origin, end point) in the robot frame (m).
+    pub fn segments(&self) -> impl Iterator<Item = ([f32; 2], [f32; 2])> + '_ {
+        let origins = self.origin_x.iter().zip(&self.origin_y);
+        let ends = self.x.iter().zip(&self.y);
+        origins
+            .zip(ends)
+            .map(|((&ox, &oy), (&x, &y))| ([ox, oy], [x, y]))
     }
 }
 
@@ -288,6 +310,20 @@ impl LikelihoodField {
             f64::from(self.dist_sq[cy as usize * self.width + cx as usize]).sqrt()
                 * self.resolution_m
         })
+    }
+
+    /// [`Self::distance_m`] of the cell holding world (x, y); None off the map.
+    pub fn distance_at_m(&self, x_m: f64, y_m: f64) -> Option<f64> {
+        let cx = ((x_m - self.origin_m[0]) / self.resolution_m).floor();
+        let cy = ((y_m - self.origin_m[1]) / self.resolution_m).floor();
+        if !(cx.is_finite() && cy.is_finite()) {
+            return None;
+        }
+        self.distance_m(cx as i64, cy as i64)
+    }
+
+    pub fn resolution_m(&self) -> f64 {
+        self.resolution_m
     }
 
     /// One beam's log-likelihood for an end point at world (x, y).

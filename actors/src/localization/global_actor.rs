@@ -103,6 +103,10 @@ impl Actor for GlobalLocalizerActor {
             spread_rad: report.spread.1 as f32,
             mean_log_likelihood: report.mean_log_likelihood as f32,
             relocalizations: self.localizer.relocalizations(),
+            beams: report.beams_used as u32,
+            wall_crossing_fraction: report.wall_crossing_fraction as f32,
+            mean_pose: report.estimate.map(|v| v as f32),
+            injected: report.injected as u32,
         })?;
         let filter = self.localizer.filter();
         self.particles_out

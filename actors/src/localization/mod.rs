@@ -42,6 +42,7 @@
 //!   pose it was taken at, interpolated along the odometry's change over the scan.
 
 pub mod action;
+pub mod crossing;
 pub mod field;
 pub mod filter;
 pub mod global;

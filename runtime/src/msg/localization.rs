@@ -50,8 +50,17 @@ pub struct LocalizationStatus {
     pub mean_log_likelihood: f32,
     /// Times the localizer started over after a wrong or lost convergence.
     pub relocalizations: u32,
+    /// Beams the scan was scored with.
+    pub beams: u32,
+    /// Fraction of them that, cast from the estimate, pass through a mapped wall before
+    /// their end point: near 0 at the right pose, whatever the map.
+    pub wall_crossing_fraction: f32,
+    /// The particles' weighted mean (x m, y m, theta rad), converged or not.
+    pub mean_pose: [f32; 3],
+    /// Particles replaced by random ones at this scan's resampling.
+    pub injected: u32,
 }
-assert_no_padding!(LocalizationStatus, 32);
+assert_no_padding!(LocalizationStatus, 56);
 
 impl LocalizationStatus {
     pub fn state(&self) -> Option<LocalizationState> {
@@ -64,14 +73,16 @@ unsafe impl Message for LocalizationStatus {
         describe_fmt(
             out,
             format_args!(
-                "t={} state={} particles={} spread_m={:.3} spread_rad={:.3} loglik={:.3} relocalizations={}",
+                "t={} state={} particles={} spread_m={:.3} spread_rad={:.3} loglik={:.3} relocalizations={} beams={} crossing={:.3}",
                 self.stamp_ns,
                 self.state().map_or("?", LocalizationState::as_str),
                 self.particles,
                 self.spread_m,
                 self.spread_rad,
                 self.mean_log_likelihood,
-                self.relocalizations
+                self.relocalizations,
+                self.beams,
+                self.wall_crossing_fraction
             ),
         );
     }

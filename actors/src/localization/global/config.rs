@@ -1,0 +1,401 @@
+//! Global localization's settings: every key defaulted, unknown keys refused, and every
+//! value checked before a localizer starts.
+
+use crate::localization::action::ActionConfig;
+use crate::localization::field::SensorConfig;
+use crate::localization::filter::FilterConfig;
+use crate::localization::ConfigError;
+use serde::Deserialize;
+
+/// How the initial particles are placed (and, for `seed`, how the filter runs).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GlobalMethod {
+    /// The seed team's: a grid over the bounding rectangle, four headings, plain MCL.
+    Seed,
+    /// Stratified over the free space, several headings, with the safeguards above.
+    #[default]
+    FreeSpace,
+}
+
+/// KLD sampling (`[kld]`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KldConfig {
+    pub enabled: bool,
+    /// Bound on the Kullback-Leibler error of the sample.
+    pub epsilon: f64,
+    /// Upper standard-normal quantile of the bound's confidence (2.326: 99 %).
+    pub z_quantile: f64,
+    /// Bin size in x and y (m).
+    pub bin_xy_m: f64,
+    /// Bin size in heading (rad).
+    pub bin_theta_rad: f64,
+}
+
+impl Default for KldConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            epsilon: 0.05,
+            z_quantile: 2.326,
+            bin_xy_m: 0.2,
+            bin_theta_rad: 0.2,
+        }
+    }
+}
+
+/// Random injection (`[augmented]`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AugmentedConfig {
+    /// Rate of the long-term average of the mean beam likelihood, per scan.
+    pub alpha_slow: f64,
+    /// Rate of the short-term average, per scan; above `alpha_slow`.
+    pub alpha_fast: f64,
+    /// At most this fraction of the particles is replaced at one resampling (0: never).
+    pub max_injection_fraction: f64,
+}
+
+impl Default for AugmentedConfig {
+    fn default() -> Self {
+        Self {
+            alpha_slow: 0.02,
+            alpha_fast: 0.3,
+            max_injection_fraction: 0.2,
+        }
+    }
+}
+
+/// Roughening after a resampling while searching (`[roughening]`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RougheningConfig {
+    /// Standard deviation as a fraction of the cloud's spread, then bounded below.
+    pub fraction: f64,
+    pub min_xy_m: f64,
+    pub max_xy_m: f64,
+    pub min_theta_rad: f64,
+    pub max_theta_rad: f64,
+}
+
+impl Default for RougheningConfig {
+    fn default() -> Self {
+        Self {
+            fraction: 0.25,
+            min_xy_m: 0.005,
+            max_xy_m: 0.05,
+            min_theta_rad: 0.005,
+            max_theta_rad: 0.05,
+        }
+    }
+}
+
+/// When the belief counts as converged (`[convergence]`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConvergenceConfig {
+    /// RMS distance of the particles from their mean (m), at most.
+    pub max_position_spread_m: f64,
+    /// Circular standard deviation of the headings (rad), at most.
+    pub max_heading_spread_rad: f64,
+    /// At most this fraction of the beams, cast from the estimate, may pass through a
+    /// mapped wall (see `crossing`).
+    pub max_wall_crossing_fraction: f64,
+    /// For this many scans in a row.
+    pub updates: u32,
+}
+
+impl Default for ConvergenceConfig {
+    fn default() -> Self {
+        Self {
+            max_position_spread_m: 0.1,
+            max_heading_spread_rad: 0.1,
+            max_wall_crossing_fraction: 0.02,
+            updates: 3,
+        }
+    }
+}
+
+/// When a converged track counts as wrong (`[lost]`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LostConfig {
+    pub enabled: bool,
+    /// The short-term mean beam log-likelihood below this is a poor match.
+    pub min_log_likelihood: f64,
+    /// The short-term average below this fraction of the long-term one is a poor match.
+    pub min_likelihood_ratio: f64,
+    /// The spread beyond this factor of the convergence thresholds is no longer converged.
+    pub diverged_factor: f64,
+    /// More than this fraction of the beams passing through mapped walls, on average over
+    /// the scans since the cloud was last tight (rate `wall_crossing_rate` per scan), is a
+    /// poor match. A look-alike place shows a few such beams most of the time; the right
+    /// one shows them only now and then.
+    pub max_wall_crossing_fraction: f64,
+    pub wall_crossing_rate: f64,
+    /// For this many scans in a row.
+    pub updates: u32,
+    /// Fraction of the new set drawn from the current belief when relocalizing.
+    pub keep_fraction: f64,
+}
+
+impl Default for LostConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            min_log_likelihood: -1.5,
+            min_likelihood_ratio: 0.6,
+            diverged_factor: 3.0,
+            max_wall_crossing_fraction: 0.015,
+            wall_crossing_rate: 0.2,
+            updates: 4,
+            keep_fraction: 0.1,
+        }
+    }
+}
+
+/// Global localization settings (serde: unknown keys refused, all defaulted).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GlobalConfig {
+    pub method: GlobalMethod,
+    /// Initial particles per m^2 of free space (positions times headings).
+    pub particles_per_m2: f64,
+    /// Headings per initial position (the seed method always uses 4).
+    pub headings: usize,
+    pub min_particles: usize,
+    /// Also the capacity every buffer is allocated for.
+    pub max_particles: usize,
+    /// Cells closer than this to an occupied cell (centre to centre) cannot hold the
+    /// robot's centre (m).
+    pub min_clearance_m: f64,
+    /// The seed method's grid points per side (absent: the side whose `4 n^2` is nearest
+    /// the free-space method's count).
+    pub seed_grid_side: Option<usize>,
+    /// Each scan may lower the effective sample size to no less than this fraction of its
+    /// value before the scan (tempering); 0 turns it off.
+    pub min_ess_ratio: f64,
+    /// Resample when the effective sample size falls below this fraction of the count.
+    pub resample_ess_fraction: f64,
+    pub kld: KldConfig,
+    pub augmented: AugmentedConfig,
+    pub roughening: RougheningConfig,
+    pub convergence: ConvergenceConfig,
+    pub lost: LostConfig,
+    pub action: ActionConfig,
+    pub sensor: SensorConfig,
+    /// A beam passing through a wall closer than this to its end point does not count as
+    /// crossing it (the estimate's own error, grazing beams) (m).
+    pub wall_crossing_margin_m: f64,
+    /// A beam crosses a wall only when it runs this far through occupied cells (m).
+    pub wall_crossing_depth_m: f64,
+    /// Threads for the sensor model (1: none spawned).
+    pub threads: usize,
+    pub parallel_min_particles: usize,
+}
+
+impl Default for GlobalConfig {
+    fn default() -> Self {
+        Self {
+            method: GlobalMethod::FreeSpace,
+            // 20 headings (18 degrees apart) at 100 positions per m^2 (10 cm apart): the
+            // nearest particle starts within about 5 cm and 9 degrees of any pose, inside
+            // the likelihood field's reach.
+            particles_per_m2: 2000.0,
+            headings: 20,
+            min_particles: 500,
+            max_particles: 100_000,
+            min_clearance_m: 0.1,
+            seed_grid_side: None,
+            min_ess_ratio: 0.5,
+            resample_ess_fraction: 0.5,
+            kld: KldConfig::default(),
+            augmented: AugmentedConfig::default(),
+            roughening: RougheningConfig::default(),
+            convergence: ConvergenceConfig::default(),
+            lost: LostConfig::default(),
+            action: ActionConfig::default(),
+            sensor: SensorConfig::default(),
+            wall_crossing_margin_m: 0.2,
+            wall_crossing_depth_m: 0.05,
+            threads: 1,
+            parallel_min_particles: 2000,
+        }
+    }
+}
+
+/// A global localization that cannot start, naming what is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GlobalError {
+    #[error("global localization config: key '{key}': {reason}")]
+    Config {
+        key: &'static str,
+        reason: &'static str,
+    },
+    #[error("global localization config: {0}")]
+    Filter(#[from] ConfigError),
+    #[error(
+        "the map has no free cell at least {clearance_m} m from an occupied one: nowhere to \
+         look for the robot"
+    )]
+    NoFreeSpace { clearance_m: f64 },
+}
+
+fn bad(key: &'static str, reason: &'static str) -> GlobalError {
+    GlobalError::Config { key, reason }
+}
+
+impl GlobalConfig {
+    pub fn check(&self) -> Result<(), GlobalError> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let unit = |v: f64| (0.0..=1.0).contains(&v);
+        let checks: [(bool, &'static str, &'static str); 27] = [
+            (
+                unit(self.convergence.max_wall_crossing_fraction),
+                "convergence.max_wall_crossing_fraction",
+                "must be in [0, 1]",
+            ),
+            (
+                unit(self.lost.max_wall_crossing_fraction)
+                    && self.lost.wall_crossing_rate > 0.0
+                    && self.lost.wall_crossing_rate <= 1.0,
+                "lost.max_wall_crossing_fraction",
+                "must be in [0, 1] (and lost.wall_crossing_rate in (0, 1])",
+            ),
+            (
+                self.wall_crossing_margin_m.is_finite()
+                    && self.wall_crossing_margin_m >= 0.0
+                    && self.wall_crossing_depth_m.is_finite()
+                    && self.wall_crossing_depth_m >= 0.0,
+                "wall_crossing_margin_m",
+                "must be >= 0 (and wall_crossing_depth_m too)",
+            ),
+            (
+                pos(self.particles_per_m2),
+                "particles_per_m2",
+                "must be > 0",
+            ),
+            (self.headings >= 1, "headings", "must be >= 1"),
+            (self.min_particles >= 1, "min_particles", "must be >= 1"),
+            (
+                self.max_particles >= self.min_particles.max(self.headings).max(4),
+                "max_particles",
+                "must be >= min_particles, headings and 4",
+            ),
+            (
+                self.min_clearance_m.is_finite() && self.min_clearance_m >= 0.0,
+                "min_clearance_m",
+                "must be >= 0",
+            ),
+            (
+                self.seed_grid_side.is_none_or(|n| n >= 1),
+                "seed_grid_side",
+                "must be >= 1",
+            ),
+            (
+                self.min_ess_ratio >= 0.0 && self.min_ess_ratio < 1.0,
+                "min_ess_ratio",
+                "must be in [0, 1)",
+            ),
+            (
+                unit(self.resample_ess_fraction),
+                "resample_ess_fraction",
+                "must be in [0, 1]",
+            ),
+            (
+                self.kld.epsilon > 0.0 && self.kld.epsilon < 1.0,
+                "kld.epsilon",
+                "must be in (0, 1)",
+            ),
+            (pos(self.kld.z_quantile), "kld.z_quantile", "must be > 0"),
+            (pos(self.kld.bin_xy_m), "kld.bin_xy_m", "must be > 0"),
+            (
+                pos(self.kld.bin_theta_rad),
+                "kld.bin_theta_rad",
+                "must be > 0",
+            ),
+            (
+                self.augmented.alpha_slow > 0.0 && self.augmented.alpha_slow <= 1.0,
+                "augmented.alpha_slow",
+                "must be in (0, 1]",
+            ),
+            (
+                self.augmented.alpha_fast > self.augmented.alpha_slow
+                    && self.augmented.alpha_fast <= 1.0,
+                "augmented.alpha_fast",
+                "must be in (alpha_slow, 1]",
+            ),
+            (
+                unit(self.augmented.max_injection_fraction),
+                "augmented.max_injection_fraction",
+                "must be in [0, 1]",
+            ),
+            (
+                self.roughening.fraction.is_finite() && self.roughening.fraction >= 0.0,
+                "roughening.fraction",
+                "must be >= 0",
+            ),
+            (
+                self.roughening.min_xy_m >= 0.0
+                    && self.roughening.max_xy_m >= self.roughening.min_xy_m,
+                "roughening.max_xy_m",
+                "must be >= min_xy_m >= 0",
+            ),
+            (
+                self.roughening.min_theta_rad >= 0.0
+                    && self.roughening.max_theta_rad >= self.roughening.min_theta_rad,
+                "roughening.max_theta_rad",
+                "must be >= min_theta_rad >= 0",
+            ),
+            (
+                pos(self.convergence.max_position_spread_m),
+                "convergence.max_position_spread_m",
+                "must be > 0",
+            ),
+            (
+                pos(self.convergence.max_heading_spread_rad),
+                "convergence.max_heading_spread_rad",
+                "must be > 0",
+            ),
+            (
+                self.convergence.updates >= 1,
+                "convergence.updates",
+                "must be >= 1",
+            ),
+            (
+                unit(self.lost.min_likelihood_ratio) && !self.lost.min_log_likelihood.is_nan(),
+                "lost.min_likelihood_ratio",
+                "must be in [0, 1] (and min_log_likelihood a number)",
+            ),
+            (
+                self.lost.diverged_factor >= 1.0 && self.lost.updates >= 1,
+                "lost.diverged_factor",
+                "must be >= 1 (and lost.updates >= 1)",
+            ),
+            (
+                unit(self.lost.keep_fraction) && self.threads >= 1,
+                "lost.keep_fraction",
+                "must be in [0, 1] (and threads >= 1)",
+            ),
+        ];
+        for (ok, key, reason) in checks {
+            if !ok {
+                return Err(bad(key, reason));
+            }
+        }
+        Ok(())
+    }
+
+    pub(super) fn filter_config(&self, particles: usize) -> FilterConfig {
+        FilterConfig {
+            particles,
+            max_particles: Some(self.max_particles),
+            action: self.action,
+            sensor: self.sensor,
+            resample_ess_fraction: self.resample_ess_fraction,
+            threads: self.threads,
+            parallel_min_particles: self.parallel_min_particles,
+        }
+    }
+}
