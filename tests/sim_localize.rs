@@ -86,3 +86,15 @@ fn a_house_it_has_never_seen_is_localized_in_every_trial() {
     assert!(f(&r, "median_converge_s") < 20.0, "{r}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_arena_the_same_under_quarter_turns_is_reported_ambiguous_never_settled_on_a_twin() {
+    let r = localize(&["--world", "arena", "--trials", "6", "--seed", "1"]);
+    // Every pose has three twins a quarter turn apart about the centre: guessing would be
+    // right one time in four (the localizer did, before it looked for rivals).
+    assert_eq!(r["wrong_convergences"], 0, "{r}");
+    assert_eq!(f(&r, "success_rate"), 0.0, "{r}");
+    // The rest end with the particles still spread over twins, which is as honest.
+    assert!(r["ambiguous_trials"].as_u64().unwrap() >= 2, "{r}");
+    assert_eq!(r["collisions"], 0, "{r}");
+}

@@ -201,7 +201,7 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
     let mut max_crossing_converged: Option<f64> = None;
     let mut trace = args.trace.as_ref().map(|_| {
         String::from(
-            "t_s,converged,particles,spread_m,spread_rad,mean_log_likelihood,wall_crossing_fraction,x_m,y_m,theta_rad,true_x_m,true_y_m,true_theta_rad\n",
+            "t_s,converged,rivals,particles,spread_m,spread_rad,mean_log_likelihood,wall_crossing_fraction,x_m,y_m,theta_rad,true_x_m,true_y_m,true_theta_rad\n",
         )
     });
     for (i, s) in tracks.scans.iter().enumerate() {
@@ -235,8 +235,9 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
             let [x, y, theta] = report.estimate;
             let [tx, ty, tt] = truth.map_or([f64::NAN; 3], |p| p);
             out.push_str(&format!(
-                "{t0:.3},{},{},{:.4},{:.4},{:.4},{:.4},{x:.4},{y:.4},{theta:.4},{tx:.4},{ty:.4},{tt:.4}\n",
+                "{t0:.3},{},{},{},{:.4},{:.4},{:.4},{:.4},{x:.4},{y:.4},{theta:.4},{tx:.4},{ty:.4},{tt:.4}\n",
                 u8::from(report.converged),
+                report.rivals,
                 report.particles,
                 report.spread.0,
                 report.spread.1,

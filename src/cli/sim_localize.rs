@@ -79,6 +79,8 @@ struct Trial {
     collisions: u64,
     /// After the kidnapping: time to converge again.
     recovered_s: Option<f64>,
+    /// The localizer's last word was that other places fit as well.
+    ended_ambiguous: bool,
 }
 
 /// A pose whose disc of `clearance_m` is free, drawn from `rng`.
@@ -186,6 +188,7 @@ fn run_trial(
         }
         while let Some(s) = status.receive()? {
             was_converged = s.state() == Some(LocalizationState::Converged);
+            trial.ended_ambiguous = s.state() == Some(LocalizationState::Ambiguous);
             if let Some(out) = trace.as_mut() {
                 let at = truths.at(s.stamp_ns as f64 * 1e-9).unwrap_or(truth);
                 out.push_str(&format!(
@@ -273,7 +276,7 @@ fn trial_line(i: usize, start: [f64; 3], t: &Trial, kidnap: bool) -> String {
     let secs = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1} s"));
     format!(
         "trial {i}: start ({:.2}, {:.2}, {:.2}): converged {}, error {:.3} m, wrong {}, \
-         collisions {}{}",
+         collisions {}{}{}",
         start[0],
         start[1],
         start[2],
@@ -281,6 +284,7 @@ fn trial_line(i: usize, start: [f64; 3], t: &Trial, kidnap: bool) -> String {
         t.final_error_m,
         t.wrong_convergences,
         t.collisions,
+        if t.ended_ambiguous { ", ambiguous" } else { "" },
         if kidnap {
             format!(", recovered {}", secs(t.recovered_s))
         } else {
@@ -306,6 +310,7 @@ struct Summary {
     wrong_convergences: u32,
     collisions: u64,
     recovery_rate: Option<f64>,
+    ambiguous_trials: usize,
 }
 
 fn summarize(trials: &[Trial], kidnap: bool) -> Summary {
@@ -323,6 +328,7 @@ fn summarize(trials: &[Trial], kidnap: bool) -> Summary {
         median_error_m: percentile(errors, 0.5),
         wrong_convergences: trials.iter().map(|t| t.wrong_convergences).sum(),
         collisions: trials.iter().map(|t| t.collisions).sum(),
+        ambiguous_trials: trials.iter().filter(|t| t.ended_ambiguous).count(),
         recovery_rate: kidnap
             .then(|| trials.iter().filter(|t| t.recovered_s.is_some()).count() as f64 / n),
     }
@@ -411,7 +417,9 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
                 "median_error_m": ours.median_error_m,
                 "wrong_convergences": ours.wrong_convergences,
                 "collisions": ours.collisions,
+                "ambiguous_trials": ours.ambiguous_trials,
                 "seed_method_success_rate": seed_rate,
+                "seed_method_wrong_convergences": results.get(1).map(|s| s.wrong_convergences),
                 "kidnap_recovery_rate": ours.recovery_rate,
                 "wall_time_s": wall_s,
             })
@@ -429,16 +437,17 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
                 .map_or("-".into(), |v| format!("{v:.3}"))
         );
         println!(
-            "wrong convergences {}, collisions {}",
-            ours.wrong_convergences, ours.collisions
+            "wrong convergences {}, collisions {}, ended ambiguous {}",
+            ours.wrong_convergences, ours.collisions, ours.ambiguous_trials
         );
         if let Some(r) = ours.recovery_rate {
             println!("kidnapped robot recovered in {:.0}% of trials", r * 100.0);
         }
-        if let Some(r) = seed_rate {
+        if let Some(seed) = results.get(1) {
             println!(
-                "the seed's method on the same trials: success {:.0}%",
-                r * 100.0
+                "the seed's method on the same trials: success {:.0}%, wrong convergences {}",
+                seed.success_rate * 100.0,
+                seed.wrong_convergences
             );
         }
         println!("wall time {wall_s:.1} s");

@@ -180,6 +180,21 @@ impl Beams {
         self.x.len()
     }
 
+    /// Every `stride`-th beam of `other` (a cheaper scan to score many poses with; never
+    /// allocates).
+    pub fn thin_from(&mut self, other: &Beams, stride: usize) {
+        let stride = stride.max(1);
+        for (to, from) in [
+            (&mut self.x, &other.x),
+            (&mut self.y, &other.y),
+            (&mut self.origin_x, &other.origin_x),
+            (&mut self.origin_y, &other.origin_y),
+        ] {
+            to.clear();
+            to.extend(from.iter().step_by(stride));
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.x.len()
     }
@@ -377,6 +392,35 @@ impl LikelihoodField {
             acc[0] += score(x, y);
         }
         f64::from((acc[0] + acc[1]) + (acc[2] + acc[3]))
+    }
+
+    /// [`Self::scan_log_likelihood`] with each beam's value interpolated bilinearly between
+    /// the four nearest cell centres: continuous in the pose, so a local search over poses
+    /// does not stall on the cells' plateaus. Four lookups a beam: for refining a few poses,
+    /// not for weighing particles.
+    pub fn scan_log_likelihood_smooth(&self, pose: &[f64; 3], beams: &Beams) -> f64 {
+        let inv = 1.0 / self.resolution_m;
+        let (s, c) = pose[2].sin_cos();
+        // Cell centres sit half a cell past the cells' corners.
+        let gx0 = (pose[0] - self.origin_m[0]) * inv - 0.5 + BIAS;
+        let gy0 = (pose[1] - self.origin_m[1]) * inv - 0.5 + BIAS;
+        let (c, s) = (c * inv, s * inv);
+        let mut sum = 0.0f64;
+        for (x, y) in beams.points() {
+            let (x, y) = (f64::from(x), f64::from(y));
+            let (gx, gy) = (gx0 + c * x - s * y, gy0 + s * x + c * y);
+            let (fx, fy) = (gx.floor(), gy.floor());
+            let (tx, ty) = ((gx - fx) as f32, (gy - fy) as f32);
+            let (fx, fy) = (fx as f32, fy as f32);
+            let v00 = self.lookup32(fx, fy);
+            let v10 = self.lookup32(fx + 1.0, fy);
+            let v01 = self.lookup32(fx, fy + 1.0);
+            let v11 = self.lookup32(fx + 1.0, fy + 1.0);
+            let bottom = v00 + tx * (v10 - v00);
+            let top = v01 + tx * (v11 - v01);
+            sum += f64::from(bottom + ty * (top - bottom));
+        }
+        sum
     }
 
     /// Adds `scale * scan_log_likelihood` of each pose to its log weight.

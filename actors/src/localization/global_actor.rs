@@ -84,6 +84,7 @@ impl Actor for GlobalLocalizerActor {
             GlobalState::Searching => LocalizationState::Searching,
             GlobalState::Converged => LocalizationState::Converged,
             GlobalState::Relocalizing => LocalizationState::Relocalizing,
+            GlobalState::Ambiguous => LocalizationState::Ambiguous,
         };
         if state == LocalizationState::Converged {
             let [x, y, theta] = report.estimate;

@@ -13,6 +13,9 @@ pub enum LocalizationState {
     Converged = 1,
     /// The scans stopped fitting the tracked pose: searching again.
     Relocalizing = 2,
+    /// The particles agree, but other places fit the scans as well: the pose is not known
+    /// until the scans tell them apart.
+    Ambiguous = 3,
 }
 
 impl LocalizationState {
@@ -21,6 +24,7 @@ impl LocalizationState {
             0 => Some(Self::Searching),
             1 => Some(Self::Converged),
             2 => Some(Self::Relocalizing),
+            3 => Some(Self::Ambiguous),
             _ => None,
         }
     }
@@ -30,6 +34,7 @@ impl LocalizationState {
             Self::Searching => "SEARCHING",
             Self::Converged => "CONVERGED",
             Self::Relocalizing => "RELOCALIZING",
+            Self::Ambiguous => "AMBIGUOUS",
         }
     }
 }

@@ -117,6 +117,50 @@ impl Default for ConvergenceConfig {
     }
 }
 
+/// The check for other places that fit as well, before convergence (`[ambiguity]`, see
+/// `rivals`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AmbiguityConfig {
+    pub enabled: bool,
+    /// Spacing of the positions the scan is scored at over the free space (m).
+    pub grid_m: f64,
+    /// Headings scored at each position.
+    pub headings: usize,
+    /// Every k-th beam scores the lattice (all of them score the refined poses).
+    pub coarse_beam_stride: usize,
+    /// The best this many distinct poses of the lattice are refined.
+    pub candidates: usize,
+    /// Poses at least this far apart in position, or in heading, are distinct places.
+    pub min_separation_m: f64,
+    pub min_separation_rad: f64,
+    /// A place whose refined fit is within this of the cluster's (mean beam
+    /// log-likelihood) fits as well: a rival.
+    pub margin_per_beam: f64,
+    /// Evidence (the filter's tempered log-likelihood ratio, summed over scans) that drops
+    /// a rival or, against the cluster, moves the cluster to it.
+    pub decide_log_ratio: f64,
+    /// A scan's difference in fit (mean beam log-likelihood) within this is no evidence.
+    pub tolerance_per_beam: f64,
+}
+
+impl Default for AmbiguityConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            grid_m: 0.2,
+            headings: 72,
+            coarse_beam_stride: 4,
+            candidates: 16,
+            min_separation_m: 0.3,
+            min_separation_rad: 0.3,
+            margin_per_beam: 0.05,
+            decide_log_ratio: 5.0,
+            tolerance_per_beam: 0.005,
+        }
+    }
+}
+
 /// When a converged track counts as wrong (`[lost]`).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -183,6 +227,7 @@ pub struct GlobalConfig {
     pub roughening: RougheningConfig,
     pub convergence: ConvergenceConfig,
     pub lost: LostConfig,
+    pub ambiguity: AmbiguityConfig,
     pub action: ActionConfig,
     pub sensor: SensorConfig,
     /// A beam passing through a wall closer than this to its end point does not count as
@@ -215,6 +260,7 @@ impl Default for GlobalConfig {
             roughening: RougheningConfig::default(),
             convergence: ConvergenceConfig::default(),
             lost: LostConfig::default(),
+            ambiguity: AmbiguityConfig::default(),
             action: ActionConfig::default(),
             sensor: SensorConfig::default(),
             wall_crossing_margin_m: 0.2,
@@ -250,7 +296,27 @@ impl GlobalConfig {
     pub fn check(&self) -> Result<(), GlobalError> {
         let pos = |v: f64| v.is_finite() && v > 0.0;
         let unit = |v: f64| (0.0..=1.0).contains(&v);
-        let checks: [(bool, &'static str, &'static str); 27] = [
+        let a = &self.ambiguity;
+        let checks: [(bool, &'static str, &'static str); 30] = [
+            (
+                pos(a.grid_m) && a.headings >= 1 && a.coarse_beam_stride >= 1,
+                "ambiguity.grid_m",
+                "must be > 0 (and ambiguity.headings, coarse_beam_stride >= 1)",
+            ),
+            (
+                a.candidates >= 1 && pos(a.min_separation_m) && pos(a.min_separation_rad),
+                "ambiguity.candidates",
+                "must be >= 1 (and min_separation_m, min_separation_rad > 0)",
+            ),
+            (
+                a.margin_per_beam.is_finite()
+                    && a.margin_per_beam >= 0.0
+                    && a.tolerance_per_beam.is_finite()
+                    && a.tolerance_per_beam >= 0.0
+                    && pos(a.decide_log_ratio),
+                "ambiguity.margin_per_beam",
+                "must be >= 0 (and tolerance_per_beam >= 0, decide_log_ratio > 0)",
+            ),
             (
                 unit(self.convergence.max_wall_crossing_fraction),
                 "convergence.max_wall_crossing_fraction",

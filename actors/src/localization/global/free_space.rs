@@ -71,6 +71,25 @@ impl FreeSpace {
         }
     }
 
+    /// Centres of the free cells on a lattice about `step_m` apart.
+    pub(super) fn lattice(&self, step_m: f64) -> Vec<[f64; 2]> {
+        let k = ((step_m / self.resolution_m).round() as usize).max(1);
+        let mut points: Vec<[f64; 2]> = self
+            .cells
+            .iter()
+            .map(|&i| (i as usize % self.width, i as usize / self.width))
+            .filter(|(cx, cy)| cx % k == 0 && cy % k == 0)
+            .map(|(cx, cy)| {
+                [
+                    self.origin_m[0] + (cx as f64 + 0.5) * self.resolution_m,
+                    self.origin_m[1] + (cy as f64 + 0.5) * self.resolution_m,
+                ]
+            })
+            .collect();
+        points.shrink_to_fit();
+        points
+    }
+
     pub(super) fn area_m2(&self) -> f64 {
         self.cells.len() as f64 * self.resolution_m * self.resolution_m
     }

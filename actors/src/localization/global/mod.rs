@@ -46,6 +46,12 @@
 //!   look-alike place from the right one: the likelihood field scores only where beams end,
 //!   and in a maze a twin corridor puts walls wherever the scan's end points are, while the
 //!   scan saw down corridors the twin's map closes off.
+//! - **Places that fit as well.** A filter collapsed onto one cluster knows nothing of the
+//!   places it lost; in a symmetric room its cluster sits on a twin by chance. When the
+//!   convergence test first passes, the scan is scored over a lattice of the whole free
+//!   space and the places that fit as well become rivals (see `rivals.rs`); the state is
+//!   [`GlobalState::Ambiguous`] until the scans to come have outweighed every one of them
+//!   (or moved the cluster to the one that won).
 //! - **A tight cluster in the wrong place.** While searching, a tight cluster whose scans
 //!   keep crossing walls (the average fraction since it became tight above
 //!   `lost.max_wall_crossing_fraction`, for `lost.updates` scans) is a wrong convergence that
@@ -72,13 +78,15 @@
 
 mod config;
 mod free_space;
+mod rivals;
 #[cfg(test)]
 mod tests;
 
 pub use config::{
-    AugmentedConfig, ConvergenceConfig, GlobalConfig, GlobalError, GlobalMethod, KldConfig,
-    LostConfig, RougheningConfig,
+    AmbiguityConfig, AugmentedConfig, ConvergenceConfig, GlobalConfig, GlobalError, GlobalMethod,
+    KldConfig, LostConfig, RougheningConfig,
 };
+pub use rivals::{refine, Rival};
 
 use super::crossing::wall_crossings;
 use super::field::LikelihoodField;
@@ -88,6 +96,7 @@ use crate::mapping::Grid;
 use crate::odometry::wrap;
 use free_space::{seed_pose, FreeSpace, StratifiedPoses};
 use mbot_runtime::msg::LidarScan;
+use rivals::{Judge, Rivals, Verdict};
 use std::f64::consts::PI;
 
 /// Where the localizer is.
@@ -95,6 +104,9 @@ use std::f64::consts::PI;
 pub enum GlobalState {
     /// Looking for the robot from no knowledge of its pose.
     Searching,
+    /// The belief is one tight cluster, but other places fit the scans as well; the scans
+    /// to come decide between them (see `rivals`).
+    Ambiguous,
     /// The belief is one tight cluster: tracking.
     Converged,
     /// A converged track went wrong; looking again.
@@ -123,6 +135,8 @@ pub struct GlobalReport {
     pub injected: usize,
     /// Fraction of the beams that, cast from the estimate, pass through a mapped wall.
     pub wall_crossing_fraction: f64,
+    /// Other places that fit as well as the cluster (while ambiguous).
+    pub rivals: usize,
 }
 
 /// Particles the KLD bound asks for, for k occupied bins.
@@ -160,6 +174,7 @@ pub struct GlobalLocalizer {
     relocalizations: u32,
     updates: u64,
     last: Option<GlobalReport>,
+    rivals: Rivals,
 }
 
 impl GlobalLocalizer {
@@ -191,6 +206,12 @@ impl GlobalLocalizer {
             }
         };
         let filter = ParticleFilter::new(config.filter_config(initial), seed)?;
+        let lattice = if config.method == GlobalMethod::Seed || !config.ambiguity.enabled {
+            Vec::new()
+        } else {
+            free.lattice(config.ambiguity.grid_m)
+        };
+        let rivals = Rivals::new(lattice, &config.ambiguity);
         let mut me = Self {
             filter,
             field,
@@ -210,6 +231,7 @@ impl GlobalLocalizer {
             relocalizations: 0,
             updates: 0,
             last: None,
+            rivals,
             config,
         };
         me.scatter(0);
@@ -246,6 +268,7 @@ impl GlobalLocalizer {
     /// `odometry_after` (poses at consecutive scans' first beams).
     pub fn predict(&mut self, odometry_before: [f64; 3], odometry_after: [f64; 3]) {
         self.filter.predict(odometry_before, odometry_after);
+        self.rivals.predict(odometry_before, odometry_after);
     }
 
     /// Weighs the particles by a scan (taken while the robot moved by `motion`: x m, y m,
@@ -297,7 +320,7 @@ impl GlobalLocalizer {
             self.config.wall_crossing_depth_m,
         )
         .fraction();
-        self.advance(moments.1, crossing, plain);
+        self.advance(moments, crossing, plain);
         let injected = self.prepare_next(moments.1, plain);
         let report = GlobalReport {
             particles: n,
@@ -327,6 +350,7 @@ impl GlobalLocalizer {
             tempering: beta,
             injected,
             wall_crossing_fraction: 0.0,
+            rivals: self.rivals.rivals().len(),
         }
     }
 
@@ -400,7 +424,54 @@ impl GlobalLocalizer {
             && spread.1 <= factor * c.max_heading_spread_rad
     }
 
-    fn advance_convergence(&mut self, spread: (f64, f64), crossing: f64, plain: bool) {
+    fn judge(&self) -> Judge {
+        Judge {
+            config: self.config.ambiguity,
+            scale: self.config.sensor.log_likelihood_scale,
+            crossing_margin_m: self.config.wall_crossing_margin_m,
+            crossing_depth_m: self.config.wall_crossing_depth_m,
+            max_crossing_fraction: self.config.convergence.max_wall_crossing_fraction,
+        }
+    }
+
+    /// Whether no other place fits as well as the tight cluster at `estimate`: looks for
+    /// rivals the first time, then lets each scan weigh them (see `rivals`).
+    fn unambiguous(&mut self, estimate: [f64; 3], plain: bool, due: bool) -> bool {
+        if plain || !self.config.ambiguity.enabled {
+            return due;
+        }
+        let judge = self.judge();
+        let (field, beams) = (&self.field, self.filter.beams());
+        let verdict = if self.state == GlobalState::Ambiguous {
+            self.rivals.weigh(&judge, field, beams, estimate)
+        } else {
+            Verdict::Jumped
+        };
+        match verdict {
+            Verdict::Jumped => {
+                if !due || self.rivals.search(&judge, field, beams, estimate) == 0 {
+                    return due;
+                }
+                self.state = GlobalState::Ambiguous;
+                false
+            }
+            Verdict::Resolved => due,
+            Verdict::Pending => false,
+            Verdict::MoveTo(pose) => {
+                let c = &self.config.convergence;
+                let (sxy, st) = (c.max_position_spread_m, c.max_heading_spread_rad);
+                self.filter.init_at(pose, [0.3 * sxy, 0.3 * sxy, 0.3 * st]);
+                false
+            }
+        }
+    }
+
+    fn advance_convergence(
+        &mut self,
+        (estimate, spread): ([f64; 3], (f64, f64)),
+        crossing: f64,
+        plain: bool,
+    ) {
         let tight = self.within(spread, 1.0);
         let consistent = crossing <= self.config.convergence.max_wall_crossing_fraction;
         if tight && consistent {
@@ -408,8 +479,14 @@ impl GlobalLocalizer {
         } else {
             self.converged_streak = 0;
         }
-        if self.converged_streak >= self.config.convergence.updates {
+        if self.state == GlobalState::Ambiguous && !tight {
+            self.state = GlobalState::Searching;
+            self.rivals.clear();
+        }
+        let due = self.converged_streak >= self.config.convergence.updates;
+        if (due || self.state == GlobalState::Ambiguous) && self.unambiguous(estimate, plain, due) {
             self.state = GlobalState::Converged;
+            self.rivals.clear();
             self.lost_streak = 0;
             // From here the long-term average is the converged match's level.
             self.w_slow = self.w_fast;
@@ -429,7 +506,8 @@ impl GlobalLocalizer {
         }
     }
 
-    fn advance(&mut self, spread: (f64, f64), crossing: f64, plain: bool) {
+    fn advance(&mut self, moments: ([f64; 3], (f64, f64)), crossing: f64, plain: bool) {
+        let spread = moments.1;
         let rate = self.config.lost.wall_crossing_rate;
         let tracking = self.state == GlobalState::Converged || self.within(spread, 1.0);
         self.crossing_average = tracking.then(|| {
@@ -437,7 +515,7 @@ impl GlobalLocalizer {
                 .map_or(crossing, |a| a + rate * (crossing - a))
         });
         if self.state != GlobalState::Converged {
-            self.advance_convergence(spread, crossing, plain);
+            self.advance_convergence(moments, crossing, plain);
             return;
         }
         let lost = &self.config.lost;
@@ -480,6 +558,7 @@ impl GlobalLocalizer {
             let _ = self.filter.set_particle_count(keep);
         }
         self.scatter(keep);
+        self.rivals.clear();
         self.state = GlobalState::Relocalizing;
         self.converged_streak = 0;
         self.lost_streak = 0;

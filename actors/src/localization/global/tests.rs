@@ -1,10 +1,16 @@
 //! Unit tests of global localization on small synthetic rooms.
 
+use super::super::field::Beams;
 use super::free_space::hilbert_index;
 use super::*;
 
 /// A 3 m x 2 m room with a box off-centre, free inside, unknown outside, 5 cm cells.
 fn room(width_m: f64) -> Grid {
+    room_with(width_m, true)
+}
+
+/// The room, with or without its box: without, it is the same under a half turn.
+fn room_with(width_m: f64, with_box: bool) -> Grid {
     let mut g = Grid::new(100, 80, 0.05, [-0.5, -0.5]);
     let fill = |g: &mut Grid, x0: f64, y0: f64, x1: f64, y1: f64, v: i8| {
         let ((ax, ay), (bx, by)) = (g.cell_of(x0, y0), g.cell_of(x1 - 1e-9, y1 - 1e-9));
@@ -20,8 +26,15 @@ fn room(width_m: f64) -> Grid {
         (-0.1, 2.0, width_m + 0.1, 2.1),
         (-0.1, -0.1, 0.0, 2.1),
         (width_m, -0.1, width_m + 0.1, 2.1),
-        (0.6, 1.2, 1.0, 1.5),
+        if with_box {
+            (0.6, 1.2, 1.0, 1.5)
+        } else {
+            (0.0, 0.0, 0.0, 0.0)
+        },
     ] {
+        if x1 <= x0 {
+            continue;
+        }
         fill(&mut g, x0, y0, x1, y1, 100);
     }
     g
@@ -242,4 +255,166 @@ fn the_hilbert_order_visits_every_cell_once_stepping_to_neighbours() {
         let ((ax, ay), (bx, by)) = (w[0].unwrap(), w[1].unwrap());
         assert_eq!((ax - bx).abs() + (ay - by).abs(), 1);
     }
+}
+
+/// The pose a half turn about the bare room's centre (1.5, 1.0) makes of `p`.
+fn half_turn(p: [f64; 3]) -> [f64; 3] {
+    [3.0 - p[0], 2.0 - p[1], wrap(p[2] + PI)]
+}
+
+fn near(a: [f64; 3], b: [f64; 3]) -> bool {
+    (a[0] - b[0]).hypot(a[1] - b[1]) < 0.1 && wrap(a[2] - b[2]).abs() < 0.1
+}
+
+#[test]
+fn a_room_the_same_under_a_half_turn_is_reported_ambiguous_instead_of_guessed() {
+    let g = room_with(3.0, false);
+    let truth = [2.1, 0.6, 2.0];
+    let s = scan(&g, truth);
+    let weight_near = |loc: &GlobalLocalizer, p: [f64; 3]| -> f64 {
+        let f = loc.filter();
+        f.particles()
+            .iter()
+            .zip(f.weights())
+            .filter(|(q, _)| (q[0] - p[0]).hypot(q[1] - p[1]) < 0.2)
+            .map(|(_, w)| w)
+            .sum()
+    };
+    for seed in 1..=4 {
+        // From no idea: the belief keeps both twins, or one and names the other.
+        let mut loc = GlobalLocalizer::new(config(), &g, seed).unwrap();
+        for _ in 0..60 {
+            let r = loc.update(&s, [0.0; 3]);
+            assert!(
+                !r.converged,
+                "seed {seed}: converged on a place with a twin: {r:?}"
+            );
+        }
+        let both = weight_near(&loc, truth) > 0.2 && weight_near(&loc, half_turn(truth)) > 0.2;
+        assert!(
+            both || loc.state() == GlobalState::Ambiguous,
+            "seed {seed}: {:?} {:?}",
+            loc.state(),
+            loc.estimate()
+        );
+        // Once the cloud is tight at one twin, the other is found and named its rival.
+        let at = if seed % 2 == 0 {
+            truth
+        } else {
+            half_turn(truth)
+        };
+        loc.filter.init_at(at, [0.01, 0.01, 0.01]);
+        let mut ambiguous = 0;
+        for _ in 0..30 {
+            let r = loc.update(&s, [0.0; 3]);
+            assert!(
+                !r.converged,
+                "seed {seed}: converged on a place with a twin: {r:?}"
+            );
+            if loc.state() == GlobalState::Ambiguous {
+                ambiguous += 1;
+                assert!(r.rivals >= 1, "{r:?}");
+            }
+        }
+        assert_eq!(loc.state(), GlobalState::Ambiguous, "seed {seed}");
+        assert!(
+            ambiguous >= 25,
+            "seed {seed}: ambiguous at {ambiguous} of 30 scans"
+        );
+        let other = if near(at, truth) {
+            half_turn(truth)
+        } else {
+            truth
+        };
+        assert!(near(loc.estimate(), at), "{:?}", loc.estimate());
+        assert!(
+            loc.rivals.rivals().iter().any(|r| near(r.pose, other)),
+            "seed {seed}: {:?}",
+            loc.rivals.rivals()
+        );
+    }
+}
+
+fn judge() -> Judge {
+    let c = GlobalConfig::default();
+    Judge {
+        config: c.ambiguity,
+        scale: c.sensor.log_likelihood_scale,
+        crossing_margin_m: c.wall_crossing_margin_m,
+        crossing_depth_m: c.wall_crossing_depth_m,
+        max_crossing_fraction: c.convergence.max_wall_crossing_fraction,
+    }
+}
+
+/// A field and the beams of a scan from `truth` in the room with its box.
+fn scored_scan(truth: [f64; 3]) -> (LikelihoodField, Beams) {
+    let g = room(3.0);
+    let c = GlobalConfig::default();
+    let field = LikelihoodField::from_grid(&c.sensor, &g).unwrap();
+    let mut beams = Beams::new();
+    beams.load(&scan(&g, truth), &c.sensor);
+    (field, beams)
+}
+
+#[test]
+fn a_rival_that_fits_worse_scan_after_scan_is_dropped() {
+    let truth = [2.1, 0.6, 2.0];
+    let (field, beams) = scored_scan(truth);
+    let mut rivals = Rivals::new(Vec::new(), &judge().config);
+    rivals.cluster = [2.11, 0.59, 2.01];
+    rivals.rivals.push(Rival {
+        pose: half_turn(truth),
+        evidence: 0.0,
+    });
+    let mut verdicts = Vec::new();
+    for _ in 0..10 {
+        let v = rivals.weigh(&judge(), &field, &beams, [2.11, 0.59, 2.01]);
+        verdicts.push(v);
+        if v == Verdict::Resolved {
+            break;
+        }
+    }
+    // The box is where the twin's scan sees none: decided within a few scans, not at once.
+    assert_eq!(verdicts.last(), Some(&Verdict::Resolved), "{verdicts:?}");
+    assert!(verdicts.len() <= 5, "{verdicts:?}");
+}
+
+#[test]
+fn a_cluster_at_the_wrong_twin_moves_to_the_rival_that_fits_better() {
+    let truth = [2.1, 0.6, 2.0];
+    let (field, beams) = scored_scan(truth);
+    let mut rivals = Rivals::new(Vec::new(), &judge().config);
+    rivals.rivals.push(Rival {
+        pose: [2.12, 0.58, 1.98],
+        evidence: 0.0,
+    });
+    let wrong = half_turn(truth);
+    rivals.cluster = wrong;
+    let verdict = (0..10)
+        .map(|_| rivals.weigh(&judge(), &field, &beams, wrong))
+        .find(|v| *v != Verdict::Pending);
+    match verdict {
+        Some(Verdict::MoveTo(p)) => assert!(near(p, truth), "{p:?}"),
+        other => panic!("{other:?}"),
+    }
+    // The place the cluster left is kept as a rival, already far behind.
+    let r = rivals.rivals();
+    assert_eq!(r.len(), 1, "{r:?}");
+    assert!(near(r[0].pose, wrong) && r[0].evidence >= judge().config.decide_log_ratio);
+}
+
+#[test]
+fn the_refined_pose_fits_at_least_as_well_as_the_one_the_scan_was_taken_from() {
+    let truth = [2.1, 0.6, 2.0];
+    let (field, beams) = scored_scan(truth);
+    let start = [2.18, 0.53, 2.06];
+    let (p, fit) = refine(&field, &beams, start, 0.05, 0.05, 5);
+    // The field's best sits up to half a cell off the truth: its walls are cell centres.
+    assert!(
+        (p[0] - truth[0]).hypot(p[1] - truth[1]) < 0.04 && wrap(p[2] - truth[2]).abs() < 0.02,
+        "{p:?}"
+    );
+    let at_truth = field.scan_log_likelihood_smooth(&truth, &beams);
+    assert!(fit >= at_truth - 1e-9, "{fit} < {at_truth} at the truth");
+    assert!(fit > field.scan_log_likelihood_smooth(&start, &beams) + 1.0);
 }
