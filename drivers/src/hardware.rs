@@ -10,6 +10,13 @@ pub enum DriverError {
         device: &'static str,
         reason: String,
     },
+    /// A BeagleBone Blue device; the source names its file and what went wrong.
+    #[error("{device}: {source}")]
+    Bbb {
+        device: &'static str,
+        #[source]
+        source: crate::bbb::BbbError,
+    },
 }
 
 /// Two motors driven by PWM duty in [-1, 1].

@@ -6,11 +6,14 @@
 //! (applies the latest PWM command, zeroed by the motor watchdog and the safety hook).
 //!
 //! - [`sim`]: the built-in simulator, the default wherever no robot is attached.
+//! - [`bbb`]: the BeagleBone Blue (motors, encoders, IMU, RPLidar), configured by the robot
+//!   config's `[bbb]` section.
 //!
 //! A schedule names `driver_read` and `driver_write` in the same executor; both use one
 //! hardware handle, made by whichever is built first.
 
 pub mod actors;
+pub mod bbb;
 pub mod hardware;
 pub mod replay;
 pub mod sim;
@@ -23,6 +26,8 @@ use mbot_runtime::ActorRegistry;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DriverKind {
     Sim,
+    /// The BeagleBone Blue.
+    Bbb,
 }
 
 impl std::str::FromStr for DriverKind {
@@ -30,7 +35,8 @@ impl std::str::FromStr for DriverKind {
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
             "sim" => Ok(DriverKind::Sim),
-            other => Err(format!("unknown driver '{other}' (available: sim)")),
+            "bbb" => Ok(DriverKind::Bbb),
+            other => Err(format!("unknown driver '{other}' (available: sim, bbb)")),
         }
     }
 }
@@ -41,6 +47,10 @@ pub fn register(registry: &mut ActorRegistry, kind: DriverKind) {
         DriverKind::Sim => {
             registry.register("driver_read", actors::build_read::<sim::SimRobot>);
             registry.register("driver_write", actors::build_write::<sim::SimRobot>);
+        }
+        DriverKind::Bbb => {
+            registry.register("driver_read", actors::build_read::<bbb::BbbRobot>);
+            registry.register("driver_write", actors::build_write::<bbb::BbbRobot>);
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The robot config (`configs/robots/*.toml`): geometry, motor calibration and gains.
 //! Every default is the seed report's value (wheelbase, Tables I-III).
 
-use super::{find_key_line, load_toml, ConfigError};
+use super::{find_key_line, load_toml, BbbConfig, ConfigError};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -23,6 +23,9 @@ pub struct RobotConfig {
     pub odometry: OdometryConfig,
     #[serde(default)]
     pub motion: MotionConfig,
+    /// The BeagleBone Blue's devices, for the `bbb` driver (absent on other platforms).
+    #[serde(default)]
+    pub bbb: Option<BbbConfig>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -227,6 +230,7 @@ impl RobotConfig {
             velocity: VelocityConfig::default(),
             odometry: OdometryConfig::default(),
             motion: MotionConfig::default(),
+            bbb: None,
         }
     }
 
@@ -276,6 +280,17 @@ impl RobotConfig {
                 "must not be negative".into(),
             ));
         }
+        if let Some(bbb) = &self.bbb {
+            if let Err(e) = bbb.validate() {
+                let line = find_key_line(text, &e.table, &e.key);
+                return Err(ConfigError::Invalid {
+                    path: path.to_path_buf(),
+                    line,
+                    key: format!("{}.{}", e.table, e.key),
+                    message: e.message,
+                });
+            }
+        }
         Ok(())
     }
 }
@@ -311,6 +326,21 @@ mod tests {
         let err = RobotConfig::load(&path).unwrap_err();
         assert_eq!(err.key(), Some("wheel_base_m"));
         assert_eq!(err.line(), Some(3));
+        std::fs::write(&path, "name = \"m\"\n[bbb.imu]\ndlpf_hz = 30\n").unwrap();
+        let err = RobotConfig::load(&path).unwrap_err();
+        assert_eq!(err.key(), Some("bbb.imu.dlpf_hz"));
+        assert_eq!(err.line(), Some(3));
+        std::fs::write(&path, "name = \"m\"\n[bbb.imu]\ndlpf = 20\n").unwrap();
+        let err = RobotConfig::load(&path).unwrap_err();
+        assert_eq!(err.key(), Some("dlpf"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_bbb_section_is_optional() {
+        let c: RobotConfig = toml::from_str("name = \"m\"").unwrap();
+        assert_eq!(c.bbb, None);
+        let c: RobotConfig = toml::from_str("name = \"m\"\n[bbb]\n").unwrap();
+        assert_eq!(c.bbb, Some(BbbConfig::default()));
     }
 }

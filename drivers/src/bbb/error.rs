@@ -1,0 +1,51 @@
+//! What can go wrong with the board's devices: every error names the device file it is
+//! about, and says what was read where a value was wrong.
+
+use mbot_runtime::config::BbbInvalid;
+use std::path::{Path, PathBuf};
+
+/// A BeagleBone Blue device that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum BbbError {
+    /// A system call on a device file failed.
+    #[error("{}: {action}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        /// What the driver was doing, e.g. "cannot write '40000' to it".
+        action: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A device answered something the driver cannot use (a wrong id, a bad value read, a
+    /// missing reply).
+    #[error("{}: {message}", path.display())]
+    Device { path: PathBuf, message: String },
+    /// The `[bbb]` section holds a value the drivers cannot work with.
+    #[error("robot config: {0}")]
+    Config(BbbInvalid),
+}
+
+impl BbbError {
+    pub fn io(path: &Path, action: impl Into<String>, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_path_buf(),
+            action: action.into(),
+            source,
+        }
+    }
+
+    pub fn device(path: &Path, message: impl Into<String>) -> Self {
+        Self::Device {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    /// The device file the error is about.
+    pub fn path(&self) -> Option<&Path> {
+        match self {
+            Self::Io { path, .. } | Self::Device { path, .. } => Some(path),
+            Self::Config(_) => None,
+        }
+    }
+}

@@ -1,0 +1,460 @@
+//! The MPU-9250 IMU at register level: set up at open, gyro bias measured while the robot
+//! stands still, then one 14-byte burst per reading.
+//!
+//! # Design
+//!
+//! - **Open.** `WHO_AM_I` must read 0x71 (anything else is refused, saying what it read:
+//!   an MPU-6500 or a wrong address would give plausible but wrong numbers). Then a reset
+//!   (`PWR_MGMT_1` = 0x80) and 100 ms for it, the PLL clock (0x01: steadier than the
+//!   internal oscillator), all axes on, the sample-rate divider, the digital low-pass
+//!   filter for gyro (`CONFIG`) and accelerometer (`ACCEL_CONFIG2`) alike, and the full
+//!   scales. The filter then settles for 100 ms.
+//! - **Bias.** `bias_samples` readings one sample period apart; their mean is the gyro
+//!   bias. If any axis spread (max - min) more than `bias_max_spread_dps`, the robot moved
+//!   and the start is refused: a bias taken in motion would turn into heading drift.
+//! - **A reading.** `ACCEL_XOUT_H`..`GYRO_ZOUT_L` in one burst, big-endian i16s (accel,
+//!   temperature, gyro), scaled by full scale / 32768 to m/s^2 and rad/s, the bias taken
+//!   off. The yaw integrates the corrected z rate by the trapezoid rule over the time
+//!   between readings (the driver polls once per tick; the chip's own samples are
+//!   `1 + divider` ms apart and the low-pass filter keeps what lies between them), wrapped
+//!   to (-pi, pi] like the simulator's. No allocation per reading.
+//!
+//! Axes are the chip's; on the BeagleBone Blue lying flat, z is up, as the stack expects.
+
+use super::error::BbbError;
+use super::i2c::I2cDevice;
+use super::time::Clock;
+use crate::hardware::ImuReading;
+use mbot_runtime::config::{BbbImuConfig, BBB_DLPF_HZ};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Register addresses.
+pub mod reg {
+    pub const SMPLRT_DIV: u8 = 0x19;
+    pub const CONFIG: u8 = 0x1A;
+    pub const GYRO_CONFIG: u8 = 0x1B;
+    pub const ACCEL_CONFIG: u8 = 0x1C;
+    pub const ACCEL_CONFIG2: u8 = 0x1D;
+    pub const ACCEL_XOUT_H: u8 = 0x3B;
+    pub const PWR_MGMT_1: u8 = 0x6B;
+    pub const PWR_MGMT_2: u8 = 0x6C;
+    pub const WHO_AM_I: u8 = 0x75;
+}
+
+/// What `WHO_AM_I` reads on an MPU-9250.
+pub const WHO_AM_I_MPU9250: u8 = 0x71;
+const H_RESET: u8 = 0x80;
+const CLKSEL_PLL: u8 = 0x01;
+const RESET_WAIT_NS: u64 = 100_000_000;
+const SETTLE_NS: u64 = 100_000_000;
+pub const STANDARD_GRAVITY: f32 = 9.806_65;
+
+/// One burst as the chip gives it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RawSample {
+    pub accel: [i16; 3],
+    pub temp: i16,
+    pub gyro: [i16; 3],
+}
+
+impl RawSample {
+    pub fn parse(b: &[u8; 14]) -> Self {
+        let be = |i: usize| i16::from_be_bytes([b[i], b[i + 1]]);
+        Self {
+            accel: [be(0), be(2), be(4)],
+            temp: be(6),
+            gyro: [be(8), be(10), be(12)],
+        }
+    }
+
+    /// The bytes the chip would send for this sample.
+    pub fn to_bytes(&self) -> [u8; 14] {
+        let mut b = [0u8; 14];
+        let words = [
+            self.accel[0],
+            self.accel[1],
+            self.accel[2],
+            self.temp,
+            self.gyro[0],
+            self.gyro[1],
+            self.gyro[2],
+        ];
+        for (i, w) in words.iter().enumerate() {
+            b[2 * i..2 * i + 2].copy_from_slice(&w.to_be_bytes());
+        }
+        b
+    }
+}
+
+/// The register values a config sets, checked: (GYRO_CONFIG, ACCEL_CONFIG, DLPF setting).
+fn config_bits(config: &BbbImuConfig) -> Result<(u8, u8, u8), String> {
+    let gyro = match config.gyro_range_dps {
+        250 => 0,
+        500 => 1,
+        1000 => 2,
+        2000 => 3,
+        other => {
+            return Err(format!(
+                "no gyro full scale of {other} deg/s (250, 500, 1000, 2000)"
+            ))
+        }
+    };
+    let accel = match config.accel_range_g {
+        2 => 0,
+        4 => 1,
+        8 => 2,
+        16 => 3,
+        other => {
+            return Err(format!(
+                "no accelerometer full scale of {other} g (2, 4, 8, 16)"
+            ))
+        }
+    };
+    let dlpf = BBB_DLPF_HZ
+        .iter()
+        .position(|&hz| hz == config.dlpf_hz)
+        .ok_or_else(|| {
+            format!(
+                "no low-pass bandwidth of {} Hz ({BBB_DLPF_HZ:?})",
+                config.dlpf_hz
+            )
+        })?;
+    Ok((gyro << 3, accel << 3, dlpf as u8 + 1))
+}
+
+/// The IMU, set up and with its gyro bias measured.
+pub struct Mpu9250 {
+    dev: Box<dyn I2cDevice>,
+    clock: Arc<dyn Clock>,
+    /// The bus and address, for errors that are not the bus's own.
+    place: (PathBuf, u8),
+    gyro_radps_per_lsb: f32,
+    accel_mps2_per_lsb: f32,
+    bias_radps: [f32; 3],
+    yaw_rad: f64,
+    last_ns: u64,
+    last_rate_z_radps: f32,
+}
+
+impl Mpu9250 {
+    /// Checks the chip, sets it up from `config` and measures the gyro bias (the robot
+    /// must stand still meanwhile: about `bias_samples * (1 + divider)` ms).
+    pub fn open(
+        mut dev: Box<dyn I2cDevice>,
+        config: &BbbImuConfig,
+        clock: Arc<dyn Clock>,
+    ) -> Result<Self, BbbError> {
+        let place = (config.bus.clone(), config.address);
+        let refuse = |message: String| {
+            BbbError::device(
+                &config.bus,
+                format!("device {:#04x}: {message}", config.address),
+            )
+        };
+        let (gyro_bits, accel_bits, dlpf) = config_bits(config).map_err(refuse)?;
+        let mut who = [0u8];
+        dev.read_regs(reg::WHO_AM_I, &mut who)?;
+        if who[0] != WHO_AM_I_MPU9250 {
+            return Err(refuse(format!(
+                "WHO_AM_I (register 0x75) reads {:#04x}, not the MPU-9250's {WHO_AM_I_MPU9250:#04x}",
+                who[0]
+            )));
+        }
+        dev.write_reg(reg::PWR_MGMT_1, H_RESET)?;
+        clock.sleep_ns(RESET_WAIT_NS);
+        dev.write_reg(reg::PWR_MGMT_1, CLKSEL_PLL)?;
+        dev.write_reg(reg::PWR_MGMT_2, 0)?;
+        dev.write_reg(reg::SMPLRT_DIV, config.sample_rate_divider)?;
+        dev.write_reg(reg::CONFIG, dlpf)?;
+        dev.write_reg(reg::GYRO_CONFIG, gyro_bits)?;
+        dev.write_reg(reg::ACCEL_CONFIG, accel_bits)?;
+        dev.write_reg(reg::ACCEL_CONFIG2, dlpf)?;
+        clock.sleep_ns(SETTLE_NS);
+        let gyro_radps_per_lsb = (f64::from(config.gyro_range_dps) / 32768.0).to_radians() as f32;
+        let mut imu = Self {
+            dev,
+            clock,
+            place,
+            gyro_radps_per_lsb,
+            accel_mps2_per_lsb: config.accel_range_g as f32 * STANDARD_GRAVITY / 32768.0,
+            bias_radps: [0.0; 3],
+            yaw_rad: 0.0,
+            last_ns: 0,
+            last_rate_z_radps: 0.0,
+        };
+        imu.measure_bias(config)?;
+        Ok(imu)
+    }
+
+    fn measure_bias(&mut self, config: &BbbImuConfig) -> Result<(), BbbError> {
+        let period_ns = (1 + u64::from(config.sample_rate_divider)) * 1_000_000;
+        let mut sum = [0i64; 3];
+        let mut min = [i16::MAX; 3];
+        let mut max = [i16::MIN; 3];
+        for i in 0..config.bias_samples {
+            if i > 0 {
+                self.clock.sleep_ns(period_ns);
+            }
+            let s = self.read_raw()?;
+            for k in 0..3 {
+                sum[k] += i64::from(s.gyro[k]);
+                min[k] = min[k].min(s.gyro[k]);
+                max[k] = max[k].max(s.gyro[k]);
+            }
+        }
+        let lsb_dps = f64::from(config.gyro_range_dps) / 32768.0;
+        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+            let spread_dps = f64::from(i32::from(max[k]) - i32::from(min[k])) * lsb_dps;
+            if spread_dps > config.bias_max_spread_dps {
+                let (bus, address) = &self.place;
+                let message = format!(
+                    "device {address:#04x}: the gyro's {axis} axis spread {spread_dps:.2} deg/s over \
+                     {} samples (at most {} allowed): the robot moved while the gyro bias was \
+                     measured; keep it still and start again",
+                    config.bias_samples, config.bias_max_spread_dps
+                );
+                return Err(BbbError::device(bus, message));
+            }
+            let mean = sum[k] as f64 / f64::from(config.bias_samples);
+            self.bias_radps[k] = (mean * f64::from(self.gyro_radps_per_lsb)) as f32;
+        }
+        self.last_ns = self.clock.now_ns();
+        self.last_rate_z_radps = 0.0;
+        Ok(())
+    }
+
+    /// One burst, unscaled.
+    pub fn read_raw(&mut self) -> Result<RawSample, BbbError> {
+        let mut b = [0u8; 14];
+        self.dev.read_regs(reg::ACCEL_XOUT_H, &mut b)?;
+        Ok(RawSample::parse(&b))
+    }
+
+    /// The gyro bias measured at open.
+    pub fn bias_radps(&self) -> [f32; 3] {
+        self.bias_radps
+    }
+
+    /// A reading in SI units, bias-corrected, with the yaw integrated up to now.
+    pub fn read(&mut self) -> Result<ImuReading, BbbError> {
+        let s = self.read_raw()?;
+        let now_ns = self.clock.now_ns();
+        let mut gyro_radps = [0.0f32; 3];
+        let mut accel_mps2 = [0.0f32; 3];
+        for k in 0..3 {
+            gyro_radps[k] = f32::from(s.gyro[k]) * self.gyro_radps_per_lsb - self.bias_radps[k];
+            accel_mps2[k] = f32::from(s.accel[k]) * self.accel_mps2_per_lsb;
+        }
+        let dt_s = now_ns.saturating_sub(self.last_ns) as f64 * 1e-9;
+        let mean_rate = 0.5 * f64::from(self.last_rate_z_radps + gyro_radps[2]);
+        self.yaw_rad = crate::sim::wrap_angle(self.yaw_rad + mean_rate * dt_s);
+        self.last_ns = now_ns;
+        self.last_rate_z_radps = gyro_radps[2];
+        Ok(ImuReading {
+            gyro_radps,
+            accel_mps2,
+            yaw_rad: self.yaw_rad as f32,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fake::{FakeClock, FakeI2c};
+    use super::*;
+
+    fn config() -> BbbImuConfig {
+        BbbImuConfig {
+            bias_samples: 20,
+            ..BbbImuConfig::default()
+        }
+    }
+
+    fn still(gyro: [i16; 3]) -> RawSample {
+        RawSample {
+            accel: [0, 0, 8192],
+            temp: 0,
+            gyro,
+        }
+    }
+
+    #[test]
+    fn open_checks_the_chip_and_writes_the_configuration() {
+        let i2c = FakeI2c::mpu9250();
+        let clock = FakeClock::new(0);
+        let config = BbbImuConfig {
+            gyro_range_dps: 1000,
+            accel_range_g: 8,
+            dlpf_hz: 41,
+            sample_rate_divider: 9,
+            ..config()
+        };
+        Mpu9250::open(Box::new(i2c.clone()), &config, Arc::new(clock.clone())).unwrap();
+        assert_eq!(
+            i2c.writes(),
+            vec![
+                (reg::PWR_MGMT_1, 0x80),
+                (reg::PWR_MGMT_1, 0x01),
+                (reg::PWR_MGMT_2, 0x00),
+                (reg::SMPLRT_DIV, 9),
+                (reg::CONFIG, 3),
+                (reg::GYRO_CONFIG, 2 << 3),
+                (reg::ACCEL_CONFIG, 2 << 3),
+                (reg::ACCEL_CONFIG2, 3),
+            ]
+        );
+        // Reset and settle waits, then 19 sample periods of 10 ms between 20 samples.
+        assert_eq!(clock.now_ns(), 200_000_000 + 19 * 10_000_000);
+        assert_eq!(i2c.burst_reads(), 20);
+    }
+
+    #[test]
+    fn a_wrong_who_am_i_is_refused_saying_what_it_read() {
+        let i2c = FakeI2c::mpu9250();
+        i2c.set_reg(reg::WHO_AM_I, 0x70);
+        let Err(e) = Mpu9250::open(
+            Box::new(i2c.clone()),
+            &config(),
+            Arc::new(FakeClock::new(0)),
+        ) else {
+            panic!("opened a chip that is not an MPU-9250");
+        };
+        assert_eq!(
+            e.to_string(),
+            "/dev/i2c-2: device 0x68: WHO_AM_I (register 0x75) reads 0x70, not the MPU-9250's 0x71"
+        );
+        assert!(i2c.writes().is_empty(), "wrote to an unknown chip");
+    }
+
+    #[test]
+    fn an_io_error_is_passed_on_with_the_bus() {
+        let i2c = FakeI2c::mpu9250();
+        i2c.fail_from_now();
+        let Err(e) = Mpu9250::open(Box::new(i2c), &config(), Arc::new(FakeClock::new(0))) else {
+            panic!("opened a chip that does not answer");
+        };
+        assert!(
+            e.to_string()
+                .starts_with("/fake/i2c: reading 1 bytes from register 0x75"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn readings_are_scaled_to_si_units_with_the_bias_removed() {
+        let i2c = FakeI2c::mpu9250();
+        for _ in 0..20 {
+            i2c.push_sample(still([100, -50, 20]).to_bytes());
+        }
+        let clock = FakeClock::new(0);
+        let config = config(); // 500 deg/s, 4 g
+        let mut imu =
+            Mpu9250::open(Box::new(i2c.clone()), &config, Arc::new(clock.clone())).unwrap();
+        let lsb = (500.0f64 / 32768.0).to_radians();
+        let bias = imu.bias_radps();
+        assert!((f64::from(bias[0]) - 100.0 * lsb).abs() < 1e-7, "{bias:?}");
+        assert!((f64::from(bias[2]) - 20.0 * lsb).abs() < 1e-7, "{bias:?}");
+        i2c.push_sample(
+            RawSample {
+                accel: [8192, -4096, 8192],
+                temp: 0,
+                gyro: [100 + 655, -50, 20],
+            }
+            .to_bytes(),
+        );
+        clock.advance(20_000_000);
+        let r = imu.read().unwrap();
+        assert!((r.accel_mps2[0] - 9.80665).abs() < 1e-4, "{r:?}");
+        assert!((r.accel_mps2[1] + 4.903325).abs() < 1e-4, "{r:?}");
+        // 655 LSB at 500 deg/s full scale is 9.99 deg/s.
+        assert!(
+            (f64::from(r.gyro_radps[0]) - 655.0 * lsb).abs() < 1e-6,
+            "{r:?}"
+        );
+        assert!(
+            r.gyro_radps[1].abs() < 1e-6 && r.gyro_radps[2].abs() < 1e-6,
+            "{r:?}"
+        );
+        assert_eq!(r.yaw_rad, 0.0);
+    }
+
+    #[test]
+    fn yaw_integrates_the_corrected_z_rate_over_each_readings_dt() {
+        let i2c = FakeI2c::mpu9250();
+        for _ in 0..20 {
+            i2c.push_sample(still([0, 0, -30]).to_bytes());
+        }
+        let clock = FakeClock::new(5_000);
+        let mut imu =
+            Mpu9250::open(Box::new(i2c.clone()), &config(), Arc::new(clock.clone())).unwrap();
+        // +1000 LSB on z over the bias: 15.26 deg/s.
+        let rate = 1000.0 * (500.0f64 / 32768.0).to_radians();
+        i2c.push_sample(still([0, 0, 970]).to_bytes());
+        clock.advance(20_000_000);
+        let r = imu.read().unwrap();
+        // The first step averages the still rate (0) and the new one.
+        assert!(
+            (f64::from(r.yaw_rad) - 0.5 * rate * 0.02).abs() < 1e-6,
+            "{r:?}"
+        );
+        clock.advance(30_000_000);
+        let r = imu.read().unwrap();
+        assert!(
+            (f64::from(r.yaw_rad) - rate * (0.01 + 0.03)).abs() < 1e-6,
+            "{r:?}"
+        );
+        i2c.push_sample(still([0, 0, -30]).to_bytes());
+        clock.advance(10_000_000);
+        let r = imu.read().unwrap();
+        assert!(
+            (f64::from(r.yaw_rad) - rate * (0.04 + 0.005)).abs() < 1e-6,
+            "{r:?}"
+        );
+    }
+
+    #[test]
+    fn a_robot_that_moves_during_the_bias_is_refused() {
+        let i2c = FakeI2c::mpu9250();
+        for i in 0..20 {
+            // z swings by 200 LSB (3 deg/s at 500 deg/s full scale).
+            i2c.push_sample(still([0, 0, if i == 7 { 200 } else { 0 }]).to_bytes());
+        }
+        let Err(e) = Mpu9250::open(Box::new(i2c), &config(), Arc::new(FakeClock::new(0))) else {
+            panic!("measured a bias in motion");
+        };
+        let text = e.to_string();
+        assert!(text.contains("the gyro's z axis spread 3.05 deg/s over 20 samples (at most 2 allowed): the robot moved"), "{text}");
+    }
+
+    #[test]
+    fn an_impossible_range_is_refused_before_touching_the_chip() {
+        let i2c = FakeI2c::mpu9250();
+        let config = BbbImuConfig {
+            gyro_range_dps: 300,
+            ..config()
+        };
+        let Err(e) = Mpu9250::open(Box::new(i2c.clone()), &config, Arc::new(FakeClock::new(0)))
+        else {
+            panic!("opened with a 300 deg/s range");
+        };
+        assert!(
+            e.to_string().contains("no gyro full scale of 300 deg/s"),
+            "{e}"
+        );
+        assert!(i2c.writes().is_empty());
+    }
+
+    #[test]
+    fn samples_are_big_endian() {
+        let mut b = [0u8; 14];
+        b[0] = 0x12;
+        b[1] = 0x34;
+        b[12] = 0xFF;
+        b[13] = 0xFE;
+        let s = RawSample::parse(&b);
+        assert_eq!(s.accel[0], 0x1234);
+        assert_eq!(s.gyro[2], -2);
+        assert_eq!(s.to_bytes(), b);
+    }
+}

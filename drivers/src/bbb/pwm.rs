@@ -1,0 +1,320 @@
+//! One PWM channel through the Linux PWM sysfs interface, for a motor's speed.
+//!
+//! # Design
+//!
+//! - **Finding the channel.** The config names a `pwmchipN` folder, or the PWM device's
+//!   `pwm/` folder holding exactly one (chip numbers change between kernels; the device
+//!   path does not). A channel `M` not yet exported is exported by writing `M` to
+//!   `export`; its folder is `pwmM` on mainline kernels and `pwm-N:M` on BeagleBoard's,
+//!   and both are looked for. udev may still be fixing the new files' permissions when the
+//!   folder appears, so the first write is retried until `export_timeout_ms`.
+//! - **Setup order.** `duty_cycle` 0 first (the kernel refuses a period shorter than the
+//!   duty), then `period`, `polarity` normal (only written if it is not, and only while
+//!   disabled), then `enable`.
+//! - **Writes.** A duty equal to the last one written is not written again (one sysfs
+//!   store less per tick); whoever writes the file behind the channel's back (the
+//!   emergency stopper) makes it [`PwmChannel::invalidate`] its memory. Dropping the
+//!   channel zeroes it and disables it.
+
+use super::error::BbbError;
+use super::sysfs;
+use super::time::Clock;
+use std::path::{Path, PathBuf};
+
+/// How often the export wait looks for the channel's folder.
+const EXPORT_POLL_NS: u64 = 10_000_000;
+
+/// The `pwmchipN` folder `dir` names, and N: `dir` itself, or the one `pwmchip*` in it.
+pub fn resolve_chip(dir: &Path) -> Result<(PathBuf, u32), BbbError> {
+    if let Some(n) = chip_number(dir) {
+        if !dir.is_dir() {
+            return Err(BbbError::device(dir, "no such PWM chip folder"));
+        }
+        return Ok((dir.to_path_buf(), n));
+    }
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| BbbError::io(dir, "cannot list it to find its pwmchip", e))?;
+    let mut found = Vec::new();
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if let Some(n) = chip_number(&path) {
+            found.push((path, n));
+        }
+    }
+    match found.len() {
+        1 => Ok(found.remove(0)),
+        0 => Err(BbbError::device(dir, "holds no pwmchipN folder")),
+        n => Err(BbbError::device(
+            dir,
+            format!("holds {n} pwmchip folders: name one of them"),
+        )),
+    }
+}
+
+fn chip_number(path: &Path) -> Option<u32> {
+    path.file_name()?
+        .to_str()?
+        .strip_prefix("pwmchip")?
+        .parse()
+        .ok()
+}
+
+/// The exported channel's folder, in either layout, if it exists.
+pub fn channel_dir(chip: &Path, chip_number: u32, channel: u32) -> Option<PathBuf> {
+    [
+        chip.join(format!("pwm{channel}")),
+        chip.join(format!("pwm-{chip_number}:{channel}")),
+    ]
+    .into_iter()
+    .find(|p| p.is_dir())
+}
+
+/// One PWM channel, enabled at a fixed period.
+#[derive(Debug)]
+pub struct PwmChannel {
+    dir: PathBuf,
+    duty_path: PathBuf,
+    period_ns: u32,
+    /// The last duty written (None: unknown, write the next one).
+    duty_ns: Option<u32>,
+}
+
+impl PwmChannel {
+    /// Exports (if needed), configures and enables `channel` of the chip `chip_dir` names.
+    pub fn open(
+        chip_dir: &Path,
+        channel: u32,
+        period_ns: u32,
+        export_timeout_ms: u64,
+        clock: &dyn Clock,
+    ) -> Result<Self, BbbError> {
+        let (chip, n) = resolve_chip(chip_dir)?;
+        let deadline = clock.now_ns() + export_timeout_ms * 1_000_000;
+        let dir = match channel_dir(&chip, n, channel) {
+            Some(dir) => dir,
+            None => {
+                let npwm = chip.join("npwm");
+                if npwm.exists() {
+                    let count = sysfs::read_i64(&npwm)?;
+                    if i64::from(channel) >= count {
+                        let message = format!("has {count} channels, no channel {channel}");
+                        return Err(BbbError::device(&chip, message));
+                    }
+                }
+                sysfs::write_u64(&chip.join("export"), u64::from(channel))?;
+                loop {
+                    if let Some(dir) = channel_dir(&chip, n, channel) {
+                        break dir;
+                    }
+                    if clock.now_ns() >= deadline {
+                        let message = format!(
+                            "wrote {channel} to export, but neither pwm{channel} nor \
+                             pwm-{n}:{channel} appeared within {export_timeout_ms} ms"
+                        );
+                        return Err(BbbError::device(&chip, message));
+                    }
+                    clock.sleep_ns(EXPORT_POLL_NS);
+                }
+            }
+        };
+        let duty_path = dir.join("duty_cycle");
+        loop {
+            match sysfs::write_u64(&duty_path, 0) {
+                Ok(()) => break,
+                Err(BbbError::Io { source, .. })
+                    if source.kind() == std::io::ErrorKind::PermissionDenied
+                        && clock.now_ns() < deadline =>
+                {
+                    clock.sleep_ns(EXPORT_POLL_NS);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        sysfs::write_u64(&dir.join("period"), u64::from(period_ns))?;
+        let polarity = dir.join("polarity");
+        if polarity.exists() && sysfs::read_trimmed(&polarity)? != "normal" {
+            sysfs::write_bytes(&dir.join("enable"), b"0")?;
+            sysfs::write_bytes(&polarity, b"normal")?;
+        }
+        sysfs::write_bytes(&dir.join("enable"), b"1")?;
+        Ok(Self {
+            dir,
+            duty_path,
+            period_ns,
+            duty_ns: Some(0),
+        })
+    }
+
+    /// The channel's folder (`pwmM` or `pwm-N:M`).
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn duty_path(&self) -> &Path {
+        &self.duty_path
+    }
+
+    pub fn period_ns(&self) -> u32 {
+        self.period_ns
+    }
+
+    /// Writes the duty (at most the period) unless it is the one last written.
+    pub fn set_duty_ns(&mut self, duty_ns: u32) -> Result<(), BbbError> {
+        let duty_ns = duty_ns.min(self.period_ns);
+        if self.duty_ns == Some(duty_ns) {
+            return Ok(());
+        }
+        // Unknown until the write succeeds: a failed write is retried next time.
+        self.duty_ns = None;
+        sysfs::write_u64(&self.duty_path, u64::from(duty_ns))?;
+        self.duty_ns = Some(duty_ns);
+        Ok(())
+    }
+
+    /// Forgets the last duty written (someone else wrote the file).
+    pub fn invalidate(&mut self) {
+        self.duty_ns = None;
+    }
+}
+
+impl Drop for PwmChannel {
+    fn drop(&mut self) {
+        let zero = sysfs::write_bytes(&self.duty_path, b"0");
+        let off = sysfs::write_bytes(&self.dir.join("enable"), b"0");
+        if let Err(e) = zero.and(off) {
+            tracing::error!("stopping PWM: {e}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fake::{FakeClock, TempTree};
+    use super::super::time::MonotonicClock;
+    use super::*;
+    use mbot_runtime::config::BbbMotorsConfig;
+
+    const CHIP: &str = "ehrpwm1/pwm/pwmchip4";
+
+    fn channel_file(name: &str, file: &str) -> String {
+        format!("{CHIP}/{name}/{file}")
+    }
+
+    /// ehrpwm1 with both channels exported in the BeagleBoard layout.
+    fn board() -> (TempTree, BbbMotorsConfig) {
+        let tree = TempTree::new("pwm");
+        let chip = tree.pwm_chip("ehrpwm1/pwm", 4, 2);
+        tree.pwm_channel(&chip, "pwm-4:0");
+        tree.pwm_channel(&chip, "pwm-4:1");
+        let mut config = BbbMotorsConfig::default();
+        config.left.pwmchip = tree.path("ehrpwm1/pwm");
+        config.right.pwmchip = tree.path("ehrpwm1/pwm");
+        (tree, config)
+    }
+
+    #[test]
+    fn a_pwm_m_channel_gets_duty_period_polarity_and_enable() {
+        let tree = TempTree::new("pwm-m");
+        let chip = tree.pwm_chip("pwm", 0, 2);
+        tree.pwm_channel(&chip, "pwm1");
+        tree.write(&format!("{chip}/pwm1/polarity"), "inversed\n");
+        tree.write(&format!("{chip}/pwm1/duty_cycle"), "90000\n");
+        let clock = FakeClock::new(0);
+        let mut ch = PwmChannel::open(&tree.path(&chip), 1, 40_000, 100, &clock).unwrap();
+        assert_eq!(ch.dir(), tree.path(&format!("{chip}/pwm1")));
+        for (file, want) in [
+            ("period", "40000"),
+            ("duty_cycle", "0"),
+            ("enable", "1"),
+            ("polarity", "normal"),
+        ] {
+            assert_eq!(tree.read(&format!("{chip}/pwm1/{file}")), want, "{file}");
+        }
+        assert_eq!(
+            tree.read(&format!("{chip}/export")),
+            "",
+            "exported an exported channel"
+        );
+        ch.set_duty_ns(12_345).unwrap();
+        assert_eq!(tree.read(&format!("{chip}/pwm1/duty_cycle")), "12345");
+        ch.set_duty_ns(99_999).unwrap();
+        assert_eq!(tree.read(&format!("{chip}/pwm1/duty_cycle")), "40000");
+        drop(ch);
+        assert_eq!(tree.read(&format!("{chip}/pwm1/enable")), "0");
+        assert_eq!(tree.read(&format!("{chip}/pwm1/duty_cycle")), "0");
+    }
+
+    #[test]
+    fn a_pwm_dash_channel_is_found_from_the_devices_pwm_folder() {
+        let (tree, config) = board();
+        let clock = FakeClock::new(0);
+        let ch = PwmChannel::open(&config.left.pwmchip, 1, 40_000, 100, &clock).unwrap();
+        assert_eq!(ch.dir(), tree.path(&format!("{CHIP}/pwm-4:1")));
+        assert_eq!(tree.read(&channel_file("pwm-4:1", "period")), "40000");
+        assert_eq!(tree.read(&channel_file("pwm-4:1", "enable")), "1");
+    }
+
+    #[test]
+    fn an_unexported_channel_is_exported_and_waited_for() {
+        let tree = TempTree::new("pwm-export");
+        let chip = tree.pwm_chip("pwm", 3, 2);
+        let export = tree.path(&format!("{chip}/export"));
+        let channel = tree.path(&format!("{chip}/pwm-3:1"));
+        // Plays the kernel: the channel's folder appears once its number is exported.
+        let kernel = std::thread::spawn(move || {
+            for _ in 0..2000 {
+                if std::fs::read_to_string(&export).is_ok_and(|s| s.trim() == "1") {
+                    std::fs::create_dir_all(&channel).unwrap();
+                    for f in ["period", "duty_cycle", "enable"] {
+                        std::fs::write(channel.join(f), "0\n").unwrap();
+                    }
+                    return true;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+            false
+        });
+        let ch = PwmChannel::open(&tree.path(&chip), 1, 40_000, 2000, &MonotonicClock).unwrap();
+        assert!(kernel.join().unwrap());
+        assert_eq!(ch.dir(), tree.path(&format!("{chip}/pwm-3:1")));
+        assert_eq!(tree.read(&format!("{chip}/pwm-3:1/period")), "40000");
+        assert_eq!(tree.read(&format!("{chip}/pwm-3:1/enable")), "1");
+    }
+
+    #[test]
+    fn chips_and_channels_that_are_not_there_are_named() {
+        let tree = TempTree::new("pwm-missing");
+        let chip = tree.pwm_chip("pwm", 3, 2);
+        let clock = FakeClock::new(0);
+        let e = PwmChannel::open(&tree.path(&chip), 0, 40_000, 50, &clock).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "{}: wrote 0 to export, but neither pwm0 nor pwm-3:0 appeared within 50 ms",
+                tree.path(&chip).display()
+            )
+        );
+        assert_eq!(tree.read(&format!("{chip}/export")), "0");
+        let e = PwmChannel::open(&tree.path(&chip), 2, 40_000, 50, &clock).unwrap_err();
+        assert!(
+            e.to_string().ends_with("has 2 channels, no channel 2"),
+            "{e}"
+        );
+        let e = PwmChannel::open(&tree.path("nowhere"), 0, 40_000, 50, &clock).unwrap_err();
+        assert!(
+            e.to_string().starts_with(&format!(
+                "{}: cannot list it",
+                tree.path("nowhere").display()
+            )),
+            "{e}"
+        );
+        tree.pwm_chip("two", 1, 2);
+        tree.pwm_chip("two", 2, 2);
+        let e = PwmChannel::open(&tree.path("two"), 0, 40_000, 50, &clock).unwrap_err();
+        assert!(
+            e.to_string()
+                .ends_with("holds 2 pwmchip folders: name one of them"),
+            "{e}"
+        );
+    }
+}
