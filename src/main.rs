@@ -40,6 +40,11 @@ enum Command {
     /// Measurements.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// The robot's own hardware.
+    #[command(subcommand)]
+    Hw(cli::hw::HwCommand),
+    /// Install a systemd unit that starts the daemon at boot (on the robot).
+    InstallService(cli::install::InstallServiceArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -73,6 +78,8 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Daemon(args) => cli::daemon::run(args),
+        Command::Hw(cmd) => cli::hw::run(cmd),
+        Command::InstallService(args) => cli::install::run(args),
         Command::Monitor(cmd) => cli::monitor::run(cmd),
         Command::Log(cmd) => cli::log::run(cmd),
         Command::Slam(args) => cli::slam::run(args),

@@ -30,6 +30,16 @@ pub enum DriverKind {
     Bbb,
 }
 
+impl DriverKind {
+    /// The name `--driver` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            DriverKind::Sim => "sim",
+            DriverKind::Bbb => "bbb",
+        }
+    }
+}
+
 impl std::str::FromStr for DriverKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {

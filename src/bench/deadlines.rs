@@ -32,6 +32,10 @@ pub struct DeadlinesArgs {
     /// Rounds of (with the others, alone).
     #[arg(long, default_value_t = 3)]
     pub rounds: usize,
+    /// Run every executor on this one core, as on the robot's single-core board (the
+    /// priorities alone then keep the chain on time).
+    #[arg(long)]
+    pub core: Option<usize>,
     #[arg(long)]
     pub json: bool,
 }
@@ -48,6 +52,8 @@ struct Run {
     run_p50_ns: u64,
     run_p99_ns: u64,
     fifo: bool,
+    /// Largest resident memory sampled during the run (bytes).
+    rss_max_bytes: u64,
     /// Ticks and worst-window run-time p99 of every other executor.
     others: Vec<(String, u64, u64)>,
 }
@@ -63,6 +69,11 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
     );
     if !with_others {
         schedule.executors.retain(|e| e.name == args.executor);
+    }
+    if let Some(core) = args.core {
+        for e in &mut schedule.executors {
+            e.core = Some(core);
+        }
     }
     // One stats window for a whole run (up to a minute), so p99 is over all its ticks.
     schedule.stats_period_s = 60.0;
@@ -82,9 +93,11 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
     };
     let run = ThreadedRun::start(config, StopToken::new()).context("starting the schedule")?;
     let mut windows: Vec<ExecutorStats> = Vec::new();
+    let mut rss_max_bytes = 0;
     let end_ns = monotonic_ns() + (args.seconds * 1e9) as u64;
     while monotonic_ns() < end_ns && !run.any_finished() {
         std::thread::sleep(Duration::from_millis(100));
+        rss_max_bytes = rss_max_bytes.max(resident_bytes().unwrap_or(0));
         while let Some(s) = stats.receive()? {
             windows.push(*s);
         }
@@ -131,8 +144,17 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
         run_p50_ns: median(ours.iter().map(|w| w.run_p50_ns).collect()),
         run_p99_ns: ours.iter().map(|w| w.run_p99_ns).max().unwrap_or(0),
         fifo: totals.fifo != 0,
+        rss_max_bytes,
         others,
     })
+}
+
+/// This process's resident memory (VmRSS in /proc/self/status), if the kernel says.
+pub fn resident_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
 
 fn median(mut v: Vec<u64>) -> u64 {
@@ -173,6 +195,7 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
             "run_p99_us": m(|r| r.run_p99_ns) as f64 * 1e-3,
             "missed": rs.iter().map(|r| r.missed).sum::<u64>(),
             "ticks": rs.iter().map(|r| r.ticks).sum::<u64>(),
+            "rss_max_mb": rs.iter().map(|r| r.rss_max_bytes).max().unwrap_or(0) as f64 / 1048576.0,
         })
     };
     let (with, alone) = (summary(true), summary(false));
@@ -190,6 +213,7 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
                     "run_p50_us": r.run_p50_ns as f64 * 1e-3,
                     "run_p99_us": r.run_p99_ns as f64 * 1e-3,
                     "fifo": r.fifo,
+                    "rss_max_mb": r.rss_max_bytes as f64 / 1048576.0,
                     "others": r.others.iter().map(|(n, t, p)| json!({"name": n, "ticks": t, "run_p99_us": *p as f64 * 1e-3})).collect::<Vec<_>>(),
                 })
             })
@@ -197,7 +221,7 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
         println!(
             "{}",
             json!({"schedule": args.schedule.display().to_string(), "executor": args.executor,
-                   "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone})
+                   "core": args.core, "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone})
         );
     } else {
         println!(
@@ -207,19 +231,30 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
             args.rounds,
             args.seconds
         );
+        if let Some(core) = args.core {
+            println!("every executor on core {core}");
+        }
         println!(
-            "{:<12} {:>8} {:>7} {:>12} {:>12} {:>12} {:>11}",
-            "", "ticks", "missed", "late_p50_us", "late_p99_us", "late_max_us", "run_p50_us"
+            "{:<12} {:>8} {:>7} {:>12} {:>12} {:>12} {:>11} {:>7}",
+            "",
+            "ticks",
+            "missed",
+            "late_p50_us",
+            "late_p99_us",
+            "late_max_us",
+            "run_p50_us",
+            "rss_mb"
         );
         for (label, s) in [("with others", &with), ("alone", &alone)] {
             println!(
-                "{label:<12} {:>8} {:>7} {:>12.1} {:>12.1} {:>12.1} {:>11.1}",
+                "{label:<12} {:>8} {:>7} {:>12.1} {:>12.1} {:>12.1} {:>11.1} {:>7.1}",
                 s["ticks"],
                 s["missed"],
                 s["late_p50_us"].as_f64().unwrap_or(0.0),
                 s["late_p99_us"].as_f64().unwrap_or(0.0),
                 s["late_max_us"].as_f64().unwrap_or(0.0),
-                s["run_p50_us"].as_f64().unwrap_or(0.0)
+                s["run_p50_us"].as_f64().unwrap_or(0.0),
+                s["rss_max_mb"].as_f64().unwrap_or(0.0)
             );
         }
         for r in runs.iter().filter(|r| r.with_others) {

@@ -2,6 +2,8 @@
 
 pub mod calibrate;
 pub mod daemon;
+pub mod hw;
+pub mod install;
 pub mod localize;
 pub mod log;
 pub mod monitor;
