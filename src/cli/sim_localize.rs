@@ -46,6 +46,10 @@ pub struct SimLocalizeArgs {
     /// Also run the seed team's method on the same trials and report it beside.
     #[arg(long)]
     pub compare_seed: bool,
+    /// The seed method's grid points per side (4 n^2 particles; the seed's report handled
+    /// 20000 at most, n = 70). Default: the count nearest ours.
+    #[arg(long)]
+    pub seed_grid_side: Option<usize>,
     /// Once converged, move the robot to a random pose; it must notice and converge again.
     #[arg(long)]
     pub kidnap: bool,
@@ -156,10 +160,11 @@ fn run_trial(
         MethodArg::FreeSpace => "free_space",
         MethodArg::Seed => "seed",
     };
-    scenario.apply_settings(
-        "global_localizer",
-        &[format!("localizer.method=\"{method_name}\"")],
-    )?;
+    let mut settings = vec![format!("localizer.method=\"{method_name}\"")];
+    if let (MethodArg::Seed, Some(n)) = (method, args.seed_grid_side) {
+        settings.push(format!("localizer.seed_grid_side={n}"));
+    }
+    scenario.apply_settings("global_localizer", &settings)?;
     let (bus, mut lockstep) = scenario.start()?;
     let truth_sub = bus.subscriber(topics::TRUE_POSE)?;
     let poses = bus.subscriber(topics::POSE)?;
