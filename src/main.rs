@@ -37,6 +37,10 @@ enum Command {
     /// Recorded logs.
     #[command(subcommand)]
     Log(cli::log::LogCommand),
+    /// Record a running daemon's topics to an MCAP file (a monitor process).
+    Record(cli::record::RecordArgs),
+    /// Publish an MCAP recording's topics again, bit for bit, in real time or in lockstep.
+    Replay(cli::replay::ReplayArgs),
     /// Measurements.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -82,6 +86,8 @@ fn main() -> std::process::ExitCode {
         Command::InstallService(args) => cli::install::run(args),
         Command::Monitor(cmd) => cli::monitor::run(cmd),
         Command::Log(cmd) => cli::log::run(cmd),
+        Command::Record(args) => cli::record::run(args),
+        Command::Replay(args) => cli::replay::run(args),
         Command::Slam(args) => cli::slam::run(args),
         Command::Localize(args) => cli::localize::run(args),
         Command::Sim(cmd) => cli::sim::run(cmd),

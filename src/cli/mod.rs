@@ -9,6 +9,8 @@ pub mod log;
 pub mod monitor;
 pub mod odometry;
 pub mod outputs;
+pub mod record;
+pub mod replay;
 pub mod scenario;
 pub mod sim;
 pub mod sim_explore;
@@ -26,6 +28,7 @@ pub fn registry(driver: DriverKind) -> ActorRegistry {
     mbot_actors::register(&mut registry);
     mbot_drivers::register(&mut registry, driver);
     mbot_drivers::replay::register(&mut registry);
+    mbot_record::register(&mut registry);
     registry
 }
 

@@ -1,7 +1,7 @@
 //! The robot config (`configs/robots/*.toml`): geometry, motor calibration and gains.
 //! Every default is the seed report's value (wheelbase, Tables I-III).
 
-use super::{find_key_line, load_toml, BbbConfig, ConfigError};
+use super::{find_key_line, load_toml, parse_toml, BbbConfig, ConfigError};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -217,6 +217,14 @@ impl RobotConfig {
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let (config, text): (RobotConfig, String) = load_toml(path)?;
         config.validate(path, &text)?;
+        Ok(config)
+    }
+
+    /// Parses and checks robot config text (as if read from `path`): a config kept elsewhere,
+    /// such as the one a recording carries.
+    pub fn parse(path: &Path, text: &str) -> Result<Self, ConfigError> {
+        let config: RobotConfig = parse_toml(path, text)?;
+        config.validate(path, text)?;
         Ok(config)
     }
 

@@ -1,0 +1,132 @@
+//! `mbot record`: a monitor process that writes a running daemon's topics to an MCAP file.
+//! It only opens subscribers: a slow disk drops samples in the recorder, never in the daemon.
+
+use super::{monitor_role, resolve_robot};
+use anyhow::{bail, Context};
+use clap::Args;
+use mbot_record::replay::{RECORDING_METADATA, ROBOT_CONFIG_METADATA, SCHEDULE_METADATA};
+use mbot_record::{codec, writer, McapWriter, Recorder};
+use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::clock::monotonic_ns;
+use mbot_runtime::{discovery, shutdown};
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    /// The robot to record (default: the one whose daemon runs).
+    #[arg(long)]
+    pub robot_name: Option<String>,
+    /// Topics to record, comma separated (default: every topic).
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Vec<String>,
+    /// The MCAP file to write (replaced if it exists).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Stop after this many seconds (default: at SIGINT or SIGTERM, or when the daemon stops).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// The robot config the daemon runs with, stored in the file (the daemon does not
+    /// publish its config).
+    #[arg(long)]
+    pub robot_config: Option<PathBuf>,
+    /// The schedule the daemon runs, stored in the file (`mbot replay --lockstep` runs its
+    /// executors on the replay).
+    #[arg(long)]
+    pub schedule: Option<PathBuf>,
+    /// The daemon's --seed, stored in the file for `mbot replay --lockstep`.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+/// How long the recorder sleeps when no topic had a sample. It polls because one listener
+/// wakes on one topic only; 5 ms is far inside the shortest queue (particles: 2 samples at
+/// 8 Hz).
+const IDLE: Duration = Duration::from_millis(5);
+/// A crash loses at most this much of the recording.
+const FLUSH_EVERY: Duration = Duration::from_secs(1);
+
+pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
+    if let Some(d) = args.duration_s {
+        if !(d > 0.0 && d.is_finite()) {
+            bail!("--duration-s must be a positive number of seconds, got {d}");
+        }
+    }
+    let topics: Vec<_> = if args.topics.is_empty() {
+        codec::ALL.iter().collect()
+    } else {
+        codec::find_all(&args.topics)?
+    };
+    let robot = resolve_robot(args.robot_name.as_deref())?;
+    mbot_runtime::bus::validate_name(&robot)?;
+    let daemon = discovery::running_daemons()?
+        .into_iter()
+        .find(|(r, _)| *r == robot)
+        .map(|(_, pid)| pid);
+    let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("record"))?;
+    shutdown::install_signal_handlers();
+
+    let mut out = McapWriter::create(&args.out, FLUSH_EVERY)?;
+    let meta =
+        writer::recording_metadata(&robot, &topics, "CLOCK_MONOTONIC", "mbot record", args.seed);
+    out.add_metadata(RECORDING_METADATA, meta)?;
+    if let Some(path) = &args.robot_config {
+        out.add_file_metadata(ROBOT_CONFIG_METADATA, path)?;
+    }
+    if let Some(path) = &args.schedule {
+        out.add_file_metadata(SCHEDULE_METADATA, path)?;
+    }
+    let mut recorder = Recorder::attach(&bus, &topics, out)?;
+    // The metadata and channels are on disk before the first sample.
+    recorder.writer().flush()?;
+    println!(
+        "recording {} topic(s) of robot '{robot}' to {}",
+        topics.len(),
+        args.out.display()
+    );
+    std::io::stdout().flush()?;
+
+    let started = Instant::now();
+    let deadline = args.duration_s.map(Duration::from_secs_f64);
+    let mut checked_daemon = Instant::now();
+    let why = loop {
+        let taken = recorder.poll(monotonic_ns())?;
+        recorder.writer().flush_if_due()?;
+        if shutdown::requested() {
+            break "stopped by a signal";
+        }
+        if deadline.is_some_and(|d| started.elapsed() >= d) {
+            break "duration reached";
+        }
+        if daemon.is_some() && checked_daemon.elapsed() >= Duration::from_secs(1) {
+            checked_daemon = Instant::now();
+            if !discovery::running_daemons()?
+                .iter()
+                .any(|(r, _)| *r == robot)
+            {
+                break "the daemon stopped";
+            }
+        }
+        if taken == 0 {
+            std::thread::sleep(IDLE);
+        }
+    };
+    // What arrived while deciding to stop still goes in.
+    recorder.poll(monotonic_ns())?;
+    let counts = recorder
+        .finish()
+        .with_context(|| format!("finishing {}", args.out.display()))?;
+    let total: u64 = counts.iter().map(|(_, n)| n).sum();
+    let bytes = std::fs::metadata(&args.out).map_or(0, |m| m.len());
+    println!(
+        "{why}: {total} samples in {:.1} s, {:.1} MB in {}",
+        started.elapsed().as_secs_f64(),
+        bytes as f64 / 1e6,
+        args.out.display()
+    );
+    for (topic, n) in counts.iter().filter(|(_, n)| *n > 0) {
+        println!("  {topic:<16} {n}");
+    }
+    Ok(())
+}

@@ -1,0 +1,376 @@
+//! `mbot replay FILE.mcap`: a recording's raw samples published again on their topics, bit
+//! for bit: in real time as a publisher process (at the recorded pace times `--speed`), or
+//! with `--lockstep` in simulated time inside this process, beside executors of a schedule
+//! (by default the recorded one) that consume them, with `--check` comparing what those
+//! executors publish with what they published when it was recorded.
+
+use anyhow::{bail, Context};
+use clap::Args;
+use mbot_record::check::{CheckReport, TopicCheck};
+use mbot_record::replay::{replay_topics, ROBOT_CONFIG_METADATA, SCHEDULE_METADATA};
+use mbot_record::{codec, Recording, TopicCodec};
+use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::clock::{monotonic_ns, sleep_until_ns};
+use mbot_runtime::executor::lockstep::Lockstep;
+use mbot_runtime::safety::MotorSafety;
+use mbot_runtime::schedule::{ExecutorSpec, FailurePolicy, TriggerSpec};
+use mbot_runtime::{shutdown, RobotConfig, Schedule};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The MCAP file written by `mbot record`.
+    pub file: PathBuf,
+    /// Topics to publish, comma separated (default: encoders, imu, scan, odometry, true_pose).
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Vec<String>,
+    /// Publish at the recorded pace times this factor (2 is twice as fast).
+    #[arg(long, default_value_t = 1.0, conflicts_with = "lockstep")]
+    pub speed: f64,
+    /// Run in simulated time in this process, with executors of a schedule on the replay.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// The robot whose topics to publish on (default: the recorded robot's).
+    #[arg(long, conflicts_with = "lockstep")]
+    pub robot_name: Option<String>,
+    /// Lockstep: the schedule whose executors run on the replay (default: the recorded one).
+    #[arg(long, requires = "lockstep")]
+    pub schedule: Option<PathBuf>,
+    /// Lockstep: which of its executors run, comma separated (default: all of a --schedule;
+    /// of the recorded schedule, name them, as it also has the driver's).
+    #[arg(long, value_delimiter = ',', requires = "lockstep")]
+    pub executors: Vec<String>,
+    /// Lockstep: the robot config (default: the recorded one, else configs/robots/sim.toml).
+    #[arg(long, requires = "lockstep")]
+    pub robot: Option<PathBuf>,
+    /// Lockstep: the seed of every random generator (default: the recorded one, else 1).
+    #[arg(long, requires = "lockstep")]
+    pub seed: Option<u64>,
+    /// Lockstep: the replay executor's rate; a sample is published at the first tick at or
+    /// after its recorded time.
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate_hz: f64,
+    /// Lockstep: simulated seconds to run (default: the recording's length).
+    #[arg(long, requires = "lockstep")]
+    pub duration_s: Option<f64>,
+    /// Lockstep: compare what the run publishes on these topics with the recording, sample
+    /// by sample, bit for bit; fail when any differs.
+    #[arg(long, value_delimiter = ',', requires = "lockstep")]
+    pub check: Vec<String>,
+    /// Replay what comes before damage in the file instead of refusing it.
+    #[arg(long)]
+    pub salvage: bool,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
+    let recording = Recording::open(&args.file, args.salvage)?;
+    if let Some(damage) = recording.damage() {
+        eprintln!("warning: replaying what comes before the damage: {damage}");
+    }
+    let topics = replay_topics(&args.topics)?;
+    recording.check_topics(&topics)?;
+    if args.lockstep {
+        lockstep(args, &recording, &topics)
+    } else {
+        real_time(args, &recording, &topics)
+    }
+}
+
+fn recorded_count(recording: &Recording, topic: &str) -> u64 {
+    recording
+        .raw_topics()
+        .find(|(t, _)| *t == topic)
+        .map_or(0, |(_, r)| r.messages)
+}
+
+fn real_time(
+    args: &ReplayArgs,
+    recording: &Recording,
+    topics: &[&'static TopicCodec],
+) -> anyhow::Result<()> {
+    if !(args.speed > 0.0 && args.speed.is_finite()) {
+        bail!("--speed must be a positive factor, got {}", args.speed);
+    }
+    let robot = match &args.robot_name {
+        Some(name) => name.clone(),
+        None => recording
+            .metadata(mbot_record::replay::RECORDING_METADATA)
+            .and_then(|m| m.get("robot").cloned())
+            .with_context(|| {
+                format!(
+                    "{} does not say which robot it recorded: name one with --robot-name",
+                    args.file.display()
+                )
+            })?,
+    };
+    mbot_runtime::bus::validate_name(&robot)?;
+    let bus = Bus::new(
+        Transport::Ipc,
+        &robot,
+        &format!("replay-{}", std::process::id()),
+    )?;
+    let mut players = Vec::new();
+    for codec in topics {
+        players.push((codec.name, (codec.open_player)(&bus)?, 0u64));
+    }
+    shutdown::install_signal_handlers();
+    let start_log = recording.first_log_time().unwrap_or(0);
+    let t0 = monotonic_ns();
+    'samples: for sample in recording.play(topics)? {
+        let sample = sample?;
+        let offset = sample.log_time.saturating_sub(start_log) as f64 / args.speed;
+        let due = t0.saturating_add(offset as u64);
+        // In slices, so a signal stops a replay with a long gap at once.
+        while monotonic_ns() < due {
+            if shutdown::requested() {
+                break 'samples;
+            }
+            sleep_until_ns(due.min(monotonic_ns() + 100_000_000));
+        }
+        if shutdown::requested() {
+            break;
+        }
+        if let Some((_, player, n)) = players.iter_mut().find(|(t, _, _)| *t == sample.codec.name) {
+            player.publish(&sample.data)?;
+            *n += 1;
+        }
+    }
+    let wall_s = (monotonic_ns() - t0) as f64 * 1e-9;
+    // The publishers go with this process: a monitor that polls gets a moment to take the
+    // last samples first.
+    if !shutdown::requested() {
+        std::thread::sleep(std::time::Duration::from_millis(300));
+    }
+    let published: serde_json::Map<_, _> = players
+        .iter()
+        .map(|(t, _, n)| (t.to_string(), json!(n)))
+        .collect();
+    if args.json {
+        println!(
+            "{}",
+            json!({ "file": args.file.display().to_string(), "robot": robot, "speed": args.speed, "wall_s": wall_s, "published": published })
+        );
+    } else {
+        println!(
+            "replayed {} on robot '{robot}' in {wall_s:.2} s (x{}):",
+            args.file.display(),
+            args.speed
+        );
+        for (topic, _, n) in &players {
+            println!("  {topic:<16} {n}");
+        }
+    }
+    Ok(())
+}
+
+/// The schedule to run on the replay: `--schedule`, or the recorded one; with `--executors`,
+/// only those.
+fn replay_schedule(
+    args: &ReplayArgs,
+    recording: &Recording,
+    registry: &mbot_runtime::ActorRegistry,
+) -> anyhow::Result<Schedule> {
+    let mut schedule = match &args.schedule {
+        Some(path) => Schedule::load(path, registry)?,
+        None => {
+            let m = recording.metadata(SCHEDULE_METADATA).with_context(|| {
+                format!(
+                    "{} holds no schedule: give one with --schedule",
+                    args.file.display()
+                )
+            })?;
+            let (path, text) = (m.get("path"), m.get("text"));
+            let (Some(path), Some(text)) = (path, text) else {
+                bail!(
+                    "{}: the recorded schedule has no path or text",
+                    args.file.display()
+                );
+            };
+            let schedule = Schedule::parse(Path::new(path), text, registry)?;
+            if args.executors.is_empty() {
+                let names: Vec<_> = schedule.executors.iter().map(|e| e.name.as_str()).collect();
+                bail!(
+                    "name the executors of the recorded schedule '{}' to run on the replay with --executors (it has: {}; the driver's would publish beside the replay)",
+                    schedule.name,
+                    names.join(", ")
+                );
+            }
+            schedule
+        }
+    };
+    for name in &args.executors {
+        if schedule.executor(name).is_none() {
+            bail!("schedule '{}' has no executor '{name}'", schedule.name);
+        }
+    }
+    if !args.executors.is_empty() {
+        schedule
+            .executors
+            .retain(|e| args.executors.contains(&e.name));
+    }
+    Ok(schedule)
+}
+
+fn lockstep(
+    args: &ReplayArgs,
+    recording: &Recording,
+    topics: &[&'static TopicCodec],
+) -> anyhow::Result<()> {
+    if !(args.rate_hz > 0.0 && args.rate_hz.is_finite()) {
+        bail!("--rate-hz must be positive, got {}", args.rate_hz);
+    }
+    let registry = super::registry(mbot_drivers::DriverKind::Sim);
+    let mut schedule = replay_schedule(args, recording, &registry)?;
+    // First in the list: at a deadline it shares, the replay publishes before the others run.
+    schedule.executors.insert(
+        0,
+        ExecutorSpec {
+            name: "mcap_replay".into(),
+            trigger: TriggerSpec::FixedRate {
+                rate_hz: args.rate_hz,
+            },
+            priority: None,
+            core: None,
+            on_failure: FailurePolicy::StopDaemon,
+            max_restarts: 0,
+            actors: vec!["mcap_replay".into()],
+        },
+    );
+    let names: Vec<toml::Value> = topics.iter().map(|c| c.name.into()).collect();
+    let params = toml::Table::from_iter([
+        ("file".to_string(), args.file.display().to_string().into()),
+        ("topics".to_string(), toml::Value::Array(names)),
+        ("salvage".to_string(), args.salvage.into()),
+    ]);
+    schedule.params.insert("mcap_replay".into(), params);
+
+    let mut robot = match (&args.robot, recording.metadata(ROBOT_CONFIG_METADATA)) {
+        (Some(path), _) => RobotConfig::load(path)?,
+        (None, Some(m)) => match (m.get("path"), m.get("text")) {
+            (Some(path), Some(text)) => RobotConfig::parse(Path::new(path), text)?,
+            _ => bail!(
+                "{}: the recorded robot config has no path or text",
+                args.file.display()
+            ),
+        },
+        (None, None) => RobotConfig::load(Path::new("configs/robots/sim.toml"))?,
+    };
+    // Topics of its own: nothing else on the machine sees or disturbs this run.
+    robot.name = format!("replay-{}", std::process::id());
+    let recorded_seed = recording
+        .metadata(mbot_record::replay::RECORDING_METADATA)
+        .and_then(|m| m.get("seed"))
+        .and_then(|s| s.parse().ok());
+    let seed = args.seed.or(recorded_seed).unwrap_or(1);
+    let checked = codec::find_all(&args.check)?;
+    if let Some(c) = checked
+        .iter()
+        .find(|c| topics.iter().any(|t| t.name == c.name))
+    {
+        bail!(
+            "--check {}: that topic is replayed, so it would be compared with itself",
+            c.name
+        );
+    }
+
+    let (bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), seed)?;
+    let mut checks = Vec::new();
+    for &c in &checked {
+        checks.push(TopicCheck::open(recording, c, &bus)?);
+    }
+    let period_ns = (1e9 / args.rate_hz) as u64;
+    let end_ns = match args.duration_s {
+        Some(s) => (s * 1e9) as u64,
+        // The first tick is the replay's time zero; one more lets the last sample's consumers run.
+        None => recording.duration_ns() + 2 * period_ns,
+    };
+    shutdown::install_signal_handlers();
+    while !shutdown::requested() && lockstep.next_deadline_ns().is_some_and(|t| t <= end_ns) {
+        lockstep.step()?;
+        for check in &mut checks {
+            check.poll()?;
+        }
+    }
+    let sim_s = lockstep.clock().now_ns() as f64 * 1e-9;
+    let totals = lockstep.stop();
+    let reports: Vec<CheckReport> = checks.iter().map(|c| c.report().clone()).collect();
+    print_lockstep(args, recording, topics, seed, sim_s, &totals, &reports);
+    let failed: Vec<_> = reports
+        .iter()
+        .filter(|r| !r.passed())
+        .map(|r| r.topic)
+        .collect();
+    if !failed.is_empty() {
+        bail!("not reproduced bit for bit: {}", failed.join(", "));
+    }
+    Ok(())
+}
+
+fn print_lockstep(
+    args: &ReplayArgs,
+    recording: &Recording,
+    topics: &[&'static TopicCodec],
+    seed: u64,
+    sim_s: f64,
+    totals: &[mbot_runtime::msg::ExecutorStats],
+    reports: &[CheckReport],
+) {
+    let replayed: serde_json::Map<_, _> = topics
+        .iter()
+        .map(|c| (c.name.to_string(), json!(recorded_count(recording, c.name))))
+        .collect();
+    let runs: serde_json::Map<_, _> = totals
+        .iter()
+        .map(|t| (t.name().to_string(), json!(t.total_ticks)))
+        .collect();
+    let checks: Vec<_> = reports
+        .iter()
+        .map(|r| {
+            json!({
+                "topic": r.topic, "recorded": r.recorded, "replayed": r.replayed,
+                "identical": r.identical, "passed": r.passed(),
+                "first_difference": r.first_difference.as_ref().map(|d| json!({
+                    "index": d.index, "recorded_stamp_ns": d.recorded_stamp_ns,
+                    "replayed_stamp_ns": d.replayed_stamp_ns, "byte": d.byte, "field": d.field,
+                })),
+            })
+        })
+        .collect();
+    if args.json {
+        println!(
+            "{}",
+            json!({ "file": args.file.display().to_string(), "seed": seed, "simulated_s": sim_s, "replayed": replayed, "executor_runs": runs, "checks": checks })
+        );
+        return;
+    }
+    println!(
+        "replayed {} in lockstep: {sim_s:.2} s simulated, seed {seed}",
+        args.file.display()
+    );
+    for (topic, n) in &replayed {
+        println!("  {topic:<16} {n} samples");
+    }
+    for (name, n) in &runs {
+        println!("  executor {name:<12} {n} runs");
+    }
+    for r in reports {
+        print!(
+            "  check {:<12} {} of {} recorded samples reproduced bit for bit ({} published)",
+            r.topic, r.identical, r.recorded, r.replayed
+        );
+        match &r.first_difference {
+            Some(d) => println!(
+                "; first difference at sample {} (byte {:?}, field {})",
+                d.index,
+                d.byte,
+                d.field.unwrap_or("?")
+            ),
+            None => println!(),
+        }
+    }
+}
