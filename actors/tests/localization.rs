@@ -267,6 +267,31 @@ fn the_table_holds_the_likelihood_field_formula() {
 }
 
 #[test]
+fn end_points_below_and_left_of_the_map_score_as_off_the_map_on_32_bit_too() {
+    // A row index below the map is a huge unsigned number; times the width it wrapped
+    // around on the 32-bit board (a panic in a debug build, some other cell's value in a
+    // release build).
+    let grid = room_grid();
+    let c = SensorConfig::default();
+    let field = LikelihoodField::from_grid(&c, &grid).unwrap();
+    let far = (c.z_hit * (-50.0f64).exp() + c.z_rand).ln();
+    for (x, y) in [
+        (0.0, -40.0),
+        (-40.0, 0.0),
+        (-40.0, -40.0),
+        (3.0, -7.5),
+        (0.0, 40.0),
+    ] {
+        close(
+            "below or left of the map",
+            field.log_likelihood_at(x, y),
+            far,
+            1e-6,
+        );
+    }
+}
+
+#[test]
 fn the_config_has_defaults_and_refuses_unknown_keys() {
     use serde::de::value::{Error, MapDeserializer};
     let de = |pairs: Vec<(&'static str, u64)>| {

@@ -359,8 +359,8 @@ impl LikelihoodField {
     fn lookup32(&self, gx: f32, gy: f32) -> f32 {
         let ix = (gx as i32).wrapping_sub(BIAS as i32) as u32 as usize;
         let iy = (gy as i32).wrapping_sub(BIAS as i32) as u32 as usize;
-        // iy >= height gives an index >= width * height = len, so `get` covers it.
-        if ix < self.width {
+        // Both bounds: on a 32-bit board `iy * width` of an off-map row wraps around.
+        if ix < self.width && iy < self.height {
             self.log_lik
                 .get(iy * self.width + ix)
                 .copied()
