@@ -1,8 +1,9 @@
 //! From a searched path of cells to the few points a motion controller drives to.
 //!
 //! - [`cells_on_segment`]: every cell a straight segment passes through (a grid traversal,
-//!   Amanatides and Woo), and where it passes exactly through a cell corner, the two cells
-//!   beside that corner as well. A segment is clear when all of them are, which is what the
+//!   Amanatides and Woo), and where it passes through a cell corner (to within
+//!   [`CORNER_TOLERANCE`] of the segment's length), the two cells beside that corner as
+//!   well. A segment is clear when all of them are, which is what the
 //!   course's test asks of every point of the path, whichever cell a point on a corner is
 //!   counted in.
 //! - [`Simplifier`]: Ramer-Douglas-Peucker over the path's points (the exact start, the
@@ -14,6 +15,12 @@
 //!   clear segment needs. Every segment of the searched path itself is clear (a diagonal
 //!   move never passes between two blocked cells), so splitting always ends on clear
 //!   segments.
+
+/// How near (as a fraction of the segment) two boundary crossings count as one corner. The
+/// same segment computed twice (from cell centres, from metres) lands a hair to either
+/// side of an exact corner; without a tolerance one check saw one side cell, the other the
+/// other, and a path the planner found clear failed the check of its own segments.
+pub const CORNER_TOLERANCE: f64 = 1e-9;
 
 /// Calls `visit(x, y)` for every cell the segment from `a` to `b` (cell units: cell (i, j)
 /// spans [i, i + 1) x [j, j + 1)) passes through, in order, plus the two cells beside any
@@ -42,11 +49,11 @@ pub fn cells_on_segment(a: [f64; 2], b: [f64; 2], mut visit: impl FnMut(i64, i64
     let (sy, mut ty, dty) = axis(a[1], y, b[1] - a[1]);
     let mut left = (ex - x).abs() + (ey - y).abs();
     while left > 0 {
-        if tx < ty {
+        if tx < ty - CORNER_TOLERANCE {
             x += sx;
             tx += dtx;
             left -= 1;
-        } else if ty < tx {
+        } else if ty < tx - CORNER_TOLERANCE {
             y += sy;
             ty += dty;
             left -= 1;
@@ -156,6 +163,20 @@ mod tests {
             true
         }));
         v
+    }
+
+    #[test]
+    fn a_segment_a_hair_off_a_corner_is_judged_like_one_through_it() {
+        // Found on the 32-bit build's random planning test: the planner's simplifier (from
+        // cell centres) and the check of its path (from metres) computed this segment a
+        // rounding error apart, on either side of the corner (1, 4), and disagreed on
+        // whether it was clear.
+        for blocked in [(0, 4), (1, 3)] {
+            for dy in [-1e-13, 0.0, 1e-13] {
+                let clear = cells_on_segment([0.5, 0.5], [1.5, 7.5 + dy], |x, y| (x, y) != blocked);
+                assert!(!clear, "blocked {blocked:?}, end {dy:e} off the corner");
+            }
+        }
     }
 
     #[test]
