@@ -80,3 +80,24 @@ pub fn available_cores() -> usize {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     }
 }
+
+/// This process's resident memory now and at its peak (VmRSS and VmHWM of
+/// /proc/self/status, bytes), if the kernel says.
+pub fn resident_memory_bytes() -> Option<(u64, u64)> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let field = |key: &str| -> Option<u64> {
+        let line = status.lines().find(|l| l.starts_with(key))?;
+        let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        Some(kib * 1024)
+    };
+    Some((field("VmRSS:")?, field("VmHWM:")?))
+}
+
+#[cfg(test)]
+mod memory_tests {
+    #[test]
+    fn resident_memory_is_read_and_the_peak_is_at_least_the_current() {
+        let (rss, peak) = super::resident_memory_bytes().expect("Linux reports VmRSS and VmHWM");
+        assert!(rss > 1 << 20 && peak >= rss, "{rss} {peak}");
+    }
+}

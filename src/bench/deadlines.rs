@@ -97,7 +97,8 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
     let end_ns = monotonic_ns() + (args.seconds * 1e9) as u64;
     while monotonic_ns() < end_ns && !run.any_finished() {
         std::thread::sleep(Duration::from_millis(100));
-        rss_max_bytes = rss_max_bytes.max(resident_bytes().unwrap_or(0));
+        rss_max_bytes =
+            rss_max_bytes.max(mbot_runtime::rt::resident_memory_bytes().map_or(0, |m| m.0));
         while let Some(s) = stats.receive()? {
             windows.push(*s);
         }
@@ -147,14 +148,6 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
         rss_max_bytes,
         others,
     })
-}
-
-/// This process's resident memory (VmRSS in /proc/self/status), if the kernel says.
-pub fn resident_bytes() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
 }
 
 fn median(mut v: Vec<u64>) -> u64 {

@@ -196,4 +196,7 @@ fn print_summary(
         );
     }
     println!("wall time {:.3} s", wall.as_secs_f64());
+    if let Some((_, peak)) = mbot_runtime::rt::resident_memory_bytes() {
+        println!("peak resident memory {:.1} MB", peak as f64 / 1048576.0);
+    }
 }
