@@ -90,6 +90,27 @@ impl TempTree {
     }
 }
 
+/// The pwmchip folder of [`pwm_board`], relative to its tree.
+pub const PWM_BOARD_CHIP: &str = "ehrpwm1/pwm/pwmchip4";
+
+/// A file of a channel of [`pwm_board`], relative to its tree.
+pub fn pwm_board_file(channel: &str, file: &str) -> String {
+    format!("{PWM_BOARD_CHIP}/{channel}/{file}")
+}
+
+/// ehrpwm1 with both channels exported in the BeagleBoard layout (`pwm-4:0`, `pwm-4:1`),
+/// and a motors config whose chips point at it.
+pub fn pwm_board() -> (TempTree, mbot_runtime::config::BbbMotorsConfig) {
+    let tree = TempTree::new("pwm");
+    let chip = tree.pwm_chip("ehrpwm1/pwm", 4, 2);
+    tree.pwm_channel(&chip, "pwm-4:0");
+    tree.pwm_channel(&chip, "pwm-4:1");
+    let mut config = mbot_runtime::config::BbbMotorsConfig::default();
+    config.left.pwmchip = tree.path("ehrpwm1/pwm");
+    config.right.pwmchip = tree.path("ehrpwm1/pwm");
+    (tree, config)
+}
+
 impl Drop for TempTree {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.root);

@@ -257,23 +257,7 @@ mod tests {
     use super::*;
     use std::path::Path;
 
-    const CHIP: &str = "ehrpwm1/pwm/pwmchip4";
-
-    fn channel_file(name: &str, file: &str) -> String {
-        format!("{CHIP}/{name}/{file}")
-    }
-
-    /// ehrpwm1 with both channels exported in the BeagleBoard layout.
-    fn board() -> (TempTree, BbbMotorsConfig) {
-        let tree = TempTree::new("pwm");
-        let chip = tree.pwm_chip("ehrpwm1/pwm", 4, 2);
-        tree.pwm_channel(&chip, "pwm-4:0");
-        tree.pwm_channel(&chip, "pwm-4:1");
-        let mut config = BbbMotorsConfig::default();
-        config.left.pwmchip = tree.path("ehrpwm1/pwm");
-        config.right.pwmchip = tree.path("ehrpwm1/pwm");
-        (tree, config)
-    }
+    use super::super::fake::{pwm_board as board, pwm_board_file as channel_file};
 
     fn duty(tree: &TempTree, channel: u32) -> String {
         tree.read(&channel_file(&format!("pwm-4:{channel}"), "duty_cycle"))

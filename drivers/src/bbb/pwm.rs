@@ -192,25 +192,10 @@ mod tests {
     use super::super::fake::{FakeClock, TempTree};
     use super::super::time::MonotonicClock;
     use super::*;
-    use mbot_runtime::config::BbbMotorsConfig;
 
-    const CHIP: &str = "ehrpwm1/pwm/pwmchip4";
-
-    fn channel_file(name: &str, file: &str) -> String {
-        format!("{CHIP}/{name}/{file}")
-    }
-
-    /// ehrpwm1 with both channels exported in the BeagleBoard layout.
-    fn board() -> (TempTree, BbbMotorsConfig) {
-        let tree = TempTree::new("pwm");
-        let chip = tree.pwm_chip("ehrpwm1/pwm", 4, 2);
-        tree.pwm_channel(&chip, "pwm-4:0");
-        tree.pwm_channel(&chip, "pwm-4:1");
-        let mut config = BbbMotorsConfig::default();
-        config.left.pwmchip = tree.path("ehrpwm1/pwm");
-        config.right.pwmchip = tree.path("ehrpwm1/pwm");
-        (tree, config)
-    }
+    use super::super::fake::{
+        pwm_board as board, pwm_board_file as channel_file, PWM_BOARD_CHIP as CHIP,
+    };
 
     #[test]
     fn a_pwm_m_channel_gets_duty_period_polarity_and_enable() {
