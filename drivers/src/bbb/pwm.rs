@@ -245,14 +245,17 @@ mod tests {
         let chip = tree.pwm_chip("pwm", 3, 2);
         let export = tree.path(&format!("{chip}/export"));
         let channel = tree.path(&format!("{chip}/pwm-3:1"));
-        // Plays the kernel: the channel's folder appears once its number is exported.
+        let staging = tree.path(&format!("{chip}/staging"));
+        // Plays the kernel: the channel's folder appears, with its files, once its number
+        // is exported (made aside and renamed in, so the driver never sees it half made).
         let kernel = std::thread::spawn(move || {
             for _ in 0..2000 {
                 if std::fs::read_to_string(&export).is_ok_and(|s| s.trim() == "1") {
-                    std::fs::create_dir_all(&channel).unwrap();
+                    std::fs::create_dir_all(&staging).unwrap();
                     for f in ["period", "duty_cycle", "enable"] {
-                        std::fs::write(channel.join(f), "0\n").unwrap();
+                        std::fs::write(staging.join(f), "0\n").unwrap();
                     }
+                    std::fs::rename(&staging, &channel).unwrap();
                     return true;
                 }
                 std::thread::sleep(std::time::Duration::from_millis(1));
