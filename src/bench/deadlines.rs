@@ -1,8 +1,11 @@
 //! `mbot bench deadlines`: whether the 50 Hz control chain keeps its deadlines while SLAM
 //! runs beside it. The real schedule (control chain on the simulator in real time, SLAM on
 //! every scan) runs on the threaded executors for a while, then the same schedule without
-//! the SLAM executor, round after round; the figures are the executors' own telemetry.
+//! the SLAM executor, round after round; the figures are the executors' own telemetry. Each
+//! round ends with a bare timer at the executor's rate, priority and core
+//! ([`super::bare_timer`]): what the machine itself misses, to tell its stalls from ours.
 
+use super::bare_timer::{self, BareTimerRun};
 use super::scheduler::combine_windows;
 use anyhow::{anyhow, Context, Result};
 use clap::Args;
@@ -150,6 +153,31 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
     })
 }
 
+/// The period, priority and core the executor under test runs with.
+fn executor_timing(args: &DeadlinesArgs) -> Result<(u64, Option<i32>, Option<usize>)> {
+    let registry = crate::cli::registry(DriverKind::Sim);
+    let schedule = Schedule::load(&args.schedule, &registry)?;
+    let spec = schedule
+        .executors
+        .iter()
+        .find(|e| e.name == args.executor)
+        .with_context(|| {
+            format!(
+                "{}: no executor '{}'",
+                args.schedule.display(),
+                args.executor
+            )
+        })?;
+    let period_ns = spec.trigger.period_ns();
+    anyhow::ensure!(
+        period_ns > 0,
+        "{}: executor '{}' is not fixed-rate; it has no deadlines to keep",
+        args.schedule.display(),
+        args.executor
+    );
+    Ok((period_ns, spec.priority, args.core.or(spec.core)))
+}
+
 fn median(mut v: Vec<u64>) -> u64 {
     v.sort_unstable();
     v.get(v.len() / 2).copied().unwrap_or(0)
@@ -160,7 +188,9 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
         args.seconds > 0.0 && args.rounds > 0,
         "--seconds and --rounds must be positive"
     );
+    let (period_ns, priority, core) = executor_timing(args)?;
     let mut runs = Vec::new();
+    let mut bare = Vec::new();
     for round in 0..args.rounds {
         for with_others in [true, false] {
             eprintln!(
@@ -176,6 +206,12 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
             );
             runs.push(measure(args, with_others, round)?);
         }
+        eprintln!(
+            "round {}: a bare timer at its rate for {} s",
+            round + 1,
+            args.seconds
+        );
+        bare.push(bare_timer::measure(period_ns, args.seconds, priority, core));
     }
     let summary = |with: bool| {
         let rs: Vec<&Run> = runs.iter().filter(|r| r.with_others == with).collect();
@@ -192,6 +228,15 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
         })
     };
     let (with, alone) = (summary(true), summary(false));
+    let bare_m = |f: fn(&BareTimerRun) -> u64| median(bare.iter().map(f).collect());
+    let bare_summary = json!({
+        "late_p50_us": bare_m(|r| r.late_p50_ns) as f64 * 1e-3,
+        "late_p99_us": bare_m(|r| r.late_p99_ns) as f64 * 1e-3,
+        "late_max_us": bare_m(|r| r.late_max_ns) as f64 * 1e-3,
+        "missed": bare.iter().map(|r| r.missed).sum::<u64>(),
+        "ticks": bare.iter().map(|r| r.ticks).sum::<u64>(),
+        "fifo": bare.iter().all(|r| r.fifo),
+    });
     if args.json {
         let list: Vec<_> = runs
             .iter()
@@ -214,7 +259,8 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
         println!(
             "{}",
             json!({"schedule": args.schedule.display().to_string(), "executor": args.executor,
-                   "core": args.core, "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone})
+                   "core": args.core, "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone,
+                   "bare_timer": bare_summary})
         );
     } else {
         println!(
@@ -250,6 +296,17 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
                 s["rss_max_mb"].as_f64().unwrap_or(0.0)
             );
         }
+        println!(
+            "{:<12} {:>8} {:>7} {:>12.1} {:>12.1} {:>12.1} {:>11} {:>7}",
+            "bare timer",
+            bare_summary["ticks"],
+            bare_summary["missed"],
+            bare_summary["late_p50_us"].as_f64().unwrap_or(0.0),
+            bare_summary["late_p99_us"].as_f64().unwrap_or(0.0),
+            bare_summary["late_max_us"].as_f64().unwrap_or(0.0),
+            "-",
+            "-"
+        );
         for r in runs.iter().filter(|r| r.with_others) {
             for (name, ticks, p99) in &r.others {
                 println!(

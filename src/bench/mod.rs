@@ -1,6 +1,7 @@
 //! `mbot bench ...`: measurements, printed as text or one JSON object.
 
 pub mod astar;
+pub mod bare_timer;
 pub mod deadlines;
 mod ipc;
 pub mod latency;
