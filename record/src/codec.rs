@@ -21,6 +21,15 @@ pub struct Captured<'a> {
     pub transform: Option<&'a [u8]>,
 }
 
+/// A sample's readable forms, made from its raw bytes (by a writer on the far side of a
+/// queue from the tap that took it).
+#[derive(Debug, Default)]
+pub struct Encoded {
+    pub json: Vec<u8>,
+    pub transform: Vec<u8>,
+    pub has_transform: bool,
+}
+
 /// Takes samples off one topic.
 pub trait Tap {
     /// The oldest queued sample, if any.
@@ -48,6 +57,11 @@ pub struct TopicCodec {
     /// The field that the byte at an offset belongs to.
     pub field_at: fn(usize) -> Option<&'static str>,
     pub open_tap: fn(&Bus) -> Result<Box<dyn Tap>, BusError>,
+    /// A tap that copies the raw bytes only (its `json` is empty): the cheap half of a
+    /// recorder whose encoding runs on another thread ([`TopicCodec::encode_raw`]).
+    pub open_raw_tap: fn(&Bus) -> Result<Box<dyn Tap>, BusError>,
+    /// Makes the readable forms of raw bytes of this type; false when the length is wrong.
+    pub encode_raw: fn(&[u8], &mut Encoded) -> Result<bool, RecordError>,
     pub open_player: fn(&Bus) -> Result<Box<dyn Player>, BusError>,
 }
 
@@ -75,16 +89,18 @@ pub const TF_TOPIC: &str = "/tf";
 struct TapOf<T: Recordable> {
     subscriber: Subscriber<T>,
     with_transform: bool,
+    encode: bool,
     raw: Vec<u8>,
     json: Vec<u8>,
     transform: Vec<u8>,
 }
 
 impl<T: Recordable> TapOf<T> {
-    fn boxed(subscriber: Subscriber<T>, with_transform: bool) -> Box<dyn Tap> {
+    fn boxed(subscriber: Subscriber<T>, with_transform: bool, encode: bool) -> Box<dyn Tap> {
         Box::new(Self {
             subscriber,
             with_transform,
+            encode,
             raw: Vec::with_capacity(size_of::<T>()),
             json: Vec::new(),
             transform: Vec::new(),
@@ -102,6 +118,14 @@ impl<T: Recordable> Tap for TapOf<T> {
         self.raw.clear();
         self.raw.extend_from_slice(as_bytes(&*sample));
         self.json.clear();
+        if !self.encode {
+            return Ok(Some(Captured {
+                stamp_ns: sample.stamp_ns(),
+                raw: &self.raw,
+                json: &self.json,
+                transform: None,
+            }));
+        }
         serde_json::to_writer(&mut self.json, &sample.to_json())?;
         let transform = match sample.frame_transform().filter(|_| self.with_transform) {
             Some(tf) => {
@@ -118,6 +142,37 @@ impl<T: Recordable> Tap for TapOf<T> {
             transform,
         }))
     }
+}
+
+fn encode_raw<T: Recordable>(
+    raw: &[u8],
+    with_transform: bool,
+    out: &mut Encoded,
+) -> Result<bool, RecordError> {
+    // On the heap: a map or a particle set is too large for a thread's stack.
+    let layout = std::alloc::Layout::new::<T>();
+    // SAFETY: `Message` types are never zero-sized, so the layout is valid for alloc_zeroed;
+    // a null result is handled; `Message` promises that every bit pattern, all zeros too, is
+    // a valid `T`, and the Box takes ownership of memory allocated with `T`'s layout.
+    let mut value = unsafe {
+        let ptr = std::alloc::alloc_zeroed(layout).cast::<T>();
+        if ptr.is_null() {
+            std::alloc::handle_alloc_error(layout);
+        }
+        Box::from_raw(ptr)
+    };
+    if !copy_from_bytes(&mut *value, raw) {
+        return Ok(false);
+    }
+    out.json.clear();
+    serde_json::to_writer(&mut out.json, &value.to_json())?;
+    out.has_transform = false;
+    if let Some(tf) = value.frame_transform().filter(|_| with_transform) {
+        out.transform.clear();
+        serde_json::to_writer(&mut out.transform, &tf)?;
+        out.has_transform = true;
+    }
+    Ok(true)
 }
 
 struct PlayerOf<T: Message>(Publisher<T>);
@@ -146,7 +201,9 @@ macro_rules! codecs {
             json_schema: <$ty as Recordable>::json_schema,
             raw_schema: || raw_schema::<$ty>(concat!("mbot::", stringify!($ty))),
             field_at: field_at::<$ty>,
-            open_tap: |bus| Ok(TapOf::boxed(bus.subscriber(topics::$konst)?, $tf)),
+            open_tap: |bus| Ok(TapOf::boxed(bus.subscriber(topics::$konst)?, $tf, true)),
+            open_raw_tap: |bus| Ok(TapOf::boxed(bus.subscriber(topics::$konst)?, $tf, false)),
+            encode_raw: |raw, out| encode_raw::<$ty>(raw, $tf, out),
             open_player: |bus| {
                 Ok(Box::new(PlayerOf(bus.publisher(topics::$konst)?)) as Box<dyn Player>)
             },

@@ -18,14 +18,17 @@
 //! (the clock of the daemon's stamps) for `mbot record`, simulated time for a recorder inside
 //! a lockstep run. The publish time is the sample's own stamp.
 //!
-//! [`writer::Recorder`] taps topics and writes them ([`writer::McapWriter`] flushes the
-//! current chunk at least once a second); [`reader::McapReader`] reads a file from its start
+//! [`writer::Recorder`] taps topics and writes them on the caller's thread (a monitor, a
+//! lockstep run); [`background::BackgroundRecorder`] does it on two low-priority threads
+//! behind a bounded queue that drops and counts rather than grow (the daemon's `--record`).
+//! [`writer::McapWriter`] flushes the current chunk at least once a second; [`reader::McapReader`] reads a file from its start
 //! without needing its summary, naming the byte offset of any damage;
 //! [`replay::Recording`] checks a file and streams its raw samples; the [`actor`]
 //! `mcap_replay` publishes them in a schedule; [`check::TopicCheck`] compares what a replay
 //! publishes with what was recorded.
 
 pub mod actor;
+pub mod background;
 pub mod check;
 pub mod codec;
 pub mod error;
@@ -35,6 +38,7 @@ pub mod reader;
 pub mod replay;
 pub mod writer;
 
+pub use background::{BackgroundRecorder, QueueLimits, TopicCount};
 pub use codec::{TopicCodec, DEFAULT_REPLAY_TOPICS};
 pub use error::RecordError;
 pub use replay::Recording;

@@ -38,6 +38,12 @@ pub struct DaemonArgs {
     /// Use this robot name for the topics instead of the config's (several daemons side by side).
     #[arg(long)]
     pub robot_name: Option<String>,
+    /// Record the daemon's own topics to this MCAP file (replaced if it exists).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Topics to record, comma separated (default: every topic).
+    #[arg(long, value_delimiter = ',', requires = "record")]
+    pub record_topics: Vec<String>,
 }
 
 pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
@@ -106,6 +112,7 @@ fn run_lockstep(
         seed: args.seed,
     };
     let truth = bus.subscriber(topics::TRUE_POSE)?;
+    let mut recorder = super::daemon_record::start_lockstep(args, bus, &robot.name)?;
     let mut lockstep = Lockstep::start(&run, bus)?;
     tracing::info!(robot = %robot.name, schedule = %schedule.name, "lockstep run of {:.1} s simulated", duration_ns as f64 * 1e-9);
     let wall = Instant::now();
@@ -114,7 +121,11 @@ fn run_lockstep(
             .next_deadline_ns()
             .is_some_and(|t| t <= duration_ns)
     {
-        lockstep.step()?;
+        let t_ns = lockstep.step()?;
+        if let Some(r) = &mut recorder {
+            r.poll(t_ns)?;
+            r.writer().flush_if_due()?;
+        }
     }
     let sim_s = clock.now_ns() as f64 * 1e-9;
     let wall_s = wall.elapsed().as_secs_f64();
@@ -128,7 +139,12 @@ fn run_lockstep(
             p.x_m, p.y_m, p.theta_rad
         );
     }
-    Ok(lockstep.stop())
+    let totals = lockstep.stop();
+    if let Some(mut r) = recorder {
+        r.poll(clock.now_ns())?;
+        super::daemon_record::finish_lockstep(args, r)?;
+    }
+    Ok(totals)
 }
 
 fn run_threaded(
@@ -150,6 +166,8 @@ fn run_threaded(
         transport: Transport::Ipc,
     };
     let name = config.robot.name.clone();
+    // Subscribed before the executors start: the recording begins with their first samples.
+    let recorder = super::daemon_record::start_background(args, &name)?;
     let stop = StopToken::new();
     let threads = ThreadedRun::start(config, stop.clone())?;
     tracing::info!(robot = %name, pid = std::process::id(), "daemon running; SIGINT or SIGTERM stops it");
@@ -163,6 +181,9 @@ fn run_threaded(
         std::thread::sleep(Duration::from_millis(20));
     }
     let report = threads.stop_and_join();
+    if let Some(r) = recorder {
+        super::daemon_record::finish_background(args, r)?;
+    }
     if let Some(failure) = report.failure {
         return Err(failure.into());
     }

@@ -2,6 +2,7 @@
 
 pub mod calibrate;
 pub mod daemon;
+pub mod daemon_record;
 pub mod hw;
 pub mod install;
 pub mod localize;
