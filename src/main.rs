@@ -59,6 +59,8 @@ enum BenchCommand {
     Pf(bench::pf::PfArgs),
     /// Whether the control chain keeps its deadlines while SLAM runs beside it.
     Deadlines(bench::deadlines::DeadlinesArgs),
+    /// Whether monitors attached to a running daemon disturb its 50 Hz executor or its recording.
+    Monitors(bench::monitors::MonitorsArgs),
     /// A* planning time and the course's pass rule on its six test grids (Table VII).
     Astar(bench::astar::AstarArgs),
     /// The subscriber side of `bench latency`, started by it in a second process.
@@ -98,6 +100,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(BenchCommand::Pf(args)) => bench::pf::run(args),
         Command::Bench(BenchCommand::Deadlines(args)) => bench::deadlines::run(args),
         Command::Bench(BenchCommand::Astar(args)) => bench::astar::run(args),
+        Command::Bench(BenchCommand::Monitors(args)) => bench::monitors::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

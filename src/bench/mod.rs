@@ -5,6 +5,7 @@ pub mod bare_timer;
 pub mod deadlines;
 mod ipc;
 pub mod latency;
+pub mod monitors;
 mod peer;
 pub mod pf;
 mod pm_qos;

@@ -1,0 +1,429 @@
+//! `mbot bench monitors`: whether monitors attached to a running daemon disturb it. A real
+//! daemon process runs the SLAM schedule on the simulator and records itself (`--record`);
+//! monitor processes (echo, stats, top, record) attach to it; the control executor's own
+//! telemetry says how late it ran, and the daemon's recorder how much it kept. The same run
+//! without monitors, in the same invocation, is the reference, and a bare timer at the
+//! executor's rate, priority and core the machine's own floor.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::msg::ExecutorStats;
+use mbot_runtime::{discovery, topics};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Args)]
+pub struct MonitorsArgs {
+    /// The daemon's schedule.
+    #[arg(long, default_value = "schedules/slam.toml")]
+    pub schedule: PathBuf,
+    /// The fixed-rate executor whose deadlines are measured.
+    #[arg(long, default_value = "control")]
+    pub executor: String,
+    /// Monitor processes to attach, taken in turn from echo, stats, top and record.
+    #[arg(long, default_value_t = 8)]
+    pub monitors: usize,
+    /// Seconds measured, after the monitors have attached.
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
+    /// Skip the reference run without monitors.
+    #[arg(long)]
+    pub no_reference: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Telemetry windows: long enough that each window's p99 is over 500 ticks at 50 Hz.
+const WINDOW_S: f64 = 10.0;
+
+/// One daemon run's figures.
+struct Figures {
+    monitors: usize,
+    ticks: u64,
+    missed: u64,
+    late_p50_ns: u64,
+    late_p99_ns: u64,
+    late_max_ns: u64,
+    recorded: u64,
+    dropped: u64,
+    /// Encoder samples the `mbot record` monitors lost (a gap of a control period in the
+    /// stamps where the daemon missed no deadline).
+    monitor_record_gaps: u64,
+}
+
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn interrupt(child: &mut Child) -> Result<std::process::ExitStatus> {
+    // SAFETY: kill(2) on a child of ours that has not been reaped.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    Ok(child.wait()?)
+}
+
+/// The schedule with its telemetry window set to [`WINDOW_S`], written beside the run.
+fn schedule_copy(args: &MonitorsArgs, dir: &Path) -> Result<PathBuf> {
+    let text = std::fs::read_to_string(&args.schedule)
+        .with_context(|| format!("reading {}", args.schedule.display()))?;
+    let mut doc: toml::Table =
+        toml::from_str(&text).with_context(|| format!("parsing {}", args.schedule.display()))?;
+    doc.insert("stats_period_s".into(), toml::Value::Float(WINDOW_S));
+    let path = dir.join("schedule.toml");
+    std::fs::write(&path, toml::to_string(&doc)?)?;
+    Ok(path)
+}
+
+fn monitor_command(i: usize, robot: &str, dir: &Path) -> Vec<String> {
+    let r = robot.to_string();
+    match i % 4 {
+        0 => [
+            "monitor",
+            "echo",
+            if i.is_multiple_of(8) { "scan" } else { "pose" },
+            "--robot",
+            &r,
+        ]
+        .map(String::from)
+        .to_vec(),
+        // The telemetry comes once per window: wait longer than one for it.
+        1 => [
+            "monitor",
+            "stats",
+            "--robot",
+            &r,
+            "--json",
+            "--timeout-s",
+            "60",
+        ]
+        .map(String::from)
+        .to_vec(),
+        2 => ["monitor", "top", "--robot", &r, "--refresh-ms", "200"]
+            .map(String::from)
+            .to_vec(),
+        _ => {
+            let out = dir.join(format!("monitor-{i}.mcap"));
+            [
+                "record",
+                "--robot-name",
+                &r,
+                "--out",
+                &out.display().to_string(),
+            ]
+            .map(String::from)
+            .to_vec()
+        }
+    }
+}
+
+fn measure(args: &MonitorsArgs, monitors: usize, tag: &str) -> Result<Figures> {
+    let exe = std::env::current_exe()?;
+    let robot = format!("benchmon{}{tag}", std::process::id());
+    let dir = std::env::temp_dir().join(format!("mbot-bench-{robot}"));
+    std::fs::create_dir_all(&dir)?;
+    let schedule = schedule_copy(args, &dir)?;
+    let recording = dir.join("daemon.mcap");
+    // Long enough for the warm-up window, the measured ones and the monitors' goodbyes.
+    let duration_s = WINDOW_S + args.seconds + 15.0;
+    let mut daemon = Proc(
+        Command::new(&exe)
+            .args(["daemon", "--schedule"])
+            .arg(&schedule)
+            .args([
+                "--robot-name",
+                &robot,
+                "--duration-s",
+                &duration_s.to_string(),
+            ])
+            .arg("--record")
+            .arg(&recording)
+            .env("MBOT_LOG", "warn")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .context("starting the daemon")?,
+    );
+    let t0 = Instant::now();
+    while !discovery::running_daemons()?
+        .iter()
+        .any(|(r, _)| *r == robot)
+    {
+        if t0.elapsed() > Duration::from_secs(20) {
+            bail!("the daemon for robot '{robot}' did not come up within 20 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let bus = Bus::new(Transport::Ipc, &robot, &crate::cli::monitor_role("bench"))?;
+    let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
+    let mut procs = Vec::new();
+    for i in 0..monitors {
+        let argv = monitor_command(i, &robot, &dir);
+        let log = std::fs::File::create(dir.join(format!("monitor-{i}.log")))?;
+        let child = Command::new(&exe)
+            .args(&argv)
+            .env("MBOT_LOG", "error")
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .with_context(|| format!("starting `mbot {}`", argv.join(" ")))?;
+        procs.push((argv, Proc(child)));
+    }
+    eprintln!(
+        "{monitors} monitor(s) on robot '{robot}'; measuring {} s after a {WINDOW_S} s warm-up",
+        args.seconds
+    );
+    // The first window holds the start and the monitors' attaching: it is left out.
+    let windows_wanted = (args.seconds / WINDOW_S).ceil() as usize + 1;
+    let mut windows: Vec<ExecutorStats> = Vec::new();
+    let limit = Duration::from_secs_f64(WINDOW_S * (windows_wanted as f64 + 2.0) + 10.0);
+    while windows.len() < windows_wanted {
+        if t0.elapsed() > limit {
+            bail!(
+                "the daemon sent {} of {windows_wanted} telemetry windows",
+                windows.len()
+            );
+        }
+        while let Some(s) = stats.receive()? {
+            if s.name() == args.executor {
+                windows.push(*s);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    for (i, (argv, mut p)) in procs.into_iter().enumerate() {
+        // A monitor that gave up early was no load: the figures would say too much.
+        if let Some(status) = p.0.try_wait()? {
+            let log =
+                std::fs::read_to_string(dir.join(format!("monitor-{i}.log"))).unwrap_or_default();
+            bail!(
+                "`mbot {}` ended early with {status}: {}",
+                argv.join(" "),
+                log.trim()
+            );
+        }
+        let status = interrupt(&mut p.0)?;
+        if !status.success() && status.code() != Some(130) && argv[0] == "record" {
+            bail!("`mbot {}` ended with {status}", argv.join(" "));
+        }
+    }
+    let monitor_record_gaps = record_gaps(&dir, monitors)?;
+    let status = interrupt(&mut daemon.0)?;
+    let mut out = String::new();
+    std::io::Read::read_to_string(daemon.0.stdout.as_mut().context("daemon stdout")?, &mut out)?;
+    anyhow::ensure!(status.success(), "the daemon ended with {status}:\n{out}");
+    let (recorded, dropped) = recorder_line(&out)?;
+    let measured = &windows[1..];
+    let (late_p50_ns, late_p99_ns, late_max_ns) = super::scheduler::combine_windows(measured);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(Figures {
+        monitors,
+        ticks: measured.iter().map(|w| w.window_ticks).sum(),
+        missed: measured.last().map_or(0, |l| l.total_missed) - windows[0].total_missed,
+        late_p50_ns,
+        late_p99_ns,
+        late_max_ns,
+        recorded,
+        dropped,
+        monitor_record_gaps,
+    })
+}
+
+/// "recorded 2512 samples (0 dropped), ..." from the daemon's summary.
+fn recorder_line(out: &str) -> Result<(u64, u64)> {
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("recorded "))
+        .with_context(|| format!("the daemon said nothing of its recording:\n{out}"))?;
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let recorded = words.get(1).and_then(|w| w.parse().ok());
+    let dropped = words
+        .get(3)
+        .and_then(|w| w.trim_start_matches('(').parse().ok());
+    match (recorded, dropped) {
+        (Some(r), Some(d)) => Ok((r, d)),
+        _ => bail!("cannot read the recording line: {line}"),
+    }
+}
+
+/// Encoder samples missing from the `mbot record` monitors' files: stamps further apart
+/// than 1.5 control periods count the periods skipped.
+fn record_gaps(dir: &Path, monitors: usize) -> Result<u64> {
+    let mut gaps = 0;
+    for i in (0..monitors).filter(|i| i % 4 == 3) {
+        let file = dir.join(format!("monitor-{i}.mcap"));
+        let recording = mbot_record::Recording::open(&file, false)?;
+        let encoders = mbot_record::codec::find("encoders")?;
+        let stamps = recording
+            .play(&[encoders])?
+            .map(|s| s.map(|s| s.publish_time))
+            .collect::<Result<Vec<u64>, _>>()?;
+        for pair in stamps.windows(2) {
+            let dt_ns = pair[1].saturating_sub(pair[0]);
+            if dt_ns > 30_000_000 {
+                gaps += (dt_ns + 10_000_000) / 20_000_000 - 1;
+            }
+        }
+    }
+    Ok(gaps)
+}
+
+fn figures_json(f: &Figures, seconds: f64) -> Value {
+    json!({
+        "monitors": f.monitors,
+        "seconds": seconds,
+        "ticks": f.ticks,
+        "p50_late_us": f.late_p50_ns as f64 * 1e-3,
+        "p99_late_us": f.late_p99_ns as f64 * 1e-3,
+        "max_late_us": f.late_max_ns as f64 * 1e-3,
+        "missed": f.missed,
+        "recorded": f.recorded,
+        "dropped": f.dropped,
+        "monitor_record_gaps": f.monitor_record_gaps,
+    })
+}
+
+pub fn run(args: &MonitorsArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.seconds >= WINDOW_S && args.seconds.is_finite(),
+        "--seconds must be at least {WINDOW_S} (one telemetry window)"
+    );
+    let loaded = measure(args, args.monitors, "m")?;
+    let reference = if args.no_reference {
+        None
+    } else {
+        eprintln!("the same without monitors");
+        Some(measure(args, 0, "r")?)
+    };
+    let bare = if args.no_reference {
+        None
+    } else {
+        eprintln!("a bare timer at the executor's rate, priority and core");
+        let registry = crate::cli::registry(mbot_drivers::DriverKind::Sim);
+        let schedule = mbot_runtime::Schedule::load(&args.schedule, &registry)?;
+        let spec = schedule
+            .executors
+            .iter()
+            .find(|e| e.name == args.executor)
+            .with_context(|| {
+                format!(
+                    "{}: no executor '{}'",
+                    args.schedule.display(),
+                    args.executor
+                )
+            })?;
+        let period_ns = spec.trigger.period_ns();
+        anyhow::ensure!(
+            period_ns > 0,
+            "executor '{}' is not fixed-rate",
+            args.executor
+        );
+        Some(super::bare_timer::measure(
+            period_ns,
+            args.seconds,
+            spec.priority,
+            spec.core,
+        ))
+    };
+    let mut out = figures_json(&loaded, args.seconds);
+    if let Some(r) = &reference {
+        out["without_monitors"] = figures_json(r, args.seconds);
+    }
+    if let Some(b) = &bare {
+        out["bare_timer"] = json!({
+            "ticks": b.ticks,
+            "missed": b.missed,
+            "p50_late_us": b.late_p50_ns as f64 * 1e-3,
+            "p99_late_us": b.late_p99_ns as f64 * 1e-3,
+            "max_late_us": b.late_max_ns as f64 * 1e-3,
+        });
+    }
+    if args.json {
+        println!("{out}");
+        return Ok(());
+    }
+    println!(
+        "{} '{}', {} s measured (p99: the worst {WINDOW_S} s window's)",
+        args.schedule.display(),
+        args.executor,
+        args.seconds
+    );
+    println!(
+        "{:<18} {:>7} {:>7} {:>12} {:>12} {:>12} {:>9} {:>8} {:>6}",
+        "",
+        "ticks",
+        "missed",
+        "late_p50_us",
+        "late_p99_us",
+        "late_max_us",
+        "recorded",
+        "dropped",
+        "gaps"
+    );
+    let rows = [
+        (format!("{} monitors", loaded.monitors), Some(&loaded)),
+        ("no monitors".into(), reference.as_ref()),
+    ];
+    for (label, f) in rows {
+        let Some(f) = f else { continue };
+        println!(
+            "{label:<18} {:>7} {:>7} {:>12.1} {:>12.1} {:>12.1} {:>9} {:>8} {:>6}",
+            f.ticks,
+            f.missed,
+            f.late_p50_ns as f64 * 1e-3,
+            f.late_p99_ns as f64 * 1e-3,
+            f.late_max_ns as f64 * 1e-3,
+            f.recorded,
+            f.dropped,
+            f.monitor_record_gaps
+        );
+    }
+    if let Some(b) = &bare {
+        println!(
+            "{:<18} {:>7} {:>7} {:>12.1} {:>12.1} {:>12.1}   (the machine's own misses)",
+            "bare timer",
+            b.ticks,
+            b.missed,
+            b.late_p50_ns as f64 * 1e-3,
+            b.late_p99_ns as f64 * 1e-3,
+            b.late_max_ns as f64 * 1e-3
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_daemons_recording_line_gives_recorded_and_dropped() {
+        let out = "robot x\nrecorded 2512 samples (3 dropped), 1.7 MB in run.mcap\n";
+        assert_eq!(recorder_line(out).unwrap(), (2512, 3));
+        assert!(recorder_line("robot x\n")
+            .unwrap_err()
+            .to_string()
+            .contains("nothing of its recording"));
+        assert!(recorder_line("recorded many samples").is_err());
+    }
+
+    #[test]
+    fn monitors_are_taken_in_turn_from_echo_stats_top_and_record() {
+        let dir = Path::new("d");
+        let kinds: Vec<String> = (0..8)
+            .map(|i| monitor_command(i, "r", dir).join(" "))
+            .collect();
+        assert_eq!(kinds[0], "monitor echo scan --robot r");
+        assert_eq!(kinds[4], "monitor echo pose --robot r");
+        assert!(kinds[1].starts_with("monitor stats --robot r --json"));
+        assert!(kinds[2].starts_with("monitor top --robot r"));
+        assert_eq!(kinds[3], "record --robot-name r --out d/monitor-3.mcap");
+        assert_eq!(kinds[7], "record --robot-name r --out d/monitor-7.mcap");
+    }
+}
