@@ -481,6 +481,8 @@ pub trait AnySubscriber {
     fn describe_next(&mut self, out: &mut String) -> Result<bool, BusError>;
     /// Drains the queue and returns the newest sample's stamp, if any sample was waiting.
     fn latest_stamp_ns(&mut self) -> Result<Option<u64>, BusError>;
+    /// Drops every queued sample and returns how many there were (a monitor counting rates).
+    fn drain(&mut self) -> Result<usize, BusError>;
     /// Whether a sample is waiting.
     fn has_samples(&self) -> Result<bool, BusError>;
 }
@@ -498,6 +500,14 @@ impl<T: Message> AnySubscriber for Subscriber<T> {
 
     fn latest_stamp_ns(&mut self) -> Result<Option<u64>, BusError> {
         Ok(self.latest()?.map(|s| s.stamp_ns()))
+    }
+
+    fn drain(&mut self) -> Result<usize, BusError> {
+        let mut count = 0;
+        while self.receive()?.is_some() {
+            count += 1;
+        }
+        Ok(count)
     }
 
     fn has_samples(&self) -> Result<bool, BusError> {

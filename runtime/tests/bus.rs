@@ -1,7 +1,7 @@
 //! The bus on both transports: typed, in place, event-woken, with history for late joiners.
 
 use mbot_runtime::bus::{Bus, Transport};
-use mbot_runtime::msg::{LidarScan, Pose2D};
+use mbot_runtime::msg::{LidarScan, Pose2D, Twist};
 use mbot_runtime::topics;
 use std::time::{Duration, Instant};
 
@@ -119,6 +119,24 @@ fn latest_drops_older_samples() {
     }
     assert_eq!(subscriber.latest().unwrap().map(|s| s.stamp_ns), Some(9));
     assert!(subscriber.latest().unwrap().is_none());
+}
+
+#[test]
+fn a_type_erased_subscriber_counts_what_it_drains() {
+    let bus = Bus::new(Transport::Local, &robot("drain"), "test").unwrap();
+    let publisher = bus.publisher(topics::CMD_VEL).unwrap();
+    let mut erased = (topics::find("cmd_vel").unwrap().open)(&bus).unwrap();
+    assert_eq!(erased.drain().unwrap(), 0);
+    for _ in 0..5 {
+        publisher.publish(&Twist::default()).unwrap();
+    }
+    assert_eq!(erased.drain().unwrap(), 5);
+    assert_eq!(erased.drain().unwrap(), 0);
+    // Past the stream buffer (64), the oldest were dropped: the count is what was queued.
+    for _ in 0..70 {
+        publisher.publish(&Twist::default()).unwrap();
+    }
+    assert_eq!(erased.drain().unwrap(), topics::CMD_VEL.qos.buffer);
 }
 
 #[test]

@@ -18,6 +18,7 @@ pub mod sim_explore;
 pub mod sim_localize;
 pub mod sim_slam;
 pub mod slam;
+pub mod top;
 
 use anyhow::{bail, Context};
 use mbot_drivers::DriverKind;

@@ -22,6 +22,8 @@ pub enum MonitorCommand {
     Stats(StatsArgs),
     /// Ask an on-demand executor to run once.
     Request(RequestArgs),
+    /// A live screen: executors, topic rates, pose, states and the map.
+    Top(super::top::TopArgs),
 }
 
 #[derive(Debug, Args)]
@@ -67,6 +69,7 @@ pub fn run(cmd: &MonitorCommand) -> anyhow::Result<()> {
         MonitorCommand::Echo(a) => echo(a),
         MonitorCommand::Stats(a) => stats(a),
         MonitorCommand::Request(a) => request(a),
+        MonitorCommand::Top(a) => super::top::run(a),
     }
 }
 
