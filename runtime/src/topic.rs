@@ -119,7 +119,7 @@ pub mod topics {
         /// IMU readings.
         IMU: ImuSample = "imu", Qos::STREAM;
         /// LIDAR scans, one per revolution.
-        SCAN: LidarScan = "scan", Qos { history: 1, buffer: 4, max_publishers: 2, max_subscribers: 8 };
+        SCAN: LidarScan = "scan", Qos { history: 1, buffer: 4, max_publishers: 2, max_subscribers: 16 };
         /// Duty cycles the driver writes to the motors.
         MOTOR_PWM: MotorPwm = "motor_pwm", Qos::STREAM;
         /// Measured wheel speeds.
