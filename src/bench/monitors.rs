@@ -49,8 +49,8 @@ struct Figures {
     late_max_ns: u64,
     recorded: u64,
     dropped: u64,
-    /// Encoder samples the `mbot record` monitors lost (a gap of a control period in the
-    /// stamps where the daemon missed no deadline).
+    /// Encoder samples the `mbot record` monitors lost: ticks in the daemon's own recording
+    /// that are missing from theirs.
     monitor_record_gaps: u64,
 }
 
@@ -213,12 +213,12 @@ fn measure(args: &MonitorsArgs, monitors: usize, tag: &str) -> Result<Figures> {
             bail!("`mbot {}` ended with {status}", argv.join(" "));
         }
     }
-    let monitor_record_gaps = record_gaps(&dir, monitors)?;
     let status = interrupt(&mut daemon.0)?;
     let mut out = String::new();
     std::io::Read::read_to_string(daemon.0.stdout.as_mut().context("daemon stdout")?, &mut out)?;
     anyhow::ensure!(status.success(), "the daemon ended with {status}:\n{out}");
     let (recorded, dropped) = recorder_line(&out)?;
+    let monitor_record_gaps = record_gaps(&dir, monitors, &recording)?;
     let measured = &windows[1..];
     let (late_p50_ns, late_p99_ns, late_max_ns) = super::scheduler::combine_windows(measured);
     let _ = std::fs::remove_dir_all(&dir);
@@ -252,24 +252,29 @@ fn recorder_line(out: &str) -> Result<(u64, u64)> {
     }
 }
 
-/// Encoder samples missing from the `mbot record` monitors' files: stamps further apart
-/// than 1.5 control periods count the periods skipped.
-fn record_gaps(dir: &Path, monitors: usize) -> Result<u64> {
+/// The encoder stamps of a recording, in order.
+fn encoder_stamps(file: &Path) -> Result<Vec<u64>> {
+    let recording = mbot_record::Recording::open(file, false)?;
+    let encoders = mbot_record::codec::find("encoders")?;
+    let stamps = recording
+        .play(&[encoders])?
+        .map(|s| s.map(|s| s.publish_time))
+        .collect::<Result<Vec<u64>, _>>()?;
+    Ok(stamps)
+}
+
+/// Encoder samples missing from the `mbot record` monitors' files: those the daemon's own
+/// recording (which holds every control tick) has between a monitor's first and last.
+fn record_gaps(dir: &Path, monitors: usize, daemon_recording: &Path) -> Result<u64> {
+    let all = encoder_stamps(daemon_recording)?;
     let mut gaps = 0;
     for i in (0..monitors).filter(|i| i % 4 == 3) {
-        let file = dir.join(format!("monitor-{i}.mcap"));
-        let recording = mbot_record::Recording::open(&file, false)?;
-        let encoders = mbot_record::codec::find("encoders")?;
-        let stamps = recording
-            .play(&[encoders])?
-            .map(|s| s.map(|s| s.publish_time))
-            .collect::<Result<Vec<u64>, _>>()?;
-        for pair in stamps.windows(2) {
-            let dt_ns = pair[1].saturating_sub(pair[0]);
-            if dt_ns > 30_000_000 {
-                gaps += (dt_ns + 10_000_000) / 20_000_000 - 1;
-            }
-        }
+        let got = encoder_stamps(&dir.join(format!("monitor-{i}.mcap")))?;
+        let (Some(first), Some(last)) = (got.first(), got.last()) else {
+            bail!("monitor {i} recorded no encoder sample");
+        };
+        let expected = all.iter().filter(|t| (*first..=*last).contains(t)).count();
+        gaps += expected.saturating_sub(got.len()) as u64;
     }
     Ok(gaps)
 }
