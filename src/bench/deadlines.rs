@@ -191,6 +191,7 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
     let (period_ns, priority, core) = executor_timing(args)?;
     let mut runs = Vec::new();
     let mut bare = Vec::new();
+    let progress = crate::cli::progress::bar("deadlines", 3 * args.rounds as u64, "runs");
     for round in 0..args.rounds {
         for with_others in [true, false] {
             eprintln!(
@@ -205,6 +206,7 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
                 args.seconds
             );
             runs.push(measure(args, with_others, round)?);
+            progress.inc(1);
         }
         eprintln!(
             "round {}: a bare timer at its rate for {} s",
@@ -212,7 +214,9 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
             args.seconds
         );
         bare.push(bare_timer::measure(period_ns, args.seconds, priority, core));
+        progress.inc(1);
     }
+    progress.finish_and_clear();
     let summary = |with: bool| {
         let rs: Vec<&Run> = runs.iter().filter(|r| r.with_others == with).collect();
         let m = |f: fn(&Run) -> u64| median(rs.iter().map(|r| f(r)).collect());

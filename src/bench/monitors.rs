@@ -182,6 +182,11 @@ fn measure(args: &MonitorsArgs, monitors: usize, tag: &str) -> Result<Figures> {
     // The first window holds the start and the monitors' attaching: it is left out.
     let windows_wanted = (args.seconds / WINDOW_S).ceil() as usize + 1;
     let mut windows: Vec<ExecutorStats> = Vec::new();
+    let progress = crate::cli::progress::bar(
+        &format!("{monitors} monitors"),
+        windows_wanted as u64,
+        "telemetry windows",
+    );
     let limit = Duration::from_secs_f64(WINDOW_S * (windows_wanted as f64 + 2.0) + 10.0);
     while windows.len() < windows_wanted {
         if t0.elapsed() > limit {
@@ -193,10 +198,12 @@ fn measure(args: &MonitorsArgs, monitors: usize, tag: &str) -> Result<Figures> {
         while let Some(s) = stats.receive()? {
             if s.name() == args.executor {
                 windows.push(*s);
+                progress.set_position(windows.len() as u64);
             }
         }
         std::thread::sleep(Duration::from_millis(100));
     }
+    progress.finish_and_clear();
     for (i, (argv, mut p)) in procs.into_iter().enumerate() {
         // A monitor that gave up early was no load: the figures would say too much.
         if let Some(status) = p.0.try_wait()? {

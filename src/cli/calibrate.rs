@@ -47,8 +47,10 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let speeds = bus.subscriber(topics::WHEEL_SPEEDS)?;
     let steps = plan.duties.len();
     let mut sums = vec![(0.0f64, 0.0f64, 0u32); steps];
+    let progress = super::progress::bar("duty sweep", plan.duration_s().ceil() as u64, "s");
     while lockstep.clock().now_ns() as f64 * 1e-9 < plan.duration_s() {
         lockstep.step()?;
+        progress.set_position(lockstep.clock().now_ns() / 1_000_000_000);
         while let Some(s) = speeds.receive()? {
             // The sweep started with the first tick; its clock is the simulated one.
             let t_s = s.stamp_ns as f64 * 1e-9 - 0.02;
@@ -61,6 +63,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         }
     }
     lockstep.stop();
+    progress.finish_and_clear();
 
     let mean = |i: usize, left: bool| {
         let (l, r, n) = sums[i];

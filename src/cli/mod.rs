@@ -10,6 +10,7 @@ pub mod log;
 pub mod monitor;
 pub mod odometry;
 pub mod outputs;
+pub mod progress;
 pub mod record;
 pub mod replay;
 pub mod scenario;

@@ -120,8 +120,14 @@ fn real_time(
     shutdown::install_signal_handlers();
     let start_log = recording.first_log_time().unwrap_or(0);
     let t0 = monotonic_ns();
+    let progress = super::progress::bar(
+        "replay",
+        (recording.duration_ns() as f64 * 1e-9 / args.speed).ceil() as u64,
+        "s",
+    );
     'samples: for sample in recording.play(topics)? {
         let sample = sample?;
+        progress.set_position((monotonic_ns() - t0) / 1_000_000_000);
         let offset = sample.log_time.saturating_sub(start_log) as f64 / args.speed;
         let due = t0.saturating_add(offset as u64);
         // In slices, so a signal stops a replay with a long gap at once.
@@ -139,6 +145,7 @@ fn real_time(
             *n += 1;
         }
     }
+    progress.finish_and_clear();
     let wall_s = (monotonic_ns() - t0) as f64 * 1e-9;
     // The publishers go with this process: a monitor that polls gets a moment to take the
     // last samples first.
@@ -290,12 +297,15 @@ fn lockstep(
         None => recording.duration_ns() + 2 * period_ns,
     };
     shutdown::install_signal_handlers();
+    let progress = super::progress::bar("lockstep replay", end_ns / 1_000_000_000, "s simulated");
     while !shutdown::requested() && lockstep.next_deadline_ns().is_some_and(|t| t <= end_ns) {
-        lockstep.step()?;
+        let t_ns = lockstep.step()?;
+        progress.set_position(t_ns / 1_000_000_000);
         for check in &mut checks {
             check.poll()?;
         }
     }
+    progress.finish_and_clear();
     let sim_s = lockstep.clock().now_ns() as f64 * 1e-9;
     let totals = lockstep.stop();
     let reports: Vec<CheckReport> = checks.iter().map(|c| c.report().clone()).collect();
