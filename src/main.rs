@@ -32,8 +32,17 @@ enum Command {
     Sim(cli::sim::SimCommand),
     /// SLAM on a recorded log, scored against its ground truth.
     Slam(cli::slam::SlamArgs),
-    /// Global localization on a recorded log against a map, from an unknown start.
+    /// Global localization from an unknown start: on a recorded log against a map
+    /// (--log, --map), or, without --log, the running daemon's localizer starts over.
     Localize(cli::localize::LocalizeArgs),
+    /// Send the running daemon's planner a goal (map frame, metres).
+    Goal(cli::goal::GoalArgs),
+    /// Drive the running daemon's robot at (V m/s, W rad/s) for a while (teleoperation).
+    Drive(cli::drive::DriveArgs),
+    /// Stop the running daemon's robot: drop its path, end teleoperation, pause exploration.
+    Stop(cli::command::StopArgs),
+    /// Pause or resume the running daemon's exploration.
+    Explore(cli::command::ExploreArgs),
     /// Recorded logs.
     #[command(subcommand)]
     Log(cli::log::LogCommand),
@@ -92,6 +101,10 @@ fn main() -> std::process::ExitCode {
         Command::Replay(args) => cli::replay::run(args),
         Command::Slam(args) => cli::slam::run(args),
         Command::Localize(args) => cli::localize::run(args),
+        Command::Goal(args) => cli::goal::run(args),
+        Command::Drive(args) => cli::drive::run(args),
+        Command::Stop(args) => cli::command::stop(args),
+        Command::Explore(args) => cli::command::explore(args),
         Command::Sim(cmd) => cli::sim::run(cmd),
         Command::Calibrate(args) => cli::calibrate::run(args),
         Command::Odometry(args) => cli::odometry::run(args),

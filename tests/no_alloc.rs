@@ -45,3 +45,80 @@ fn the_control_chain_allocates_nothing_but_iceoryx2s_per_loan_handle() {
     // wheel speeds, command, set points, PWM; plus the stats windows.
     assert!((10_000..=10_100).contains(&loans), "{loans} loan handles");
 }
+
+/// The motion chain with an operator driving it and stopping it: the teleop deadman, the
+/// command inbox and its answers allocate nothing either.
+#[test]
+#[cfg(target_pointer_width = "64")]
+fn teleoperation_and_commands_on_the_control_chain_allocate_nothing_of_their_own() {
+    use mbot_runtime::msg::{Command, CommandKind, TeleopTwist};
+    use mbot_runtime::topics;
+    let mut registry = ActorRegistry::default();
+    mbot_actors::register(&mut registry);
+    mbot_drivers::register(&mut registry, DriverKind::Sim);
+    let schedule = Schedule::load(Path::new("schedules/control.toml"), &registry).unwrap();
+    let robot = RobotConfig {
+        name: format!("nt{}", std::process::id()),
+        ..RobotConfig::load(Path::new("configs/robots/sim.toml")).unwrap()
+    };
+    let (bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 3).unwrap();
+    let teleop = bus.publisher(topics::TELEOP).unwrap();
+    let commands = bus.publisher(topics::COMMAND).unwrap();
+    let acks = bus.subscriber(topics::COMMAND_ACK).unwrap();
+    let truth = bus.subscriber(topics::TRUE_POSE).unwrap();
+    let drive = |session: u32| TeleopTwist {
+        stamp_ns: 0,
+        v_mps: 0.2,
+        w_radps: 0.3,
+        session,
+        _reserved: 0,
+    };
+    let stop = |seq: u32| Command {
+        stamp_ns: 0,
+        kind: CommandKind::Stop as u32,
+        seq,
+    };
+    // Warm up: first samples, first stats window, and a first drive and stop, so every
+    // connection between the ports exists.
+    lockstep.run_until(1_000_000_000).unwrap();
+    teleop.publish(&drive(1)).unwrap();
+    lockstep.run_until(1_500_000_000).unwrap();
+    commands.publish(&stop(1)).unwrap();
+    lockstep.run_until(2_000_000_000).unwrap();
+    while acks.receive().unwrap().is_some() {}
+    let start = *truth.latest().unwrap().unwrap();
+
+    let (result, counts) = count_allocations(|| {
+        // Two drives of 2 s at 10 Hz, each ended by a stop.
+        for (i, session) in [2u32, 3].into_iter().enumerate() {
+            let t0 = 2_000_000_000 + i as u64 * 3_000_000_000;
+            for k in 0..20 {
+                teleop.publish(&drive(session))?;
+                lockstep.run_until(t0 + (k + 1) * 100_000_000)?;
+            }
+            commands.publish(&stop(10 + session))?;
+            lockstep.run_until(t0 + 3_000_000_000)?;
+        }
+        Ok::<_, Box<dyn std::error::Error>>(())
+    });
+    result.unwrap();
+    assert_eq!(
+        counts.other, 0,
+        "{counts:?}: allocations of our own on the control path"
+    );
+    assert_eq!(counts.loan_sized, counts.loan_sized_freed);
+    // Both stops were answered, and the drives drove.
+    let mut answered = Vec::new();
+    while let Some(a) = acks.receive().unwrap() {
+        answered.push((a.seq, a.actor().to_string()));
+    }
+    assert_eq!(
+        answered,
+        [(12, "motion_control".into()), (13, "motion_control".into())]
+    );
+    let end = *truth.latest().unwrap().unwrap();
+    let moved_m = (end.x_m - start.x_m).hypot(end.y_m - start.y_m);
+    assert!(moved_m > 0.3, "drove {moved_m:.3} m");
+    lockstep.stop();
+}

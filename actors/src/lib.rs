@@ -13,7 +13,9 @@
 //! - [`wander`]: spin and drive where the LIDAR shows room, for a robot that does not know
 //!   where it is.
 //! - [`demo`]: a velocity pattern that drives the demo schedule.
+//! - [`command`]: commands from another process, as the actors that take them read them.
 
+pub mod command;
 pub mod control;
 pub mod demo;
 pub mod evaluation;

@@ -231,6 +231,9 @@ codecs! {
     PARTICLES: Particles, transform = false;
     EXECUTOR_STATS: ExecutorStats, transform = false;
     EVENTS: RuntimeEvent, transform = false;
+    TELEOP: TeleopTwist, transform = false;
+    COMMAND: Command, transform = false;
+    COMMAND_ACK: CommandAck, transform = false;
 }
 
 /// What `mbot replay` publishes unless told otherwise: what the driver reads (encoders, IMU,

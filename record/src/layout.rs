@@ -52,10 +52,14 @@ raw_layout! {
     MotorPwm { stamp_ns, left_duty, right_duty }
     WheelSpeeds { stamp_ns, left_mps, right_mps }
     Twist { stamp_ns, v_mps, w_radps }
+    TeleopTwist { stamp_ns, v_mps, w_radps, session, _reserved }
     Pose2D { stamp_ns, x_m, y_m, theta_rad, utime_ref_ns }
     Path { stamp_ns, pose_count, _reserved, poses }
     OccupancyGrid { stamp_ns, origin_x_m, origin_y_m, resolution_m, width, height, _reserved, cells }
-    ExplorationStatus { stamp_ns, state, frontiers, unreachable_frontiers, targets, target_x_m, target_y_m }
+    ExplorationStatus {
+        stamp_ns, state, frontiers, unreachable_frontiers, targets, target_x_m, target_y_m, paused,
+        _reserved
+    }
     LocalizationStatus {
         stamp_ns, state, particles, spread_m, spread_rad, mean_log_likelihood, relocalizations,
         beams, wall_crossing_fraction, mean_pose, injected
@@ -67,6 +71,8 @@ raw_layout! {
         run_max_ns, late_p50_ns, late_p99_ns, late_max_ns, late_max_total_ns, run_total_ns
     }
     RuntimeEvent { stamp_ns, kind, _reserved, executor, actor, detail }
+    Command { stamp_ns, kind, seq }
+    CommandAck { stamp_ns, seq, kind, outcome, _reserved, actor }
 }
 
 /// The raw channel's schema data: type name, size, byte order, layout version and fields.
@@ -136,6 +142,7 @@ mod tests {
         covers_every_byte::<MotorPwm>();
         covers_every_byte::<WheelSpeeds>();
         covers_every_byte::<Twist>();
+        covers_every_byte::<TeleopTwist>();
         covers_every_byte::<Pose2D>();
         covers_every_byte::<Path>();
         covers_every_byte::<OccupancyGrid>();
@@ -144,6 +151,8 @@ mod tests {
         covers_every_byte::<Particles>();
         covers_every_byte::<ExecutorStats>();
         covers_every_byte::<RuntimeEvent>();
+        covers_every_byte::<Command>();
+        covers_every_byte::<CommandAck>();
     }
 
     #[test]

@@ -193,6 +193,16 @@ impl Bus {
         self.listener_on(&request_service_name(&self.robot, executor), REQUEST_QOS)
     }
 
+    /// The process id of every subscriber `topic` has now (one entry per subscriber), so a
+    /// sender can tell whether anything in a given process reads what it sends.
+    pub fn subscriber_pids<T: Message>(&self, topic: Topic<T>) -> Result<Vec<i32>, BusError> {
+        let service = service_name(&self.robot, topic.name);
+        match &self.node {
+            NodeKind::Ipc(n) => subscriber_pids_of::<_, T>(n, &service, topic.qos),
+            NodeKind::Local(n) => subscriber_pids_of::<_, T>(n, &service, topic.qos),
+        }
+    }
+
     /// A subscriber whose payload type is erased: for monitors and executors that pick
     /// topics by name.
     pub fn any_subscriber<T: Message>(
@@ -252,6 +262,23 @@ fn pubsub_service<S: iceoryx2::service::Service, T: Message>(
             service: service.into(),
             reason: reason(e),
         })
+}
+
+fn subscriber_pids_of<S: iceoryx2::service::Service, T: Message>(
+    node: &Node<S>,
+    service: &str,
+    qos: Qos,
+) -> Result<Vec<i32>, BusError> {
+    let factory = pubsub_service::<S, T>(node, service, qos)?;
+    let mut pids = Vec::new();
+    factory.dynamic_config().list_subscribers(|details| {
+        // A node whose process cannot be told is not one to count on.
+        if let Ok(pid) = details.node_id.pid::<S>() {
+            pids.push(pid.value());
+        }
+        CallbackProgression::Continue
+    });
+    Ok(pids)
 }
 
 fn event_service<S: iceoryx2::service::Service>(

@@ -153,6 +153,14 @@ pub mod topics {
         EXECUTOR_STATS: ExecutorStats = "executor_stats", Qos { history: 0, buffer: 16, max_publishers: 8, max_subscribers: 16 };
         /// Supervision events: failures, restarts, motor stops.
         EVENTS: RuntimeEvent = "events", Qos { history: 4, buffer: 16, max_publishers: 8, max_subscribers: 16 };
+        /// Velocity commands from an operator (`mbot drive`), obeyed only while fresh. No
+        /// history: a robot that starts after a drive ended must not replay it.
+        TELEOP: TeleopTwist = "teleop", Qos { history: 0, buffer: 8, max_publishers: 4, max_subscribers: 8 };
+        /// Commands from another process (`mbot stop`, `mbot explore`, `mbot localize`). No
+        /// history: a daemon started after a command was sent must not obey it.
+        COMMAND: Command = "command", Qos { history: 0, buffer: 8, max_publishers: 8, max_subscribers: 8 };
+        /// Every command reader's answer to each command.
+        COMMAND_ACK: CommandAck = "command_ack", Qos { history: 0, buffer: 16, max_publishers: 8, max_subscribers: 8 };
     }
 
     /// Finds a topic by its short name.

@@ -1,5 +1,7 @@
 //! `mbot localize --log FILE --map FILE`: global localization on a recorded run, knowing
 //! nothing of the start pose, scored against the log's motion-capture ground truth.
+//! Without `--log`, `mbot localize` asks a running daemon's localizer to start over (see
+//! [`super::command`]).
 //!
 //! The log's LIDAR and ODOMETRY are replayed in time order through the global localizer
 //! (no lockstep schedule is needed: nothing else runs). The estimate when the localizer
@@ -35,27 +37,34 @@ pub enum MethodArg {
 #[derive(Debug, Args)]
 pub struct LocalizeArgs {
     /// An LCM log with LIDAR and ODOMETRY (and TRUE_POSE to score against); a leading
-    /// $MBOT_DATA/ is expanded.
-    #[arg(long)]
-    pub log: PathBuf,
+    /// $MBOT_DATA/ is expanded. Without it, the running daemon's localizer starts over.
+    #[arg(long, requires = "map")]
+    pub log: Option<PathBuf>,
     /// The map: a map_server YAML (.yaml, .yml) with its image, or a course `.map` grid.
-    #[arg(long)]
-    pub map: PathBuf,
+    #[arg(long, requires = "log")]
+    pub map: Option<PathBuf>,
+    /// Without --log: the robot whose localizer starts over (default: the only robot with a
+    /// running daemon).
+    #[arg(long = "robot-name", visible_alias = "robot", conflicts_with = "log")]
+    pub robot_name: Option<String>,
+    /// Without --log: give up when the robot has not answered within this long.
+    #[arg(long, default_value_t = 3.0, conflicts_with = "log")]
+    pub timeout_s: f64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     #[arg(long, value_enum, default_value_t = MethodArg::FreeSpace)]
     pub method: MethodArg,
     /// Global localization settings as TOML (the keys of `GlobalConfig`); --method wins.
-    #[arg(long)]
+    #[arg(long, requires = "log")]
     pub config: Option<PathBuf>,
     /// When each beam was taken: `auto` (spread over the scan period when the recorded
     /// times span under 1% of it), `recorded`, or `spread`.
     #[arg(long, default_value = "auto")]
     pub scan_times: String,
-    #[arg(long)]
+    #[arg(long, requires = "log")]
     pub json: bool,
     /// Write the localizer's state at every scan, beside TRUE_POSE, as CSV.
-    #[arg(long)]
+    #[arg(long, requires = "log")]
     pub trace: Option<PathBuf>,
 }
 
@@ -172,10 +181,16 @@ struct Convergence {
 }
 
 pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
+    let (Some(log), Some(map)) = (&args.log, &args.map) else {
+        return super::command::localize(&super::command::TargetArgs {
+            robot_name: args.robot_name.clone(),
+            timeout_s: args.timeout_s,
+        });
+    };
     let config = load_config(args)?;
-    let map_path = resolve_log_path(&args.map);
+    let map_path = resolve_log_path(map);
     let grid = load_map(&map_path)?;
-    let path = resolve_log_path(&args.log);
+    let path = resolve_log_path(log);
     let source =
         ReplaySource::open(&path).with_context(|| format!("reading {}", path.display()))?;
     let tracks = read_tracks(&source, &args.scan_times)?;

@@ -1,8 +1,11 @@
 //! Subcommands of the `mbot` binary.
 
 pub mod calibrate;
+pub mod command;
 pub mod daemon;
 pub mod daemon_record;
+pub mod drive;
+pub mod goal;
 pub mod hw;
 pub mod install;
 pub mod localize;
@@ -37,18 +40,59 @@ pub fn registry(driver: DriverKind) -> ActorRegistry {
 
 /// The robot a monitor attaches to: the one named, or the only one with a running daemon.
 pub fn resolve_robot(named: Option<&str>) -> anyhow::Result<String> {
-    if let Some(name) = named {
-        return Ok(name.to_string());
+    match named {
+        Some(name) => Ok(name.to_string()),
+        None => Ok(find_daemon(None, "--robot")?.robot),
     }
+}
+
+/// A robot's running daemon.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunningDaemon {
+    pub robot: String,
+    pub pid: i32,
+}
+
+/// The running daemon of the robot named, or the only one running; `flag` is the option
+/// that names a robot, for the messages.
+pub fn find_daemon(named: Option<&str>, flag: &str) -> anyhow::Result<RunningDaemon> {
     let daemons =
         mbot_runtime::discovery::running_daemons().context("looking for running daemons")?;
+    let listed = || {
+        let names: Vec<_> = daemons
+            .iter()
+            .map(|(r, pid)| format!("{r} (pid {pid})"))
+            .collect();
+        names.join(", ")
+    };
+    if let Some(name) = named {
+        mbot_runtime::bus::validate_name(name)?;
+        return match daemons.iter().find(|(r, _)| r == name) {
+            Some((robot, pid)) => Ok(RunningDaemon {
+                robot: robot.clone(),
+                pid: *pid,
+            }),
+            None if daemons.is_empty() => {
+                bail!("no mbot daemon is running for robot '{name}' (start one with `mbot daemon`)")
+            }
+            None => bail!(
+                "no mbot daemon is running for robot '{name}' (running: {})",
+                listed()
+            ),
+        };
+    }
     match daemons.as_slice() {
-        [] => bail!("no mbot daemon is running (start one with `mbot daemon`, or name a robot with --robot)"),
-        [(robot, _)] => Ok(robot.clone()),
-        many => {
-            let names: Vec<_> = many.iter().map(|(r, pid)| format!("{r} (pid {pid})")).collect();
-            bail!("several daemons are running: {}; choose one with --robot", names.join(", "))
-        }
+        [] => bail!(
+            "no mbot daemon is running (start one with `mbot daemon`, or name a robot with {flag})"
+        ),
+        [(robot, pid)] => Ok(RunningDaemon {
+            robot: robot.clone(),
+            pid: *pid,
+        }),
+        _ => bail!(
+            "several daemons are running: {}; choose one with {flag}",
+            listed()
+        ),
     }
 }
 

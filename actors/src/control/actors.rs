@@ -1,11 +1,13 @@
 //! Thin actor wrappers of the controllers: read topics, call, publish.
 
 use super::motion::MotionController;
+use super::teleop::{Select, Teleop};
 use super::velocity::VelocityController;
 use super::wheel::{WheelController, WheelMode};
+use crate::command::CommandInbox;
 use crate::odometry::{compose_delta, OdometryHistory};
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
-use mbot_runtime::msg::{MotorPwm, Path, Pose2D, Twist, WheelSpeeds};
+use mbot_runtime::msg::{CommandKind, MotorPwm, Path, Pose2D, TeleopTwist, Twist, WheelSpeeds};
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
 
@@ -30,12 +32,18 @@ const NOMINAL_DT_S: f64 = 0.02;
 
 struct MotionControl {
     controller: MotionController,
+    teleop: Teleop,
+    commands: CommandInbox,
+    teleop_in: Subscriber<TeleopTwist>,
     paths: Subscriber<Path>,
     poses: Subscriber<Pose2D>,
     odometry_in: Subscriber<Pose2D>,
     history: OdometryHistory,
     estimate: Option<Pose2D>,
     odometry: Option<[f64; 3]>,
+    /// When the last stop command came: a path planned before it (still in flight then) is
+    /// not driven.
+    stopped_ns: u64,
     out: Publisher<Twist>,
 }
 
@@ -58,14 +66,19 @@ impl MotionControl {
 
 pub fn build_motion_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     no_params(ctx)?;
+    let m = &ctx.robot.motion;
     Ok(Box::new(MotionControl {
-        controller: MotionController::new(&ctx.robot.motion),
+        controller: MotionController::new(m),
+        teleop: Teleop::new(m.teleop_timeout_s, m.max_speed_mps, m.max_turn_radps),
+        commands: CommandInbox::new(ctx.bus, ctx.actor)?,
+        teleop_in: ctx.bus.subscriber(topics::TELEOP)?,
         paths: ctx.bus.subscriber(topics::PATH)?,
         poses: ctx.bus.subscriber(topics::POSE)?,
         odometry_in: ctx.bus.subscriber(topics::ODOMETRY)?,
         history: OdometryHistory::new(),
         estimate: None,
         odometry: None,
+        stopped_ns: 0,
         out: ctx.bus.publisher(topics::CMD_VEL)?,
     }))
 }
@@ -76,6 +89,20 @@ impl Actor for MotionControl {
     }
 
     fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        let now = ctx.now_ns();
+        self.commands.take(now, |kind| match kind {
+            CommandKind::Stop => {
+                self.controller.stop();
+                self.teleop.stop(now);
+                self.stopped_ns = now;
+                true
+            }
+            _ => false,
+        })?;
+        while let Some(t) = self.teleop_in.receive()? {
+            self.teleop
+                .receive(f64::from(t.v_mps), f64::from(t.w_radps), t.session, now);
+        }
         while let Some(o) = self.odometry_in.receive()? {
             self.history.push(o.stamp_ns, [o.x_m, o.y_m, o.theta_rad]);
             self.odometry = Some([o.x_m, o.y_m, o.theta_rad]);
@@ -83,14 +110,26 @@ impl Actor for MotionControl {
         if let Some(p) = self.poses.latest()? {
             self.estimate = Some(*p);
         }
-        let Some(pose) = self.pose() else {
-            return Ok(());
-        };
-        if let Some(path) = self.paths.latest()? {
-            self.controller.set_path(path.waypoints(), pose);
+        let pose = self.pose();
+        if let Some(pose) = pose {
+            if let Some(path) = self.paths.latest()? {
+                if path.stamp_ns >= self.stopped_ns {
+                    self.controller.set_path(path.waypoints(), pose);
+                }
+            }
         }
-        let (v, w) = self.controller.update(pose, period_s(ctx));
-        let now = ctx.now_ns();
+        let (v, w) = match (self.teleop.select(now), pose) {
+            (Select::Teleop { v_mps, w_radps }, _) => (v_mps, w_radps),
+            (Select::Released, Some(pose)) => {
+                self.controller.resume(pose);
+                self.controller.update(pose, period_s(ctx))
+            }
+            (Select::Follow, Some(pose)) => self.controller.update(pose, period_s(ctx)),
+            // Teleoperation ended before any pose: stop at once rather than on the velocity
+            // controller's own timeout.
+            (Select::Released, None) => (0.0, 0.0),
+            (Select::Follow, None) => return Ok(()),
+        };
         self.out.publish(&Twist {
             stamp_ns: now,
             v_mps: v as f32,

@@ -1,6 +1,8 @@
 //! The control chain's controllers and their actors.
 //!
 //! - [`motion::MotionController`]: waypoints to (v, w), section II-F (`motion_control`).
+//! - [`teleop::Teleop`]: an operator's (v, w) over path following while fresh, with a
+//!   deadman (in `motion_control`).
 //! - [`velocity::VelocityController`]: (v, w) to wheel set points, eq. 7 (`velocity_control`).
 //! - [`wheel::WheelController`]: set points to duty, open loop (eq. 3) or with the wheel PID
 //!   of Table II on top (`wheel_control`).
@@ -10,6 +12,7 @@ pub mod filter;
 pub mod motion;
 pub mod pid;
 pub mod sweep;
+pub mod teleop;
 pub mod velocity;
 pub mod wheel;
 

@@ -60,6 +60,24 @@ impl MotionController {
         self.advance_past_reached(pose);
     }
 
+    /// Drops the path: the robot stops where it is and stays until a new path.
+    pub fn stop(&mut self) {
+        self.count = 0;
+        self.next = 0;
+        self.state = MotionState::Idle;
+        self.speed_mps = 0.0;
+    }
+
+    /// Takes the path up again after something else drove the robot (teleoperation): turn
+    /// toward the waypoint due from where the robot is now, then ramp up from standing.
+    pub fn resume(&mut self, pose: [f64; 3]) {
+        self.speed_mps = 0.0;
+        if self.state != MotionState::Idle {
+            self.state = MotionState::Turn;
+            self.advance_past_reached(pose);
+        }
+    }
+
     fn reached(&self, pose: [f64; 3], i: usize) -> bool {
         let [x, y] = self.waypoints[i];
         let r = if i + 1 == self.count {
@@ -213,6 +231,35 @@ mod tests {
         let end = drive(&mut c, [0.0; 3], 2_000);
         assert_eq!(c.state(), MotionState::Idle);
         assert!((end[0] - 0.05).abs() <= 0.02, "{end:?}");
+    }
+
+    #[test]
+    fn a_stop_drops_the_path_and_a_resume_turns_back_toward_it() {
+        let mut c = controller();
+        c.set_path(&[[2.0, 0.0, 0.0]], [0.0; 3]);
+        drive(&mut c, [0.0; 3], 100);
+        assert_eq!(c.state(), MotionState::Straight);
+        c.stop();
+        assert_eq!(c.state(), MotionState::Idle);
+        assert_eq!(c.update([0.5, 0.0, 0.0], 0.02), (0.0, 0.0));
+        // Resuming with no path stays idle.
+        c.resume([0.5, 0.0, 0.0]);
+        assert_eq!(c.state(), MotionState::Idle);
+
+        // Teleoperation left the robot facing away: it turns first, standing, then goes on.
+        c.set_path(&[[2.0, 0.0, 0.0]], [0.0; 3]);
+        drive(&mut c, [0.0; 3], 100);
+        c.resume([0.5, 0.5, core::f64::consts::FRAC_PI_2]);
+        assert_eq!(c.state(), MotionState::Turn);
+        let (v, w) = c.update([0.5, 0.5, core::f64::consts::FRAC_PI_2], 0.02);
+        assert_eq!(v, 0.0);
+        assert!(w < 0.0, "turns right, toward the waypoint: {w}");
+        let end = drive(&mut c, [0.5, 0.5, core::f64::consts::FRAC_PI_2], 5_000);
+        assert_eq!(c.state(), MotionState::Idle);
+        assert!(
+            (end[0] - 2.0).abs() <= 0.02 && end[1].abs() <= 0.02,
+            "{end:?}"
+        );
     }
 
     #[test]

@@ -1,13 +1,21 @@
 //! The `explorer` actor: the state machine on the latest map and pose, at a low fixed rate.
+//! `mbot explore stop` (and `mbot stop`) pause it: the path is dropped, the robot stands,
+//! and the state machine waits where it was until `mbot explore start`.
 
 use super::{Explorer, ExplorerConfig, Request};
+use crate::command::CommandInbox;
 use crate::mapping::wire;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
-use mbot_runtime::msg::{ExplorationStatus, OccupancyGrid, Path, Pose2D, MAX_PATH_POSES};
+use mbot_runtime::msg::{
+    CommandKind, ExplorationStatus, OccupancyGrid, Path, Pose2D, MAX_PATH_POSES,
+};
 use mbot_runtime::{topics, Publisher, Subscriber};
 
 struct ExplorerActor {
     explorer: Explorer,
+    commands: CommandInbox,
+    /// When exploration was paused, while it is.
+    paused_since_ns: Option<u64>,
     maps: Subscriber<OccupancyGrid>,
     poses: Subscriber<Pose2D>,
     paths: Subscriber<Path>,
@@ -26,6 +34,8 @@ pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     })?;
     Ok(Box::new(ExplorerActor {
         explorer,
+        commands: CommandInbox::new(ctx.bus, ctx.actor)?,
+        paused_since_ns: None,
         maps: ctx.bus.subscriber(topics::MAP)?,
         poses: ctx.bus.subscriber(topics::POSE)?,
         paths: ctx.bus.subscriber(topics::PATH)?,
@@ -59,7 +69,33 @@ impl Actor for ExplorerActor {
                     .map(|w| [f64::from(w[0]), f64::from(w[1])]),
             );
         }
-        match self.explorer.step(now, self.pose, &self.path) {
+        let (mut pause, mut resume) = (false, false);
+        self.commands.take(now, |kind| match kind {
+            CommandKind::Stop | CommandKind::ExploreStop => {
+                pause = true;
+                resume = false;
+                true
+            }
+            CommandKind::ExploreStart => {
+                resume = true;
+                pause = false;
+                true
+            }
+            CommandKind::Localize => false,
+        })?;
+        let request = match (pause, resume, self.paused_since_ns) {
+            (true, _, None) => {
+                self.paused_since_ns = Some(now);
+                Request::Stop
+            }
+            (_, true, Some(since)) => {
+                self.paused_since_ns = None;
+                self.explorer.resume(now.saturating_sub(since))
+            }
+            (_, _, Some(_)) => Request::Nothing,
+            (_, _, None) => self.explorer.step(now, self.pose, &self.path),
+        };
+        match request {
             Request::Nothing => {}
             Request::Goal([x, y]) => {
                 self.path.clear();
@@ -89,6 +125,8 @@ impl Actor for ExplorerActor {
             targets: self.explorer.targets_chosen() as u32,
             target_x_m: goal[0] as f32,
             target_y_m: goal[1] as f32,
+            paused: u32::from(self.paused_since_ns.is_some()),
+            _reserved: 0,
         })?;
         Ok(())
     }

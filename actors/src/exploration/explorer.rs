@@ -185,6 +185,18 @@ impl Explorer {
         }
     }
 
+    /// Takes up exploring after a pause of `paused_ns`: the time allowed to reach the
+    /// target is extended by the pause, and the target is planned again from where the
+    /// robot is now.
+    pub fn resume(&mut self, paused_ns: u64) -> Request {
+        let Some(t) = self.target.as_mut() else {
+            return Request::Nothing;
+        };
+        t.deadline_ns = t.deadline_ns.saturating_add(paused_ns);
+        t.last_request_ns = t.last_request_ns.saturating_add(paused_ns);
+        Request::Goal(t.goal)
+    }
+
     fn explore(
         &mut self,
         now_ns: u64,
@@ -488,6 +500,25 @@ mod tests {
             Request::Goal(g2) => assert!((g2[0] - goal[0]).hypot(g2[1] - goal[1]) > 0.3),
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn a_resume_replans_the_target_and_the_pause_does_not_count_against_it() {
+        let mut e = explorer();
+        assert_eq!(e.resume(S), Request::Nothing, "no target yet");
+        e.set_map(room(30));
+        let Request::Goal(goal) = e.step(0, Some([0.5, 1.0, 0.0]), &[]) else {
+            panic!("no goal")
+        };
+        // Paused for 2000 s, far beyond the target's time: resuming asks for it again...
+        assert_eq!(e.resume(2000 * S), Request::Goal(goal));
+        // ...and it is not given up on at once.
+        assert_eq!(
+            e.step(2001 * S, Some([0.5, 1.0, 0.0]), &[goal]),
+            Request::Nothing
+        );
+        assert_eq!(e.given_up_count(), 0);
+        assert_eq!(e.state(), ExplorationState::ExploringMap);
     }
 
     #[test]

@@ -1,12 +1,16 @@
 //! The `global_localizer` actor: localization on a given map from an unknown start, woken
 //! by every scan (an on-message executor). It publishes the estimate on `pose` once the
-//! particles agree, its state and spread on `localization`, and the particles.
+//! particles agree, its state and spread on `localization`, and the particles. `mbot
+//! localize` makes it start over from an unknown start.
 
 use super::{GlobalConfig, GlobalLocalizer, GlobalState};
+use crate::command::CommandInbox;
 use crate::evaluation::relative_to;
 use crate::odometry::OdometryHistory;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
-use mbot_runtime::msg::{LidarScan, LocalizationState, LocalizationStatus, Particles, Pose2D};
+use mbot_runtime::msg::{
+    CommandKind, LidarScan, LocalizationState, LocalizationStatus, Particles, Pose2D,
+};
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -22,6 +26,7 @@ struct Params {
 
 struct GlobalLocalizerActor {
     localizer: GlobalLocalizer,
+    commands: CommandInbox,
     scans: Subscriber<LidarScan>,
     odometry_in: Subscriber<Pose2D>,
     history: OdometryHistory,
@@ -47,6 +52,7 @@ pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
         .map_err(|e| params_error(e.to_string()))?;
     Ok(Box::new(GlobalLocalizerActor {
         localizer,
+        commands: CommandInbox::new(ctx.bus, ctx.actor)?,
         scans: ctx.bus.subscriber(topics::SCAN)?,
         odometry_in: ctx.bus.subscriber(topics::ODOMETRY)?,
         history: OdometryHistory::new(),
@@ -62,7 +68,14 @@ impl Actor for GlobalLocalizerActor {
         "global_localizer"
     }
 
-    fn tick(&mut self, _ctx: &TickContext) -> Result<(), ActorError> {
+    fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        self.commands.take(ctx.now_ns(), |kind| match kind {
+            CommandKind::Localize => {
+                self.localizer.restart();
+                true
+            }
+            _ => false,
+        })?;
         while let Some(o) = self.odometry_in.receive()? {
             self.history.push(o.stamp_ns, [o.x_m, o.y_m, o.theta_rad]);
         }

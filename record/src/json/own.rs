@@ -107,6 +107,28 @@ pair!(WheelSpeeds, "mbot.WheelSpeeds", "Wheel ground speeds (measured, or set po
 pair!(Twist, "mbot.Twist", "A robot-frame velocity command",
     v_mps: "Forward speed, m/s", w_radps: "Turn rate, rad/s");
 
+impl Recordable for TeleopTwist {
+    fn json_schema() -> (&'static str, Value) {
+        let s = schema(
+            "mbot.TeleopTwist",
+            "An operator's velocity command, obeyed only while fresh",
+            vec![
+                ("v_mps", prop("number", "Forward speed, m/s")),
+                ("w_radps", prop("number", "Turn rate, rad/s")),
+                ("session", prop("integer", "The drive it belongs to")),
+            ],
+        );
+        ("mbot.TeleopTwist", s)
+    }
+    fn to_json(&self) -> Value {
+        json!({
+            "timestamp": time(self.stamp_ns), "stamp_ns": self.stamp_ns,
+            "v_mps": num(self.v_mps.into()), "w_radps": num(self.w_radps.into()),
+            "session": self.session,
+        })
+    }
+}
+
 impl Recordable for Path {
     fn json_schema() -> (&'static str, Value) {
         let s = schema(
@@ -140,6 +162,7 @@ impl Recordable for ExplorationStatus {
                 ("targets", prop("integer", "Targets chosen so far")),
                 ("target_x_m", prop("number", "Target x, m")),
                 ("target_y_m", prop("number", "Target y, m")),
+                ("paused", prop("boolean", "Whether exploration is paused")),
             ],
         );
         ("mbot.ExplorationStatus", s)
@@ -151,6 +174,7 @@ impl Recordable for ExplorationStatus {
             "frontiers": self.frontiers, "unreachable_frontiers": self.unreachable_frontiers,
             "targets": self.targets,
             "target_x_m": num(self.target_x_m.into()), "target_y_m": num(self.target_y_m.into()),
+            "paused": self.is_paused(),
         })
     }
 }
@@ -319,6 +343,67 @@ impl Recordable for RuntimeEvent {
             "kind": RuntimeEventKind::from_wire(self.kind).map_or(json!(self.kind), |k| json!(k.as_str())),
             "executor": read_name(&self.executor), "actor": read_name(&self.actor),
             "detail": read_name(&self.detail),
+        })
+    }
+}
+
+impl Recordable for Command {
+    fn json_schema() -> (&'static str, Value) {
+        let s =
+            schema(
+                "mbot.Command",
+                "A command to the robot from another process",
+                vec![
+                (
+                    "kind",
+                    prop(
+                        "string",
+                        "stop, explore start, explore stop, localize (or the number if unknown)",
+                    ),
+                ),
+                ("seq", prop("integer", "Chosen by the sender, answered in acks")),
+            ],
+            );
+        ("mbot.Command", s)
+    }
+    fn to_json(&self) -> Value {
+        json!({
+            "timestamp": time(self.stamp_ns), "stamp_ns": self.stamp_ns,
+            "kind": self.kind().map_or(json!(self.kind), |k| json!(k.as_str())),
+            "seq": self.seq,
+        })
+    }
+}
+
+impl Recordable for CommandAck {
+    fn json_schema() -> (&'static str, Value) {
+        let s = schema(
+            "mbot.CommandAck",
+            "A command reader's answer to one command",
+            vec![
+                ("seq", prop("integer", "The command's seq")),
+                (
+                    "kind",
+                    prop("string", "The command's kind (or the number if unknown)"),
+                ),
+                (
+                    "outcome",
+                    prop(
+                        "string",
+                        "ignored, obeyed, unknown_kind (or the number if unknown)",
+                    ),
+                ),
+                ("actor", prop("string", "The answering actor")),
+            ],
+        );
+        ("mbot.CommandAck", s)
+    }
+    fn to_json(&self) -> Value {
+        json!({
+            "timestamp": time(self.stamp_ns), "stamp_ns": self.stamp_ns, "seq": self.seq,
+            "kind": CommandKind::from_wire(self.kind).map_or(json!(self.kind), |k| json!(k.as_str())),
+            "outcome": self.outcome().map_or(json!(self.outcome), |o| json!(o.as_str())),
+            "actor": self.actor(),
         })
     }
 }

@@ -179,6 +179,9 @@ pub struct MotionConfig {
     pub min_speed_mps: f64,
     /// TURN ends when the heading error is within this.
     pub turn_tolerance_rad: f64,
+    /// A teleoperation command (`mbot drive`) is obeyed for this long after it arrived; with
+    /// none newer, the robot stops (the deadman).
+    pub teleop_timeout_s: f64,
 }
 
 impl Default for MotionConfig {
@@ -193,6 +196,7 @@ impl Default for MotionConfig {
             final_arrive_radius_m: 0.02,
             min_speed_mps: 0.03,
             turn_tolerance_rad: 0.05,
+            teleop_timeout_s: 0.5,
         }
     }
 }
@@ -288,6 +292,17 @@ impl RobotConfig {
                 "must not be negative".into(),
             ));
         }
+        let m = &self.motion;
+        for (key, v) in [
+            ("max_speed_mps", m.max_speed_mps),
+            ("max_turn_radps", m.max_turn_radps),
+            ("teleop_timeout_s", m.teleop_timeout_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                let message = format!("must be a positive number, got {v}");
+                return Err(invalid("motion", key, message));
+            }
+        }
         if let Some(bbb) = &self.bbb {
             if let Err(e) = bbb.validate() {
                 let line = find_key_line(text, &e.table, &e.key);
@@ -341,6 +356,10 @@ mod tests {
         std::fs::write(&path, "name = \"m\"\n[bbb.imu]\ndlpf = 20\n").unwrap();
         let err = RobotConfig::load(&path).unwrap_err();
         assert_eq!(err.key(), Some("dlpf"));
+        std::fs::write(&path, "name = \"m\"\n[motion]\nteleop_timeout_s = 0.0\n").unwrap();
+        let err = RobotConfig::load(&path).unwrap_err();
+        assert_eq!(err.key(), Some("motion.teleop_timeout_s"));
+        assert_eq!(err.line(), Some(3));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -63,12 +63,20 @@ pub struct ExplorationStatus {
     pub targets: u32,
     pub target_x_m: f32,
     pub target_y_m: f32,
+    /// 1 while exploration is paused (`mbot explore stop`, `mbot stop`): the state machine
+    /// keeps its state and the robot stands.
+    pub paused: u32,
+    pub _reserved: u32,
 }
-assert_no_padding!(ExplorationStatus, 32);
+assert_no_padding!(ExplorationStatus, 40);
 
 impl ExplorationStatus {
     pub fn state(&self) -> Option<ExplorationState> {
         ExplorationState::from_wire(self.state)
+    }
+
+    pub fn is_paused(&self) -> bool {
+        self.paused != 0
     }
 }
 
@@ -77,9 +85,10 @@ unsafe impl Message for ExplorationStatus {
         describe_fmt(
             out,
             format_args!(
-                "t={} state={} frontiers={} unreachable={} targets={} target=({:.2}, {:.2})",
+                "t={} state={} paused={} frontiers={} unreachable={} targets={} target=({:.2}, {:.2})",
                 self.stamp_ns,
                 self.state().map_or("?", ExplorationState::as_str),
+                self.is_paused(),
                 self.frontiers,
                 self.unreachable_frontiers,
                 self.targets,

@@ -8,6 +8,7 @@
 //! Padding would break that argument, so each type's size is asserted at compile time.
 
 mod bench;
+mod command;
 mod exploration;
 mod localization;
 mod maps;
@@ -16,10 +17,11 @@ mod sensors;
 mod telemetry;
 
 pub use bench::{BenchLarge, BenchMedium, BenchPayload, BenchSmall};
+pub use command::{Command, CommandAck, CommandKind, CommandOutcome};
 pub use exploration::{ExplorationState, ExplorationStatus};
 pub use localization::{LocalizationState, LocalizationStatus};
 pub use maps::{OccupancyGrid, Particle, Particles, MAX_GRID_CELLS, MAX_PARTICLES};
-pub use motion::{MotorPwm, Path, Pose2D, Twist, WheelSpeeds, MAX_PATH_POSES};
+pub use motion::{MotorPwm, Path, Pose2D, TeleopTwist, Twist, WheelSpeeds, MAX_PATH_POSES};
 pub use sensors::{EncoderTicks, ImuSample, LidarScan, MAX_SCAN_BEAMS};
 pub use telemetry::{ExecutorStats, RuntimeEvent, RuntimeEventKind, TriggerKind};
 

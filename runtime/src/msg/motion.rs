@@ -39,6 +39,21 @@ pub struct Twist {
 }
 assert_no_padding!(Twist, 16);
 
+/// An operator's velocity command (`mbot drive`), obeyed only while fresh. `session` names
+/// the drive it belongs to (the sender picks it), so a stop can end one drive without
+/// refusing the next.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("mbot::TeleopTwist")]
+pub struct TeleopTwist {
+    pub stamp_ns: u64,
+    pub v_mps: f32,
+    pub w_radps: f32,
+    pub session: u32,
+    pub _reserved: u32,
+}
+assert_no_padding!(TeleopTwist, 24);
+
 /// A pose in the plane. `utime_ref_ns` names the time of the odometry pose an estimate was
 /// computed at, so a consumer can combine a slower estimate with odometry since then.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -109,6 +124,21 @@ unsafe impl Message for Twist {
             format_args!(
                 "t={} v_mps={:.4} w_radps={:.4}",
                 self.stamp_ns, self.v_mps, self.w_radps
+            ),
+        );
+    }
+    fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+unsafe impl Message for TeleopTwist {
+    fn describe(&self, out: &mut String) {
+        describe_fmt(
+            out,
+            format_args!(
+                "t={} v_mps={:.4} w_radps={:.4} session={}",
+                self.stamp_ns, self.v_mps, self.w_radps, self.session
             ),
         );
     }

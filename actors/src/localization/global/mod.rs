@@ -568,6 +568,20 @@ impl GlobalLocalizer {
         self.w_fast = None;
     }
 
+    /// Forgets everything and searches again from an unknown start, as when it was made:
+    /// a fresh set over the free space, nothing kept of the belief (`mbot localize`).
+    pub fn restart(&mut self) {
+        self.scatter(0);
+        self.rivals.clear();
+        self.state = GlobalState::Searching;
+        self.converged_streak = 0;
+        self.lost_streak = 0;
+        self.crossing_average = None;
+        self.w_slow = None;
+        self.w_fast = None;
+        self.last = None;
+    }
+
     /// Resamples (to the KLD count), injects and roughens when due; returns how many
     /// particles were injected.
     fn prepare_next(&mut self, spread: (f64, f64), plain: bool) -> usize {

@@ -418,3 +418,26 @@ fn the_refined_pose_fits_at_least_as_well_as_the_one_the_scan_was_taken_from() {
     assert!(fit >= at_truth - 1e-9, "{fit} < {at_truth} at the truth");
     assert!(fit > field.scan_log_likelihood_smooth(&start, &beams) + 1.0);
 }
+
+#[test]
+fn a_restart_forgets_a_converged_belief_and_searches_the_whole_room_again() {
+    let g = room(3.0);
+    let truth = [2.1, 0.6, 2.0];
+    let mut loc = GlobalLocalizer::new(config(), &g, 4).unwrap();
+    let s = scan(&g, truth);
+    for _ in 0..40 {
+        loc.update(&s, [0.0; 3]);
+    }
+    assert_eq!(loc.state(), GlobalState::Converged);
+    assert!(loc.filter().len() < loc.initial_particles() / 4);
+    loc.restart();
+    assert_eq!(loc.state(), GlobalState::Searching);
+    assert_eq!(loc.filter().len(), loc.initial_particles());
+    // A restart is asked for, not a relocalization the localizer found it needed.
+    assert_eq!(loc.relocalizations(), 0);
+    let (_, spread) = loc.moments();
+    assert!(spread.0 > 0.5, "spread over the room again: {spread:?}");
+    // The next scan is weighed as a first one: not converged, tempered.
+    let r = loc.update(&s, [0.0; 3]);
+    assert!(!r.converged && r.tempering < 1.0, "{r:?}");
+}

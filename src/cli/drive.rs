@@ -1,0 +1,102 @@
+//! `mbot drive V W`: teleoperation of a running daemon. The command is sent at a steady
+//! rate for the duration, then a zero; the robot obeys each one only while it is fresh (its
+//! deadman, `motion.teleop_timeout_s`) and clamps it to its speed and turn limits. A drive
+//! cut short (Ctrl-C) sends the zero too; a sender that dies stops the robot by the deadman.
+
+use super::command::readers_in_daemon;
+use super::{find_daemon, monitor_role};
+use anyhow::bail;
+use clap::Args;
+use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::clock::{monotonic_ns, sleep_until_ns};
+use mbot_runtime::msg::TeleopTwist;
+use mbot_runtime::{shutdown, topics};
+
+#[derive(Debug, Args)]
+pub struct DriveArgs {
+    /// Forward speed, m/s.
+    #[arg(value_name = "V", allow_negative_numbers = true)]
+    pub v_mps: f64,
+    /// Turn rate, rad/s (positive turns left).
+    #[arg(value_name = "W", allow_negative_numbers = true)]
+    pub w_radps: f64,
+    /// Drive this long, then stop.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub duration_s: f64,
+    /// Commands per second; several within the robot's deadman.
+    #[arg(long, default_value_t = 20.0)]
+    pub rate_hz: f64,
+    /// The robot's name (default: the only robot with a running daemon).
+    #[arg(long = "robot-name", visible_alias = "robot")]
+    pub robot_name: Option<String>,
+}
+
+/// After the final zero, the sender stays this many periods, so the robot reads the zero
+/// before the publisher goes away.
+const LINGER_PERIODS: u64 = 2;
+
+pub fn run(args: &DriveArgs) -> anyhow::Result<()> {
+    for (what, v) in [("V", args.v_mps), ("W", args.w_radps)] {
+        if !v.is_finite() {
+            bail!("drive {what} must be a finite number, got {v}");
+        }
+    }
+    if !(args.duration_s.is_finite() && args.duration_s > 0.0) {
+        bail!(
+            "--duration-s must be a positive number of seconds, got {}",
+            args.duration_s
+        );
+    }
+    if !(args.rate_hz.is_finite() && (1.0..=1000.0).contains(&args.rate_hz)) {
+        bail!("--rate-hz must be between 1 and 1000, got {}", args.rate_hz);
+    }
+    let daemon = find_daemon(args.robot_name.as_deref(), "--robot-name")?;
+    let robot = daemon.robot.clone();
+    let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("drive"))?;
+    if readers_in_daemon(&bus, topics::TELEOP, &daemon)? == 0 {
+        bail!(
+            "robot '{robot}' takes no teleoperation: nothing in its daemon (pid {}) reads \
+             'teleop' (motion_control does, in schedules/control.toml, navigate.toml, explore.toml)",
+            daemon.pid
+        );
+    }
+    let publisher = bus.publisher(topics::TELEOP)?;
+    shutdown::install_signal_handlers();
+    let session = std::process::id();
+    let send = |v_mps: f64, w_radps: f64| {
+        publisher.publish(&TeleopTwist {
+            stamp_ns: monotonic_ns(),
+            v_mps: v_mps as f32,
+            w_radps: w_radps as f32,
+            session,
+            _reserved: 0,
+        })
+    };
+    let period_ns = (1e9 / args.rate_hz) as u64;
+    let start_ns = monotonic_ns();
+    let end_ns = start_ns + (args.duration_s * 1e9) as u64;
+    let mut sent = 0u64;
+    let mut next_ns = start_ns;
+    while next_ns < end_ns && !shutdown::requested() {
+        send(args.v_mps, args.w_radps)?;
+        sent += 1;
+        next_ns = start_ns + sent * period_ns;
+        sleep_until_ns(next_ns.min(end_ns));
+    }
+    let driven_s = (monotonic_ns().min(end_ns) - start_ns) as f64 * 1e-9;
+    send(0.0, 0.0)?;
+    sleep_until_ns(monotonic_ns() + LINGER_PERIODS * period_ns);
+    println!(
+        "drove robot '{robot}' at v {:.2} m/s, w {:.2} rad/s for {driven_s:.1} s \
+         ({sent} commands at {:.0} Hz, clamped to its limits), then stopped it{}",
+        args.v_mps,
+        args.w_radps,
+        args.rate_hz,
+        if shutdown::requested() {
+            " (interrupted)"
+        } else {
+            ""
+        }
+    );
+    Ok(())
+}

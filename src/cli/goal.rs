@@ -1,0 +1,103 @@
+//! `mbot goal X Y [THETA]`: send a running daemon's planner a goal, and report its answer
+//! (the path it planned, or that it found none).
+
+use super::command::{readers_in_daemon, TargetArgs};
+use super::{find_daemon, monitor_role};
+use anyhow::bail;
+use clap::Args;
+use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::clock::monotonic_ns;
+use mbot_runtime::msg::Pose2D;
+use mbot_runtime::topics;
+use std::time::Instant;
+
+#[derive(Debug, Args)]
+pub struct GoalArgs {
+    /// Where to go: x in the map frame, metres.
+    #[arg(value_name = "X", allow_negative_numbers = true)]
+    pub x_m: f64,
+    /// Where to go: y in the map frame, metres.
+    #[arg(value_name = "Y", allow_negative_numbers = true)]
+    pub y_m: f64,
+    /// Heading at the goal, radians: carried on the goal; the planner and the motion
+    /// controller reach the position only.
+    #[arg(value_name = "THETA", allow_negative_numbers = true)]
+    pub theta_rad: Option<f64>,
+    #[command(flatten)]
+    pub target: TargetArgs,
+}
+
+/// A goal this close to the robot needs no path: it is there.
+const THERE_M: f64 = 0.1;
+
+pub fn run(args: &GoalArgs) -> anyhow::Result<()> {
+    let theta_rad = args.theta_rad.unwrap_or(0.0);
+    for (what, v) in [("x", args.x_m), ("y", args.y_m), ("theta", theta_rad)] {
+        if !v.is_finite() {
+            bail!("goal {what} must be a finite number, got {v}");
+        }
+    }
+    let timeout = args.target.timeout()?;
+    let daemon = find_daemon(args.target.robot_name.as_deref(), "--robot-name")?;
+    let robot = daemon.robot.clone();
+    let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("goal"))?;
+    if readers_in_daemon(&bus, topics::GOAL, &daemon)? == 0 {
+        bail!(
+            "robot '{robot}' runs no planner: nothing in its daemon (pid {}) reads 'goal' \
+             (a schedule with an astar_planner executor does, such as schedules/navigate.toml)",
+            daemon.pid
+        );
+    }
+    // Subscribed before sending: the planner answers every goal with a path (empty when it
+    // found none).
+    let paths = bus.subscriber(topics::PATH)?;
+    let woken = bus.listener(topics::PATH)?;
+    let poses = bus.subscriber(topics::POSE)?;
+    // Kept until the answer: a subscriber that has not yet connected to a publisher that
+    // is gone never gets its sample.
+    let goals = bus.publisher(topics::GOAL)?;
+    let sent_ns = monotonic_ns();
+    goals.publish(&Pose2D {
+        stamp_ns: sent_ns,
+        x_m: args.x_m,
+        y_m: args.y_m,
+        theta_rad,
+        utime_ref_ns: sent_ns,
+    })?;
+    let goal = format!("goal ({:.2}, {:.2})", args.x_m, args.y_m);
+    let deadline = Instant::now() + timeout;
+    let answer = loop {
+        // The latest path kept for late joiners is an older one: only a newer one answers.
+        if let Some(p) = paths.latest()?.filter(|p| p.stamp_ns >= sent_ns) {
+            break *p;
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            bail!(
+                "robot '{robot}' got the {goal} but its planner did not answer within {:.1} s \
+                 (it plans once it has a map and a pose)",
+                timeout.as_secs_f64()
+            );
+        }
+        woken.wait(left.min(std::time::Duration::from_millis(50)))?;
+    };
+    if let Some(&[x, y, _]) = answer.waypoints().last() {
+        println!(
+            "{goal} sent to robot '{robot}': a path of {} waypoint(s), ending at ({x:.2}, {y:.2})",
+            answer.pose_count
+        );
+        return Ok(());
+    }
+    match poses.latest()? {
+        Some(p) if (p.x_m - args.x_m).hypot(p.y_m - args.y_m) <= THERE_M => {
+            println!("{goal} sent to robot '{robot}': it is there already");
+            Ok(())
+        }
+        Some(p) => bail!(
+            "robot '{robot}' found no path to the {goal} from ({:.2}, {:.2})",
+            p.x_m,
+            p.y_m
+        ),
+        None => bail!("robot '{robot}' found no path to the {goal}"),
+    }
+}
