@@ -5,7 +5,7 @@
 use crate::error::RecordError;
 use crate::json::Recordable;
 use crate::layout::{as_bytes, copy_from_bytes, field_at, raw_schema};
-use mbot_runtime::bus::{Bus, BusError, Publisher, Subscriber};
+use mbot_runtime::bus::{Bus, BusError, Publisher, Received, Subscriber};
 use mbot_runtime::msg::*;
 use mbot_runtime::topics;
 use serde_json::Value;
@@ -34,6 +34,9 @@ pub struct Encoded {
 pub trait Tap {
     /// The oldest queued sample, if any.
     fn next(&mut self) -> Result<Option<Captured<'_>>, RecordError>;
+    /// The newest queued sample, if any, dropping the older ones unencoded: for a viewer,
+    /// which wants the present at its own pace.
+    fn latest(&mut self) -> Result<Option<Captured<'_>>, RecordError>;
 }
 
 /// Publishes recorded raw samples on one topic.
@@ -108,23 +111,20 @@ impl<T: Recordable> TapOf<T> {
     }
 }
 
-impl<T: Recordable> Tap for TapOf<T> {
-    fn next(&mut self) -> Result<Option<Captured<'_>>, RecordError> {
-        // The sample is read in place and dropped at the end of this call, returning its
-        // slot: the daemon's publisher never waits for the recorder.
-        let Some(sample) = self.subscriber.receive()? else {
-            return Ok(None);
-        };
+impl<T: Recordable> TapOf<T> {
+    // The sample is read in place and dropped at the end of this call, returning its slot:
+    // the daemon's publisher never waits for the recorder.
+    fn capture(&mut self, sample: Received<T>) -> Result<Captured<'_>, RecordError> {
         self.raw.clear();
         self.raw.extend_from_slice(as_bytes(&*sample));
         self.json.clear();
         if !self.encode {
-            return Ok(Some(Captured {
+            return Ok(Captured {
                 stamp_ns: sample.stamp_ns(),
                 raw: &self.raw,
                 json: &self.json,
                 transform: None,
-            }));
+            });
         }
         serde_json::to_writer(&mut self.json, &sample.to_json())?;
         let transform = match sample.frame_transform().filter(|_| self.with_transform) {
@@ -135,12 +135,28 @@ impl<T: Recordable> Tap for TapOf<T> {
             }
             None => None,
         };
-        Ok(Some(Captured {
+        Ok(Captured {
             stamp_ns: sample.stamp_ns(),
             raw: &self.raw,
             json: &self.json,
             transform,
-        }))
+        })
+    }
+}
+
+impl<T: Recordable> Tap for TapOf<T> {
+    fn next(&mut self) -> Result<Option<Captured<'_>>, RecordError> {
+        match self.subscriber.receive()? {
+            Some(sample) => self.capture(sample).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    fn latest(&mut self) -> Result<Option<Captured<'_>>, RecordError> {
+        match self.subscriber.latest()? {
+            Some(sample) => self.capture(sample).map(Some),
+            None => Ok(None),
+        }
     }
 }
 

@@ -12,6 +12,7 @@ use mbot_runtime::msg::ExecutorStats;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::shutdown::{self, StopToken};
 use mbot_runtime::{discovery, topics, RobotConfig, Schedule};
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -44,6 +45,10 @@ pub struct DaemonArgs {
     /// Topics to record, comma separated (default: every topic).
     #[arg(long, value_delimiter = ',', requires = "record")]
     pub record_topics: Vec<String>,
+    /// Serve the Foxglove live view (Foxglove WebSocket protocol) on ADDR:PORT; given alone,
+    /// on the loopback at 127.0.0.1:8765.
+    #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    pub foxglove: Option<SocketAddr>,
 }
 
 pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
@@ -73,6 +78,7 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
             robot.name
         );
     }
+    let live = super::live::start(args.foxglove, args.lockstep, &robot.name)?;
     // The daemon's own node marks the robot as running for monitors, and carries lockstep.
     let bus = Bus::new(Transport::Ipc, &robot.name, "daemon")?;
     shutdown::install_signal_handlers();
@@ -90,6 +96,7 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
         started.elapsed(),
         &totals,
     );
+    super::live::stop(live);
     Ok(())
 }
 

@@ -8,6 +8,7 @@ pub mod drive;
 pub mod goal;
 pub mod hw;
 pub mod install;
+pub mod live;
 pub mod localize;
 pub mod log;
 pub mod monitor;
