@@ -1,15 +1,7 @@
 //! The commands for the robot itself: `mbot hw check` and `mbot install-service`.
 
-use std::process::Command;
-
-fn mbot(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "error")
-        .args(args)
-        .output()
-        .unwrap()
-}
+mod common;
+use common::mbot;
 
 #[test]
 fn hw_check_names_every_device_found_or_where_it_looked() {

@@ -5,6 +5,7 @@
 //!
 //! The tests watch the daemon's topics through a bus of their own, as any monitor does.
 
+mod common;
 mod live;
 
 use live::{

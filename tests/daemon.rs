@@ -3,15 +3,11 @@
 //! cleanly; a bad schedule is refused with its file, line and key.
 
 use std::path::PathBuf;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn mbot() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_mbot"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn");
-    c
-}
+mod common;
+use common::{mbot_command as mbot, text};
 
 fn robot(tag: &str) -> String {
     format!("d{}-{tag}", std::process::id())
@@ -40,10 +36,6 @@ fn monitor(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("monitor runs")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
 }
 
 /// Executor stats read by a monitor process, one JSON object per line.

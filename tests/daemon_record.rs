@@ -3,20 +3,9 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
-fn mbot(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn")
-        .args(args)
-        .output()
-        .expect("mbot runs")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
+mod common;
+use common::{mbot, text};
 
 fn temp_dir(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("mbot-daemon-rec-{}-{tag}", std::process::id()));

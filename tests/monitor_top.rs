@@ -10,24 +10,16 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::{mbot_command as mbot, text};
+
 const COLS: usize = 100;
 const ROWS: usize = 30;
 /// Columns of the topics and robot panels (the map panel starts after them).
 const MAP_START: usize = 68;
 
-fn mbot() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_mbot"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn");
-    c
-}
-
 fn robot(tag: &str) -> String {
     format!("tp{}-{tag}", std::process::id())
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
 }
 
 fn start_slam_daemon(robot: &str) -> Child {

@@ -7,22 +7,14 @@ use mcap::read::Options;
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
-fn mbot() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_mbot"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn");
-    c
-}
+mod common;
+use common::{mbot_command as mbot, text};
 
 fn robot(tag: &str) -> String {
     format!("r{}-{tag}", std::process::id())
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
 }
 
 fn temp_dir(tag: &str) -> PathBuf {

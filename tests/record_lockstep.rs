@@ -13,27 +13,16 @@ use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{ActorRegistry, RobotConfig, Schedule};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::time::Duration;
+
+mod common;
+use common::{mbot, text};
 
 fn registry() -> ActorRegistry {
     let mut r = ActorRegistry::default();
     mbot_actors::register(&mut r);
     mbot_drivers::register(&mut r, DriverKind::Sim);
     r
-}
-
-fn mbot(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn")
-        .args(args)
-        .output()
-        .expect("mbot runs")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
 }
 
 fn temp_dir(tag: &str) -> PathBuf {

@@ -1,6 +1,28 @@
 //! What the integration tests share.
 
+// Each test crate uses a part of this module; what one leaves unused is not dead.
+#![allow(dead_code)]
+
 use std::path::PathBuf;
+use std::process::{Command, Output};
+
+/// The `mbot` binary, run from the project folder with its log kept to warnings.
+pub fn mbot_command() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_mbot"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("MBOT_LOG", "warn");
+    c
+}
+
+/// Runs `mbot ARGS` to its end.
+pub fn mbot(args: &[&str]) -> Output {
+    mbot_command().args(args).output().expect("mbot runs")
+}
+
+/// A process's output as text.
+pub fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
 
 /// The shared data folder: `$MBOT_DATA`, default `../shared/data`, relative to the project.
 /// The tests that read recorded data fail without it rather than pass having tested nothing.

@@ -4,7 +4,7 @@
 use mbot_runtime::bus::{Bus, Subscriber, Transport};
 use mbot_runtime::msg::{ExplorationStatus, LocalizationStatus, Pose2D};
 use mbot_runtime::topics;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -12,12 +12,7 @@ use std::time::{Duration, Instant};
 /// its deadlines for another test's sake.
 pub static ONE_DAEMON_AT_A_TIME: Mutex<()> = Mutex::new(());
 
-pub fn mbot() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_mbot"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn");
-    c
-}
+pub use super::common::mbot_command as mbot;
 
 pub fn robot(tag: &str) -> String {
     format!("c{}-{tag}", std::process::id())
