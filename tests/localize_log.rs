@@ -6,8 +6,10 @@
 use mbot_actors::mapping::{course_map, Grid};
 use mbot_actors::odometry::wrap;
 use mbot_drivers::replay::{Message, ReplaySource};
+use mbot_testkit::Picture;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn log() -> PathBuf {
     mbot_testkit::data_file("lcm/logs/sweep_convex_10mx10m_5cm.log")
@@ -17,17 +19,31 @@ fn map() -> PathBuf {
     mbot_testkit::data_file("lcm/maps/sweep_convex_10mx10m_5cm.map")
 }
 
+/// Runs `mbot localize`; its pictures go where `extra` says (`--picture-out`), else in a
+/// folder of their own that is removed after.
 fn localize(log: &Path, map: &Path, extra: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mbot"))
+    static RUNS: AtomicUsize = AtomicUsize::new(0);
+    let own = (!extra.contains(&"--picture-out")).then(|| {
+        let n = RUNS.fetch_add(1, Ordering::Relaxed);
+        temp_dir(&format!("pictures-{n}"))
+    });
+    let mut command = Command::new(env!("CARGO_BIN_EXE_mbot"));
+    command
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .env("MBOT_LOG", "warn")
         .args(["localize", "--json", "--log"])
         .arg(log)
         .arg("--map")
         .arg(map)
-        .args(extra)
-        .output()
-        .unwrap()
+        .args(extra);
+    if let Some(dir) = &own {
+        command.arg("--picture-out").arg(dir.join("localize"));
+    }
+    let out = command.output().unwrap();
+    if let Some(dir) = own {
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+    out
 }
 
 fn json(out: &Output) -> serde_json::Value {
@@ -74,8 +90,42 @@ fn a_robot_standing_in_the_course_arena_is_found_within_10_cm_and_a_tenth_of_a_r
     let mut first = r.clone();
     for v in [&mut first, &mut again] {
         v.as_object_mut().unwrap().remove("wall_s");
+        v.as_object_mut().unwrap().remove("pictures");
     }
     assert_eq!(first, again);
+}
+
+#[test]
+fn the_pictures_show_the_map_the_truth_and_the_error_falling_to_convergence() {
+    let dir = temp_dir("pictures");
+    let prefix = dir.join("arena");
+    let prefix_arg = prefix.to_str().unwrap();
+    let r = json(&localize(&log(), &map(), &["--picture-out", prefix_arg]));
+    let (map_png, error_png) = (dir.join("arena.png"), dir.join("arena-error.png"));
+    let names = [&map_png, &error_png].map(|p| p.display().to_string());
+    assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
+    // The course's map at 3 pixels a cell; the robot stands, so its true path is a blue
+    // blot with the estimate (red) in it.
+    let grid = course_map::load(&map()).unwrap();
+    let picture = Picture::read(&map_png);
+    assert_eq!(
+        (picture.width as usize, picture.height as usize),
+        (grid.width() * 3, grid.height() * 3)
+    );
+    assert!(picture.count([40, 80, 220]) >= 20 && picture.count([220, 40, 40]) >= 4);
+    // The error over time: the particles' mean (grey) from the first scan, the estimate
+    // (red) once converged, the convergence marked (green) in both panels.
+    let errors = Picture::read(&error_png);
+    assert_eq!((errors.width, errors.height), (900, 600));
+    for half in [0..300, 300..600] {
+        for rgb in [[150, 150, 150], [220, 40, 40], [30, 160, 60]] {
+            assert!(
+                errors.count_in_rows(rgb, half.clone()) > 100,
+                "{rgb:?} {half:?}"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// The log's TRUE_POSE, averaged (the robot stands still).

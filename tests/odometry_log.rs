@@ -1,5 +1,6 @@
 //! `mbot odometry` on a real log with motion-capture ground truth: the figures it reports.
 
+use mbot_testkit::Picture;
 use std::process::Command;
 
 mod common;
@@ -7,8 +8,18 @@ mod common;
 #[test]
 fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_its_error() {
     let log = common::square_log();
+    let dir = std::env::temp_dir().join(format!("mbot-odo-pictures-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plot = dir.join("odometry.png");
     let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .args(["odometry", "--log", log.to_str().unwrap(), "--json"])
+        .args([
+            "odometry",
+            "--log",
+            log.to_str().unwrap(),
+            "--json",
+            "--plot",
+        ])
+        .arg(&plot)
         .output()
         .unwrap();
     assert!(
@@ -50,21 +61,47 @@ fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_it
     assert!(f(&["gyro_heading", "rmse_xy_m"]) < f(&["odometry", "rmse_xy_m"]));
     // The truth's turning says the effective wheelbase was about 0.203 m.
     assert!((f(&["fitted_wheelbase_m"]) - 0.203).abs() < 0.002);
+
+    // The paths in the plane (800 pixels on the longer side) and their error over time:
+    // blue truth, orange odometry, green gyrodometry, red gyro heading, purple the log's
+    // odometry, which hides ours (the same numbers) in both panels of the error plot.
+    let error_plot = dir.join("odometry-error.png");
+    let names = [&plot, &error_plot].map(|p| p.display().to_string());
+    assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
+    let paths = Picture::read(&plot);
+    assert_eq!(paths.width.max(paths.height), 800);
+    for rgb in [[40, 80, 220], [30, 160, 60], [220, 40, 40], [140, 60, 190]] {
+        assert!(paths.count(rgb) > 300, "{rgb:?}");
+    }
+    let errors = Picture::read(&error_plot);
+    assert_eq!((errors.width, errors.height), (900, 600));
+    for half in [0..300, 300..600] {
+        for rgb in [[30, 160, 60], [220, 40, 40], [140, 60, 190]] {
+            assert!(
+                errors.count_in_rows(rgb, half.clone()) > 300,
+                "{rgb:?} {half:?}"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
-fn a_truncated_log_is_refused_with_its_byte_offset() {
+fn a_truncated_log_is_refused_with_its_byte_offset_and_draws_nothing() {
     let bytes = std::fs::read(common::square_log()).unwrap();
     let dir = std::env::temp_dir().join(format!("mbot-odo-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let cut = dir.join("cut.log");
     std::fs::write(&cut, &bytes[..100_000]).unwrap();
+    let plot = dir.join("odometry.png");
     let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .args(["odometry", "--log", cut.to_str().unwrap()])
+        .args(["odometry", "--log", cut.to_str().unwrap(), "--plot"])
+        .arg(&plot)
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("truncated event at byte 97437"), "{err}");
+    assert!(!plot.exists() && !dir.join("odometry-error.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,6 +1,13 @@
 //! The motion stack's scenarios on the simulator, run as the `mbot` command runs them.
 
+use mbot_testkit::Picture;
+use std::path::Path;
 use std::process::Command;
+
+/// The pictures' colours: blue ground truth, orange odometry, green the reference square.
+const TRUTH_RGB: [u8; 3] = [40, 80, 220];
+const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
+const REFERENCE_RGB: [u8; 3] = [30, 160, 60];
 
 fn mbot_json(args: &[&str]) -> serde_json::Value {
     let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
@@ -43,11 +50,25 @@ fn drive_square(extra: &[&str]) -> serde_json::Value {
     ];
     args.extend_from_slice(extra);
     let r = mbot_json(&args);
-    assert!(
-        std::fs::metadata(&plot).unwrap().len() > 1000,
-        "a picture was written"
-    );
+    let error_plot = plot.replace(".png", "-error.png");
+    assert_eq!(r["pictures"], serde_json::json!([plot, error_plot]), "{r}");
+    // The square in the plane: the reference, the truth and the odometry drawn.
+    let square = Picture::read(Path::new(&plot));
+    assert!(square.width == 800 || square.height == 800, "{square:?}");
+    for rgb in [TRUTH_RGB, ODOMETRY_RGB, REFERENCE_RGB] {
+        assert!(square.count(rgb) > 100, "{rgb:?} in {plot}");
+    }
+    // The error over time: off the square (m, green) in the upper panel only, the
+    // odometry's error in both (m above, rad below).
+    let errors = Picture::read(Path::new(&error_plot));
+    assert_eq!((errors.width, errors.height), (900, 600));
+    let (upper, lower) = (0..errors.height / 2, errors.height / 2..errors.height);
+    assert!(errors.count_in_rows(REFERENCE_RGB, upper.clone()) > 300);
+    assert_eq!(errors.count_in_rows(REFERENCE_RGB, lower.clone()), 0);
+    assert!(errors.count_in_rows(ODOMETRY_RGB, upper) > 100);
+    assert!(errors.count_in_rows(ODOMETRY_RGB, lower) > 300);
     std::fs::remove_file(&plot).unwrap();
+    std::fs::remove_file(&error_plot).unwrap();
     r
 }
 
@@ -178,4 +199,5 @@ fn a_square_larger_than_the_arena_ends_at_the_wall_with_the_collision_reported()
     let reached = f(&r, "final_error_m");
     assert!((4.7..=4.8001).contains(&reached), "{r}");
     std::fs::remove_file(&plot).unwrap();
+    std::fs::remove_file(plot.replace(".png", "-error.png")).unwrap();
 }

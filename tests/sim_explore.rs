@@ -3,6 +3,7 @@
 mod worlds;
 
 use mbot_actors::mapping::map_server;
+use mbot_testkit::Picture;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use worlds::house;
@@ -40,13 +41,29 @@ fn explore(world: &[&str], dir: &Path, extra: &[&str]) -> serde_json::Value {
         String::from_utf8_lossy(&out.stderr)
     );
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert!(
-        std::fs::metadata(prefix.with_extension("png"))
-            .unwrap()
-            .len()
-            > 1000
+    let grid = map_server::load(&prefix.with_extension("yaml")).unwrap();
+    // The map with the driven path (blue) at 3 pixels a cell; SLAM's error over time (red)
+    // and the odometry's (orange), position in the upper panel, heading in the lower.
+    let (map_png, error_png) = (prefix.with_extension("png"), dir.join("map-error.png"));
+    let names = [&map_png, &error_png].map(|p| p.display().to_string());
+    assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
+    let map = Picture::read(&map_png);
+    assert_eq!(
+        (map.width as usize, map.height as usize),
+        (grid.width() * 3, grid.height() * 3)
     );
-    map_server::load(&prefix.with_extension("yaml")).unwrap();
+    // In the arena the robot sees every wall from the start and hardly moves: a dot.
+    assert!(map.count([40, 80, 220]) >= 4);
+    let errors = Picture::read(&error_png);
+    assert_eq!((errors.width, errors.height), (900, 600));
+    for half in [0..300, 300..600] {
+        for rgb in [[220, 40, 40], [240, 150, 20]] {
+            assert!(
+                errors.count_in_rows(rgb, half.clone()) > 300,
+                "{rgb:?} {half:?}"
+            );
+        }
+    }
     r
 }
 

@@ -3,16 +3,42 @@
 mod worlds;
 
 use mbot_actors::mapping::map_server;
-use std::process::Command;
+use mbot_testkit::Picture;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-fn localize(args: &[&str]) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
+/// The pictures' colours: blue truth, red estimate, grey the particles' mean, green a
+/// convergence.
+const TRUTH_RGB: [u8; 3] = [40, 80, 220];
+const ESTIMATE_RGB: [u8; 3] = [220, 40, 40];
+const SEARCH_RGB: [u8; 3] = [150, 150, 150];
+const CONVERGED_RGB: [u8; 3] = [30, 160, 60];
+
+fn temp_dir() -> PathBuf {
+    static RUNS: AtomicUsize = AtomicUsize::new(0);
+    let n = RUNS.fetch_add(1, Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("mbot-localize-{}-{n}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn mbot_localize(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mbot"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .env("MBOT_LOG", "error")
         .args(["sim", "localize", "--json"])
         .args(args)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+/// Runs the trials with their pictures written in `dir` (as `trial.png`, `trial-error.png`).
+fn localize_in(dir: &Path, args: &[&str]) -> serde_json::Value {
+    let prefix = dir.join("trial");
+    let mut all = vec!["--picture-out", prefix.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let out = mbot_localize(&all);
     assert!(
         out.status.success(),
         "{args:?}: {}",
@@ -21,13 +47,67 @@ fn localize(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+fn localize(args: &[&str]) -> serde_json::Value {
+    let dir = temp_dir();
+    let r = localize_in(&dir, args);
+    std::fs::remove_dir_all(&dir).unwrap();
+    r
+}
+
+/// Columns of the picture's upper half that `rgb` runs down for most of a panel's height:
+/// vertical lines (a mark, or the black frame's sides).
+fn full_height_columns(p: &Picture, rgb: [u8; 3]) -> usize {
+    (0..p.width)
+        .filter(|&x| {
+            (0..p.height / 2)
+                .filter(|&y| p.pixel(x, y) == Some(rgb))
+                .count()
+                > 150
+        })
+        .count()
+}
+
+/// The pictures of the drawn trial in `dir`: the world's map with the true path, and the
+/// error over time of the estimate and of the particles' mean, with the convergence marked.
+fn check_pictures(dir: &Path, r: &serde_json::Value, world_yaml: &str) -> Picture {
+    let (map_png, error_png) = (dir.join("trial.png"), dir.join("trial-error.png"));
+    let names = [&map_png, &error_png].map(|p| p.display().to_string());
+    assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
+    let grid = map_server::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(world_yaml)).unwrap();
+    let map = Picture::read(&map_png);
+    assert_eq!(
+        (map.width as usize, map.height as usize),
+        (grid.width() * 3, grid.height() * 3)
+    );
+    assert!(map.count(TRUTH_RGB) > 20 && map.count(ESTIMATE_RGB) > 20);
+    let errors = Picture::read(&error_png);
+    assert_eq!((errors.width, errors.height), (900, 600));
+    for half in [0..300, 300..600] {
+        for rgb in [ESTIMATE_RGB, SEARCH_RGB] {
+            assert!(
+                errors.count_in_rows(rgb, half.clone()) > 50,
+                "{rgb:?} {half:?}"
+            );
+        }
+        assert!(
+            errors.count_in_rows(CONVERGED_RGB, half.clone()) > 200,
+            "{half:?}"
+        );
+    }
+    errors
+}
+
 fn f(r: &serde_json::Value, k: &str) -> f64 {
     r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"))
 }
 
 #[test]
 fn every_trial_in_the_obstacles_world_localizes_within_10_cm_without_touching_a_wall() {
-    let r = localize(&["--world", "obstacles", "--trials", "8", "--seed", "4"]);
+    let dir = temp_dir();
+    let r = localize_in(
+        &dir,
+        &["--world", "obstacles", "--trials", "8", "--seed", "4"],
+    );
     assert_eq!(f(&r, "success_rate"), 1.0, "{r}");
     assert_eq!(r["collisions"], 0, "{r}");
     assert_eq!(r["wrong_convergences"], 0, "{r}");
@@ -38,22 +118,59 @@ fn every_trial_in_the_obstacles_world_localizes_within_10_cm_without_touching_a_
     for k in ["success_rate", "median_converge_s", "median_error_m"] {
         assert_eq!(r[k], again[k], "{k}");
     }
+    assert_eq!(r["picture_trial"], 0);
+    let errors = check_pictures(&dir, &r, "configs/worlds/obstacles.yaml");
+    // One convergence mark, two pixels wide, down the panel.
+    assert_eq!(full_height_columns(&errors, CONVERGED_RGB), 2);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_picture_trial_beyond_the_trials_is_refused_before_any_runs() {
+    let out = mbot_localize(&[
+        "--world",
+        "obstacles",
+        "--trials",
+        "2",
+        "--picture-trial",
+        "2",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--picture-trial 2: there are 2 trials"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
 }
 
 #[test]
 fn a_kidnapped_robot_notices_and_localizes_again() {
-    let r = localize(&[
-        "--world",
-        "obstacles",
-        "--trials",
-        "4",
-        "--kidnap",
-        "--seed",
-        "2",
-    ]);
+    let dir = temp_dir();
+    let r = localize_in(
+        &dir,
+        &[
+            "--world",
+            "obstacles",
+            "--trials",
+            "4",
+            "--kidnap",
+            "--seed",
+            "2",
+            "--picture-trial",
+            "3",
+        ],
+    );
     assert_eq!(f(&r, "success_rate"), 1.0, "{r}");
     assert_eq!(f(&r, "kidnap_recovery_rate"), 1.0, "{r}");
     assert_eq!(r["collisions"], 0, "{r}");
+    // The last trial drawn: converged, kidnapped (black, beside the frame's two black
+    // sides), converged again.
+    assert_eq!(r["picture_trial"], 3);
+    let errors = check_pictures(&dir, &r, "configs/worlds/obstacles.yaml");
+    assert_eq!(full_height_columns(&errors, CONVERGED_RGB), 4);
+    assert_eq!(full_height_columns(&errors, [0, 0, 0]), 4);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

@@ -1,7 +1,13 @@
 //! `mbot sim slam`: a route driven on SLAM's pose through the obstacles world, SLAM scored
 //! against the simulator's ground truth.
 
+use mbot_testkit::Picture;
 use std::process::Command;
+
+/// The pictures' colours: blue truth, red SLAM, orange odometry alone.
+const TRUTH_RGB: [u8; 3] = [40, 80, 220];
+const SLAM_RGB: [u8; 3] = [220, 40, 40];
+const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
 
 fn sim_slam(prefix: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
@@ -47,6 +53,27 @@ fn slam_in_the_loop_tracks_the_obstacles_world_within_3_cm_and_3_hundredths_of_a
     assert!(f("max_err_theta") < 0.06, "{r}");
     let grid = mbot_actors::mapping::map_server::load(&prefix.with_extension("yaml")).unwrap();
     assert!(grid.cells().iter().filter(|&&c| c > 0).count() > 500);
+    // The map with both paths, 3 pixels a cell; the error over time of SLAM and of the
+    // odometry, position (upper panel) and heading (lower).
+    let (map_png, error_png) = (prefix.with_extension("png"), dir.join("map-error.png"));
+    let names = [&map_png, &error_png].map(|p| p.display().to_string());
+    assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
+    let map = Picture::read(&map_png);
+    assert_eq!(
+        (map.width as usize, map.height as usize),
+        (grid.width() * 3, grid.height() * 3)
+    );
+    assert!(map.count(TRUTH_RGB) > 100 && map.count(SLAM_RGB) > 100);
+    let errors = Picture::read(&error_png);
+    assert_eq!((errors.width, errors.height), (900, 600));
+    for half in [0..300, 300..600] {
+        for rgb in [SLAM_RGB, ODOMETRY_RGB] {
+            assert!(
+                errors.count_in_rows(rgb, half.clone()) > 300,
+                "{rgb:?} {half:?}"
+            );
+        }
+    }
     // The same seed drives the same run.
     let again = sim_slam(&dir.join("again"), &[]);
     for k in ["rmse_x", "rmse_y", "rmse_theta", "scans"] {

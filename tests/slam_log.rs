@@ -3,8 +3,15 @@
 
 mod common;
 
+use mbot_testkit::Picture;
 use std::path::Path;
 use std::process::{Command, Output};
+
+/// The pictures' colours: blue truth, red our SLAM, purple the course's, orange odometry.
+const TRUTH_RGB: [u8; 3] = [40, 80, 220];
+const SLAM_RGB: [u8; 3] = [220, 40, 40];
+const COURSE_RGB: [u8; 3] = [140, 60, 190];
+const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
 
 fn slam(log: &Path, prefix: &Path, extra: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_mbot"))
@@ -64,6 +71,24 @@ fn slam_on_the_staff_square_log_tracks_within_5_cm_and_beats_the_course_on_every
         grid.cells().iter().filter(|&&c| c > 0).count() > 300,
         "walls were mapped"
     );
+    // The map with both paths at 3 pixels a cell, and the error over time of ours, the
+    // course's SLAM and the log's odometry, position (upper panel) and heading (lower).
+    let (map_png, error_png) = (prefix.with_extension("png"), dir.join("map-error.png"));
+    let names = [&map_png, &error_png].map(|p| p.display().to_string());
+    assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
+    let map = Picture::read(&map_png);
+    assert_eq!((map.width, map.height), (600, 600));
+    assert!(map.count(TRUTH_RGB) > 100 && map.count(SLAM_RGB) > 100);
+    let errors = Picture::read(&error_png);
+    assert_eq!((errors.width, errors.height), (900, 600));
+    for half in [0..300, 300..600] {
+        for rgb in [SLAM_RGB, COURSE_RGB, ODOMETRY_RGB] {
+            assert!(
+                errors.count_in_rows(rgb, half.clone()) > 100,
+                "{rgb:?} {half:?}"
+            );
+        }
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -82,5 +107,6 @@ fn a_truncated_log_is_refused_with_its_byte_offset_and_writes_no_map() {
     for ext in ["yaml", "pgm", "png"] {
         assert!(!prefix.with_extension(ext).exists(), "{ext} written");
     }
+    assert!(!dir.join("map-error.png").exists(), "error picture written");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -87,10 +87,18 @@ mod tests {
     }
 
     #[test]
-    fn a_short_run_ticks_about_once_per_period() {
-        let r = measure(10_000_000, 0.2, None, None);
-        // 20 deadlines in 0.2 s; a loaded machine may skip some, never add any.
-        assert!(r.ticks + r.missed <= 21, "{r:?}");
-        assert!(r.ticks >= 5, "{r:?}");
+    fn a_short_run_ticks_once_per_period_or_counts_the_periods_it_missed() {
+        let period_ns = 10_000_000;
+        let t0 = monotonic_ns();
+        let r = measure(period_ns, 0.2, None, None);
+        let elapsed_ns = monotonic_ns() - t0;
+        // Every deadline that passed is a tick or a miss, never both, never neither: a
+        // stalled machine shifts ticks into misses, never adds deadlines.
+        assert!(r.ticks >= 1, "{r:?}");
+        assert!(
+            r.ticks + r.missed <= elapsed_ns / period_ns + 1,
+            "{r:?} in {elapsed_ns} ns"
+        );
+        assert!(r.ticks + r.missed >= 19, "0.2 s holds 20 deadlines: {r:?}");
     }
 }

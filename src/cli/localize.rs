@@ -10,6 +10,7 @@
 //! motion-capture clock, but the logger received it within one motion-capture burst
 //! (~80 ms), and it shares the map's frame in the course's logs.
 
+use super::localize_pictures::LocalizationTrack;
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use mbot_actors::evaluation::{relative_to, Trajectory};
@@ -66,6 +67,10 @@ pub struct LocalizeArgs {
     /// Write the localizer's state at every scan, beside TRUE_POSE, as CSV.
     #[arg(long, requires = "log")]
     pub trace: Option<PathBuf>,
+    /// Write the map with the true path and the estimate as PREFIX.png, and the error over
+    /// time (where the log has TRUE_POSE) as PREFIX-error.png.
+    #[arg(long, default_value = "localize")]
+    pub picture_out: PathBuf,
 }
 
 /// Reads a map by its extension: map_server YAML, else the course's `.map` grid.
@@ -214,6 +219,10 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
     let mut moved = (0.0f64, 0.0f64);
     // The largest fraction of beams through walls while converged: how well the map fits.
     let mut max_crossing_converged: Option<f64> = None;
+    let mut track = LocalizationTrack {
+        truth: tracks.truth.clone(),
+        ..LocalizationTrack::default()
+    };
     let mut trace = args.trace.as_ref().map(|_| {
         String::from(
             "t_s,converged,rivals,particles,spread_m,spread_rad,mean_log_likelihood,wall_crossing_fraction,x_m,y_m,theta_rad,true_x_m,true_y_m,true_theta_rad\n",
@@ -230,7 +239,18 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
             moved = (moved.0 + d[0].hypot(d[1]), moved.1 + d[2].abs());
         }
         let report = loc.update(&s.scan, relative_to(odo_start, odo_end));
+        let error = error_at(&tracks.truth, t0, report.estimate);
+        if let Some((m, rad)) = error {
+            track.search_errors.push([t0, m, rad]);
+        }
+        if report.converged {
+            track.estimate.push(t0, report.estimate);
+            if let Some((m, rad)) = error {
+                track.estimate_errors.push([t0, m, rad]);
+            }
+        }
         if report.converged && first.is_none() {
+            track.marks.push((t0, super::outputs::CONVERGED_RGB));
             first = Some(Convergence {
                 arrived_s: s.arrived_s,
                 pose_time_s: t0,
@@ -268,6 +288,11 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let (last_t, last_report) = last.context("no scan was scored")?;
+    let pictures: Vec<String> = track
+        .save(&grid, &args.picture_out)?
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
 
     let (estimate, pose_time_s) = match &first {
         Some(c) => (c.report.estimate, c.pose_time_s),
@@ -309,6 +334,7 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
                 "wall_s": wall_s,
                 "log": path.display().to_string(),
                 "map": map_path.display().to_string(),
+                "pictures": pictures,
             })
         );
         return Ok(());
@@ -351,6 +377,10 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
             loc.relocalizations()
         );
     }
+    println!(
+        "pictures: {} (blue truth, red estimate; grey the particles' mean, green when it converged)",
+        pictures.join(", ")
+    );
     println!("{wall_s:.2} s of computing");
     Ok(())
 }

@@ -1,13 +1,16 @@
 //! `mbot odometry --log FILE`: odometry and gyrodometry recomputed from a log's encoders and
 //! IMU, compared with the log's own odometry and with motion-capture ground truth.
 
+use super::outputs::{self, error_picture_path, save_error_plot, ErrorTrack};
 use anyhow::{bail, Context};
 use clap::Args;
-use mbot_actors::evaluation::{compare, estimate_clock_offset, ErrorStats, Trajectory};
+use mbot_actors::evaluation::{
+    compare, errors_over_time, estimate_clock_offset, ErrorStats, Trajectory,
+};
 use mbot_actors::odometry::{Heading, HeadingFusion, Odometry};
 use mbot_drivers::replay::{resolve_log_path, Message, ReplaySource};
 use serde_json::json;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, Args)]
 pub struct OdometryArgs {
@@ -34,6 +37,10 @@ pub struct OdometryArgs {
     /// One JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Where to write the picture of the paths (their error over time goes beside it, in
+    /// NAME-error.png).
+    #[arg(long, default_value = "odometry.png")]
+    pub plot: PathBuf,
 }
 
 /// Everything the log gives, on the clocks it was stamped with (seconds).
@@ -184,21 +191,33 @@ pub fn run(args: &OdometryArgs) -> anyhow::Result<()> {
     let start_pose = reference
         .at(start)
         .context("no reference pose at the start")?;
-    let evaluate = |estimate: &Trajectory| -> anyhow::Result<ErrorStats> {
+    let evaluate = |estimate: &Trajectory| -> anyhow::Result<(Trajectory, ErrorStats)> {
         let aligned = estimate
             .aligned_to(start, start_pose)
             .context("estimate does not cover the start")?;
-        compare(&aligned, &reference).context("no overlap with the reference")
+        let stats = compare(&aligned, &reference).context("no overlap with the reference")?;
+        Ok((aligned, stats))
     };
-    let ours = evaluate(&odometry)?;
-    let gyro = evaluate(&gyrodometry)?;
-    let gyro_fused = evaluate(&gyro_heading)?;
-    let logged = if reference_name == "TRUE_POSE" && tracks.odometry.len() > 1 {
+    let (odometry_aligned, ours) = evaluate(&odometry)?;
+    let (gyrodometry_aligned, gyro) = evaluate(&gyrodometry)?;
+    let (gyro_heading_aligned, gyro_fused) = evaluate(&gyro_heading)?;
+    let logged_aligned = if reference_name == "TRUE_POSE" && tracks.odometry.len() > 1 {
         Some(evaluate(&tracks.odometry)?)
     } else {
         None
     };
+    let logged = logged_aligned.as_ref().map(|(_, s)| *s);
     let wheelbase_fit = fitted_wheelbase(&tracks, &reference, meters_per_tick);
+
+    let mut estimates = vec![
+        ("odometry", &odometry_aligned, outputs::ODOMETRY_RGB),
+        ("gyrodometry", &gyrodometry_aligned, outputs::REFERENCE_RGB),
+        ("gyro heading", &gyro_heading_aligned, outputs::ESTIMATE_RGB),
+    ];
+    if let Some((aligned, _)) = &logged_aligned {
+        estimates.push(("log odometry", aligned, outputs::COURSE_RGB));
+    }
+    let pictures = save_pictures(&args.plot, &reference, &estimates, start)?;
 
     if args.json {
         let report = json!({
@@ -214,6 +233,7 @@ pub fn run(args: &OdometryArgs) -> anyhow::Result<()> {
             "gyro_steps": gyro_steps,
             "gyro_heading": stats_json(&gyro_fused),
             "log_odometry": logged.as_ref().map(stats_json),
+            "pictures": pictures,
         });
         println!("{report}");
         return Ok(());
@@ -261,5 +281,50 @@ pub fn run(args: &OdometryArgs) -> anyhow::Result<()> {
         "gyrodometry used the gyro on {gyro_steps} of {} steps",
         tracks.encoders.len()
     );
+    println!(
+        "pictures: {} (blue {reference_name}, orange odometry, green gyrodometry, red gyro heading, purple the log's odometry)",
+        pictures.join(", ")
+    );
     Ok(())
+}
+
+/// Writes the paths in the plane to `plot`, the reference in blue under the estimates, and
+/// their errors against it over time (seconds from `start_s`) beside it; returns the paths.
+fn save_pictures(
+    plot: &Path,
+    reference: &Trajectory,
+    estimates: &[(&str, &Trajectory, [u8; 3])],
+    start_s: f64,
+) -> anyhow::Result<Vec<String>> {
+    let paths: Vec<(Vec<[f64; 2]>, [u8; 3])> =
+        std::iter::once((reference.xy(), outputs::TRUTH_RGB))
+            .chain(estimates.iter().map(|&(_, t, rgb)| (t.xy(), rgb)))
+            .collect();
+    let extent = mbot_viz::Extent::around(paths.iter().flat_map(|(p, _)| p), 0.2)?;
+    let mut canvas = mbot_viz::Canvas::new(extent, 800);
+    for (points, rgb) in &paths {
+        canvas.polyline(points, 1, (*rgb).into());
+    }
+    canvas.save_png(plot)?;
+
+    let rows: Vec<Vec<[f64; 3]>> = estimates
+        .iter()
+        .map(|&(_, t, _)| {
+            errors_over_time(t, reference, f64::INFINITY)
+                .into_iter()
+                .map(|r| [r[0] - start_s, r[1], r[2]])
+                .collect()
+        })
+        .collect();
+    let tracks: Vec<ErrorTrack> = estimates
+        .iter()
+        .zip(&rows)
+        .map(|(&(name, _, rgb), rows)| ErrorTrack { name, rows, rgb })
+        .collect();
+    let error_png = error_picture_path(plot);
+    save_error_plot(&error_png, &tracks, &[])?;
+    Ok(vec![
+        plot.display().to_string(),
+        error_png.display().to_string(),
+    ])
 }

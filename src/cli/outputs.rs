@@ -1,15 +1,30 @@
 //! What the scenario commands share: watching a run for collisions and for the robot
-//! coming to rest, and writing a map with paths drawn on it.
+//! coming to rest, writing a map with paths drawn on it and the error over time, and a
+//! progress bar for runs of many trials.
 
 use mbot_actors::mapping::{map_server, picture, Grid};
 use mbot_runtime::bus::Bus;
 use mbot_runtime::msg::{RuntimeEvent, RuntimeEventKind, Twist};
 use mbot_runtime::{topics, Subscriber};
+use mbot_viz::plot::{Mark, Panel, Series, TimePlot};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-/// Blue for the ground truth, red for an estimate.
+/// Blue for the ground truth, red for an estimate, orange for odometry alone, purple for
+/// the course's own SLAM, grey for the particles' mean while still searching, green for a
+/// reference path (the colours of `mbot_viz`'s constants).
 pub const TRUTH_RGB: [u8; 3] = [40, 80, 220];
 pub const ESTIMATE_RGB: [u8; 3] = [220, 40, 40];
+pub const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
+pub const COURSE_RGB: [u8; 3] = [140, 60, 190];
+pub const SEARCH_RGB: [u8; 3] = [150, 150, 150];
+pub const REFERENCE_RGB: [u8; 3] = [30, 160, 60];
+/// Marks in time: green when the estimate converged, black when the robot was kidnapped.
+pub const CONVERGED_RGB: [u8; 3] = [30, 160, 60];
+pub const KIDNAPPED_RGB: [u8; 3] = [0, 0, 0];
+
+/// The size of the error-over-time pictures.
+pub const ERROR_PICTURE_PX: (usize, usize) = (900, 600);
 
 /// Counts collisions on `events` and tells when the robot has been still for a second
 /// (50 control ticks) after it first moved.
@@ -61,11 +76,184 @@ pub fn save_map(
     let yaml = prefix.with_extension("yaml");
     map_server::save(grid, &yaml)?;
     let png = prefix.with_extension("png");
+    save_map_picture(grid, &png, paths)?;
+    Ok((yaml, png))
+}
+
+/// Writes a picture of `grid`, 3 pixels a cell, with `paths` (points, colour) drawn on it.
+pub fn save_map_picture(
+    grid: &Grid,
+    png: &Path,
+    paths: &[(&[[f64; 2]], [u8; 3])],
+) -> anyhow::Result<()> {
     let lines: Vec<_> = paths
         .iter()
         .map(|&(points, rgb)| picture::Trajectory { points, rgb })
         .collect();
     let image = picture::render(grid, 3, &lines);
-    mbot_viz::save_rgb_png(&png, image.width, image.height, &image.pixels)?;
-    Ok((yaml, png))
+    mbot_viz::save_rgb_png(png, image.width, image.height, &image.pixels)?;
+    Ok(())
+}
+
+/// Where the error over time goes beside PREFIX.png: PREFIX-error.png.
+pub fn error_picture_path(prefix: &Path) -> PathBuf {
+    // PREFIX.png is `with_extension("png")`: the stem is what stays of the name.
+    let stem = prefix
+        .file_stem()
+        .map_or_else(|| "error".into(), |n| n.to_string_lossy().into_owned());
+    prefix.with_file_name(format!("{stem}-error.png"))
+}
+
+/// One estimate's error over time: rows of [t_s, position error m, heading error rad]; a
+/// NaN heading where it has none (a distance from a reference path, say).
+pub struct ErrorTrack<'a> {
+    pub name: &'a str,
+    pub rows: &'a [[f64; 3]],
+    pub rgb: [u8; 3],
+}
+
+/// `rows` with a NaN row wherever two are more than 3 times the track's median spacing
+/// apart, so the plotted line breaks there: a line across a pause (the truth lost, the
+/// localizer not sure) would claim errors that were never measured. Rows at one time (a
+/// log's messages stamped in pairs) are not spacings.
+fn broken_at_pauses(rows: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let mut spacings: Vec<f64> = rows
+        .windows(2)
+        .map(|w| w[1][0] - w[0][0])
+        .filter(|&dt| dt > 0.0)
+        .collect();
+    spacings.sort_by(f64::total_cmp);
+    let Some(&median) = spacings.get(spacings.len() / 2) else {
+        return rows.to_vec();
+    };
+    let mut out = Vec::with_capacity(rows.len());
+    for (i, r) in rows.iter().enumerate() {
+        if i > 0 && r[0] - rows[i - 1][0] > 3.0 * median {
+            out.push([f64::NAN; 3]);
+        }
+        out.push(*r);
+    }
+    out
+}
+
+/// Writes the position error (m) above the heading error (rad) against time, one line per
+/// track (broken where the track pauses), a vertical line at each mark (t_s, colour). Tracks
+/// with no finite error are left out of a panel, and a panel without tracks is left out of
+/// the picture.
+pub fn save_error_plot(
+    path: &Path,
+    tracks: &[ErrorTrack],
+    marks: &[(f64, [u8; 3])],
+) -> anyhow::Result<()> {
+    let broken: Vec<Vec<[f64; 3]>> = tracks.iter().map(|t| broken_at_pauses(t.rows)).collect();
+    let column = |k: usize| -> Vec<(Vec<[f64; 2]>, &ErrorTrack)> {
+        tracks
+            .iter()
+            .zip(&broken)
+            .map(|(t, rows)| (rows.iter().map(|r| [r[0], r[k]]).collect::<Vec<_>>(), t))
+            .filter(|(points, _)| points.iter().any(|p| p[0].is_finite() && p[1].is_finite()))
+            .collect()
+    };
+    let columns = [column(1), column(2)];
+    let panels: Vec<Panel> = ["m", "rad"]
+        .into_iter()
+        .zip(&columns)
+        .filter(|(_, lines)| !lines.is_empty())
+        .map(|(unit, lines)| Panel {
+            unit,
+            series: lines
+                .iter()
+                .map(|(points, t)| Series {
+                    name: t.name,
+                    points,
+                    rgb: t.rgb.into(),
+                })
+                .collect(),
+            include_zero: true,
+        })
+        .collect();
+    anyhow::ensure!(
+        !panels.is_empty(),
+        "{}: no error to plot (no estimate met the ground truth)",
+        path.display()
+    );
+    let plot = TimePlot {
+        panels,
+        marks: marks
+            .iter()
+            .map(|&(t_s, c)| Mark { t_s, rgb: c.into() })
+            .collect(),
+    };
+    let (w, h) = ERROR_PICTURE_PX;
+    mbot_viz::plot::save(&plot, w, h, path)?;
+    Ok(())
+}
+
+/// A bar over `len` steps on stderr, drawn only when stderr is a terminal: piped output,
+/// tests and --json readers see none of it.
+pub fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    let target = if std::io::stderr().is_terminal() {
+        indicatif::ProgressDrawTarget::stderr()
+    } else {
+        indicatif::ProgressDrawTarget::hidden()
+    };
+    let bar = indicatif::ProgressBar::with_draw_target(Some(len), target);
+    let style = indicatif::ProgressStyle::with_template(
+        "{msg} [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})",
+    )
+    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style.progress_chars("=> "));
+    bar.set_message(what.to_string());
+    bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_error_picture_sits_beside_the_prefix() {
+        assert_eq!(
+            error_picture_path(Path::new("out/sim-slam-map")),
+            PathBuf::from("out/sim-slam-map-error.png")
+        );
+        assert_eq!(
+            error_picture_path(Path::new("drive-square.png")),
+            PathBuf::from("drive-square-error.png")
+        );
+        assert_eq!(
+            error_picture_path(Path::new("/tmp/wheels.toml.png")),
+            PathBuf::from("/tmp/wheels.toml-error.png")
+        );
+    }
+
+    #[test]
+    fn error_lines_break_where_the_track_paused() {
+        let rows = [
+            [0.0, 1.0, 0.1],
+            [0.1, 1.0, 0.1],
+            [0.1, 1.0, 0.1],
+            [0.2, 1.0, 0.1],
+            [1.0, 2.0, 0.2],
+        ];
+        let broken = broken_at_pauses(&rows);
+        assert_eq!(broken.len(), 6);
+        assert!(broken[4].iter().all(|v| v.is_nan()));
+        assert_eq!(broken[5], rows[4]);
+        assert_eq!(broken_at_pauses(&rows[..1]), rows[..1]);
+    }
+
+    #[test]
+    fn an_error_plot_without_any_error_is_refused() {
+        let nan = [[0.0, f64::NAN, f64::NAN]];
+        let tracks = [ErrorTrack {
+            name: "slam",
+            rows: &nan,
+            rgb: ESTIMATE_RGB,
+        }];
+        let path = std::env::temp_dir().join(format!("mbot-no-error-{}.png", std::process::id()));
+        let err = save_error_plot(&path, &tracks, &[]).unwrap_err();
+        assert!(err.to_string().contains("no error to plot"), "{err}");
+        assert!(!path.exists());
+    }
 }

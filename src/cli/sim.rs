@@ -3,7 +3,7 @@
 use super::scenario::Scenario;
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
-use mbot_actors::evaluation::{distance_to_polyline, relative_to};
+use mbot_actors::evaluation::{distance_to_polyline, errors_over_time, relative_to, Trajectory};
 use mbot_runtime::msg::{Path as PathMsg, MAX_PATH_POSES};
 use mbot_runtime::topics;
 use serde_json::json;
@@ -54,7 +54,8 @@ pub struct DriveSquareArgs {
     /// Simulator settings, `key=value` as in `[params.driver_read]` (e.g. `bumps.rate_hz=0.2`).
     #[arg(long = "sim", value_name = "KEY=VALUE")]
     pub sim_settings: Vec<String>,
-    /// Where to write the picture of the run.
+    /// Where to write the picture of the run (its error over time goes beside it, in
+    /// NAME-error.png).
     #[arg(long, default_value = "drive-square.png")]
     pub plot: PathBuf,
     #[arg(long)]
@@ -133,17 +134,18 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
         }
     })?;
 
-    let (mut truth, mut odometry) = (Vec::new(), Vec::new());
+    let (mut truth, mut odometry) = (Trajectory::default(), Trajectory::default());
     // How well the wheels follow their set points, while driving.
     let (mut speed_sq, mut speed_n) = (0.0f64, 0u64);
     let limit_ns = (args.max_sim_s * 1e9) as u64;
     let finished = loop {
         let t = lockstep.step()?;
         while let Some(p) = truth_sub.receive()? {
-            truth.push(relative_to(start, [p.x_m, p.y_m, p.theta_rad]));
+            let pose = relative_to(start, [p.x_m, p.y_m, p.theta_rad]);
+            truth.push(p.stamp_ns as f64 * 1e-9, pose);
         }
         while let Some(p) = odometry_sub.receive()? {
-            odometry.push([p.x_m, p.y_m, p.theta_rad]);
+            odometry.push(p.stamp_ns as f64 * 1e-9, [p.x_m, p.y_m, p.theta_rad]);
         }
         if let (Some(sp), Some(m)) = (setpoints.latest()?, measured.latest()?) {
             if sp.left_mps != 0.0 || sp.right_mps != 0.0 {
@@ -164,8 +166,8 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
     let wall_s = wall.elapsed().as_secs_f64();
     lockstep.stop();
 
-    let end_truth = *truth.last().context("no ground truth")?;
-    let end_odometry = *odometry.last().context("no odometry")?;
+    let end_truth = *truth.poses.last().context("no ground truth")?;
+    let end_odometry = *odometry.poses.last().context("no odometry")?;
     let final_error_m = end_truth[0].hypot(end_truth[1]);
     let odometry_final_error_m =
         (end_odometry[0] - end_truth[0]).hypot(end_odometry[1] - end_truth[1]);
@@ -174,12 +176,36 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
     } else {
         0.0
     };
-    let max_cross_track_m = truth
+    // Off the reference square, over time (a distance: no heading).
+    let cross_track: Vec<[f64; 3]> = truth
+        .t_s
         .iter()
-        .map(|p| distance_to_polyline([p[0], p[1]], &corners))
-        .fold(0.0, f64::max);
+        .zip(&truth.poses)
+        .map(|(&t, p)| [t, distance_to_polyline([p[0], p[1]], &corners), f64::NAN])
+        .collect();
+    let max_cross_track_m = cross_track.iter().map(|r| r[1]).fold(0.0, f64::max);
 
-    plot(&args.plot, &corners, &truth, &odometry)?;
+    plot(&args.plot, &corners, &truth.poses, &odometry.poses)?;
+    // Odometry and truth share the start frame and the simulator's clock.
+    let odometry_errors = errors_over_time(&odometry, &truth, f64::INFINITY);
+    let error_png = super::outputs::error_picture_path(&args.plot);
+    super::outputs::save_error_plot(
+        &error_png,
+        &[
+            super::outputs::ErrorTrack {
+                name: "cross-track",
+                rows: &cross_track,
+                rgb: super::outputs::REFERENCE_RGB,
+            },
+            super::outputs::ErrorTrack {
+                name: "odometry",
+                rows: &odometry_errors,
+                rgb: super::outputs::ODOMETRY_RGB,
+            },
+        ],
+        &[],
+    )?;
+    let pictures = [args.plot.clone(), error_png];
     if args.json {
         println!(
             "{}",
@@ -197,6 +223,7 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
                 "sim_time_s": sim_s,
                 "wall_time_s": wall_s,
                 "plot": args.plot.display().to_string(),
+                "pictures": pictures.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
             })
         );
     } else {
@@ -218,7 +245,11 @@ fn drive_square(args: &DriveSquareArgs) -> anyhow::Result<()> {
         );
         println!(
             "picture: {} (green reference, blue ground truth, orange odometry)",
-            args.plot.display()
+            pictures[0].display()
+        );
+        println!(
+            "error over time: {} (green off the square, orange odometry against the truth)",
+            pictures[1].display()
         );
     }
     Ok(())

@@ -1,13 +1,15 @@
 //! `mbot sim explore`: the whole stack (control, SLAM, exploration, planning) in lockstep on
 //! the simulator, from a start inside a world it has never seen; scored against the world.
 
+use super::outputs::{error_picture_path, save_error_plot, ErrorTrack};
 use super::scenario::{insert_path, Scenario};
 use anyhow::{bail, Context};
 use clap::Args;
+use mbot_actors::evaluation::{compare, errors_over_time, Trajectory};
 use mbot_actors::mapping::{wire, Grid};
 use mbot_drivers::sim::World;
-use mbot_runtime::msg::ExplorationState;
-use mbot_runtime::topics;
+use mbot_runtime::msg::{ExplorationState, Pose2D};
+use mbot_runtime::{topics, Subscriber};
 use serde_json::json;
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -43,7 +45,8 @@ pub struct SimExploreArgs {
     /// Simulator settings, `key=value` as in `[params.driver_read]`.
     #[arg(long = "sim", value_name = "KEY=VALUE")]
     pub sim_settings: Vec<String>,
-    /// Where to write the final map (PREFIX.png with the driven path, PREFIX.yaml + .pgm).
+    /// Where to write the final map (PREFIX.png with the driven path, PREFIX.yaml + .pgm)
+    /// and SLAM's error over time (PREFIX-error.png).
     #[arg(long, default_value = "explore-map")]
     pub map_out: PathBuf,
     #[arg(long)]
@@ -226,19 +229,20 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
 
     let (bus, mut lockstep) = scenario.start()?;
     let truth_sub = bus.subscriber(topics::TRUE_POSE)?;
+    let poses = bus.subscriber(topics::POSE)?;
+    let odometry_sub = bus.subscriber(topics::ODOMETRY)?;
     let maps = bus.subscriber(topics::MAP)?;
     let status = bus.subscriber(topics::EXPLORATION)?;
     let mut watch = super::outputs::RunWatch::new(&bus)?;
     let wall = Instant::now();
     let limit_ns = (args.max_sim_s * 1e9) as u64;
-    let (mut truth, mut grid) = (Vec::<[f64; 3]>::new(), None::<Grid>);
+    let mut grid = None::<Grid>;
+    let mut tracks = Tracks::default();
     let mut state = ExplorationState::Initializing;
     let (mut targets, mut frontiers) = (0u32, 0u32);
     loop {
         let t = lockstep.step()?;
-        while let Some(p) = truth_sub.receive()? {
-            truth.push([p.x_m, p.y_m, p.theta_rad]);
-        }
+        tracks.receive(&truth_sub, &poses, &odometry_sub)?;
         if let Some(m) = maps.latest()? {
             grid = Some(wire::from_wire(&m)?);
         }
@@ -256,9 +260,7 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
     while lockstep.clock().now_ns() < settle_ns {
         lockstep.step()?;
         watch.poll()?;
-        while let Some(p) = truth_sub.receive()? {
-            truth.push([p.x_m, p.y_m, p.theta_rad]);
-        }
+        tracks.receive(&truth_sub, &poses, &odometry_sub)?;
         if let Some(m) = maps.latest()? {
             grid = Some(wire::from_wire(&m)?);
         }
@@ -269,22 +271,51 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
 
     let collisions = watch.collisions;
     let grid = grid.context("SLAM published no map")?;
+    let truth = &tracks.truth;
     let end = *truth
+        .poses
         .last()
         .context("the simulator published no ground truth")?;
     let return_home_error_m = (end[0] - start[0]).hypot(end[1] - start[1]);
     let path_length_m: f64 = truth
+        .poses
         .windows(2)
         .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
         .sum();
     let (coverage, map_agreement) = score_map(&world, &grid, [start[0], start[1]]);
 
-    let driven: Vec<[f64; 2]> = truth.iter().map(|p| [p[0], p[1]]).collect();
+    let driven = truth.xy();
     let (yaml, png) = super::outputs::save_map(
         &grid,
         &args.map_out,
         &[(&driven, super::outputs::TRUTH_RGB)],
     )?;
+    // SLAM starts at the true start, in the world's frame and on the simulator's clock;
+    // odometry starts at zero, so the truth is moved there to score it.
+    let slam_stats = compare(&tracks.slam, truth).context("SLAM published no pose")?;
+    let slam_errors = errors_over_time(&tracks.slam, truth, f64::INFINITY);
+    let odometry_errors = truth
+        .aligned_to(truth.t_s[0], [0.0; 3])
+        .map(|t| errors_over_time(&tracks.odometry, &t, f64::INFINITY))
+        .unwrap_or_default();
+    let error_png = error_picture_path(&args.map_out);
+    save_error_plot(
+        &error_png,
+        &[
+            ErrorTrack {
+                name: "odometry",
+                rows: &odometry_errors,
+                rgb: super::outputs::ODOMETRY_RGB,
+            },
+            ErrorTrack {
+                name: "SLAM",
+                rows: &slam_errors,
+                rgb: super::outputs::ESTIMATE_RGB,
+            },
+        ],
+        &[],
+    )?;
+    let pictures = [png.display().to_string(), error_png.display().to_string()];
 
     let name = args.world.clone().unwrap_or_else(|| world_param.clone());
     if args.json {
@@ -304,7 +335,10 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
                 "targets": targets,
                 "frontiers_left": frontiers,
                 "map": yaml.display().to_string(),
+                "slam_rmse_xy": slam_stats.rmse_xy_m,
+                "slam_max_xy": slam_stats.max_xy_m,
                 "picture": png.display().to_string(),
+                "pictures": pictures,
             })
         );
     } else {
@@ -323,12 +357,48 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
             sim_s / wall_s.max(1e-9)
         );
         println!(
+            "SLAM against ground truth: rmse xy {:.3} m, max {:.3} m",
+            slam_stats.rmse_xy_m, slam_stats.max_xy_m
+        );
+        println!(
             "map: {} (+ .pgm), picture: {} (blue: the driven path)",
             yaml.display(),
-            png.display()
+            pictures[0]
+        );
+        println!(
+            "error over time: {} (red SLAM, orange odometry alone)",
+            pictures[1]
         );
     }
     Ok(())
+}
+
+/// The run's poses on the simulator's clock: the truth, SLAM's estimate, odometry.
+#[derive(Default)]
+struct Tracks {
+    truth: Trajectory,
+    slam: Trajectory,
+    odometry: Trajectory,
+}
+
+impl Tracks {
+    fn receive(
+        &mut self,
+        truth: &Subscriber<Pose2D>,
+        slam: &Subscriber<Pose2D>,
+        odometry: &Subscriber<Pose2D>,
+    ) -> anyhow::Result<()> {
+        for (sub, track) in [
+            (truth, &mut self.truth),
+            (slam, &mut self.slam),
+            (odometry, &mut self.odometry),
+        ] {
+            while let Some(p) = sub.receive()? {
+                track.push(p.stamp_ns as f64 * 1e-9, [p.x_m, p.y_m, p.theta_rad]);
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Coverage: the fraction of the world's free cells reachable from `start` that the map

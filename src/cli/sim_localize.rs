@@ -1,8 +1,10 @@
 //! `mbot sim localize`: global localization from unknown start poses, trial after trial, in
 //! lockstep on the simulator; each trial's truth is hidden from the localizer.
 
-use super::outputs::RunWatch;
+use super::localize_pictures::LocalizationTrack;
+use super::outputs::{RunWatch, CONVERGED_RGB, KIDNAPPED_RGB};
 use super::scenario::Scenario;
+use super::sim_localize_report::{summarize, trial_line, Trial};
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use mbot_actors::localization::Rng;
@@ -65,6 +67,13 @@ pub struct SimLocalizeArgs {
     /// Write the localizer's state at every scan of every trial, beside the truth, as CSV.
     #[arg(long)]
     pub trace: Option<PathBuf>,
+    /// The trial to draw (0 is the first): the map with its true path and the estimate,
+    /// and its error over time with the moment of convergence marked.
+    #[arg(long, default_value_t = 0)]
+    pub picture_trial: usize,
+    /// Write that trial's pictures as PREFIX.png and PREFIX-error.png.
+    #[arg(long, default_value = "sim-localize")]
+    pub picture_out: PathBuf,
 }
 
 /// Within this of the truth counts as localized: 0.10 m and 0.10 rad, held for 10 s.
@@ -73,19 +82,6 @@ const HEADING_TOLERANCE_RAD: f64 = 0.10;
 const HOLD_S: f64 = 10.0;
 /// A trial must converge within this (and then hold).
 const CONVERGE_WITHIN_S: f64 = 60.0;
-
-/// One trial's outcome.
-#[derive(Debug, Clone, Default)]
-struct Trial {
-    converged_s: Option<f64>,
-    final_error_m: f64,
-    wrong_convergences: u32,
-    collisions: u64,
-    /// After the kidnapping: time to converge again.
-    recovered_s: Option<f64>,
-    /// The localizer's last word was that other places fit as well.
-    ended_ambiguous: bool,
-}
 
 /// A pose whose disc of `clearance_m` is free, drawn from `rng`.
 fn random_free_pose(world: &World, rng: &mut Rng, clearance_m: f64) -> anyhow::Result<[f64; 3]> {
@@ -120,14 +116,21 @@ fn inside_walls(world: &World, x: f64, y: f64) -> bool {
         })
 }
 
-fn pose_error(a: &Pose2D, truth: [f64; 3]) -> (f64, f64) {
+/// The method as the localizer's settings name it.
+fn method_name(method: MethodArg) -> &'static str {
+    match method {
+        MethodArg::FreeSpace => "free_space",
+        MethodArg::Seed => "seed",
+    }
+}
+
+fn pose_error(estimate: [f64; 3], truth: [f64; 3]) -> (f64, f64) {
     (
-        (a.x_m - truth[0]).hypot(a.y_m - truth[1]),
-        mbot_actors::odometry::wrap(a.theta_rad - truth[2]).abs(),
+        (estimate[0] - truth[0]).hypot(estimate[1] - truth[1]),
+        mbot_actors::odometry::wrap(estimate[2] - truth[2]).abs(),
     )
 }
 
-/// Runs one trial from `start`; with `kidnap_to`, moves the robot there once localized.
 /// What a trial runs in and with.
 struct TrialSetup<'a> {
     world_param: &'a str,
@@ -137,12 +140,15 @@ struct TrialSetup<'a> {
     index: usize,
 }
 
+/// Runs one trial from `start`; with `kidnap_to`, moves the robot there once localized.
+/// With `track`, gathers what the trial's pictures show.
 fn run_trial(
     args: &SimLocalizeArgs,
     setup: &TrialSetup,
     start: [f64; 3],
     kidnap_to: Option<[f64; 3]>,
     trace: &mut Option<String>,
+    mut track: Option<&mut LocalizationTrack>,
 ) -> anyhow::Result<Trial> {
     let TrialSetup {
         world_param,
@@ -156,11 +162,7 @@ fn run_trial(
     let start_value = toml::Value::Array(start.iter().map(|&v| v.into()).collect());
     scenario.set_param("driver_read", "start_pose", start_value)?;
     scenario.set_param("global_localizer", "map", map)?;
-    let method_name = match method {
-        MethodArg::FreeSpace => "free_space",
-        MethodArg::Seed => "seed",
-    };
-    let mut settings = vec![format!("localizer.method=\"{method_name}\"")];
+    let mut settings = vec![format!("localizer.method=\"{}\"", method_name(method))];
     if let (MethodArg::Seed, Some(n)) = (method, args.seed_grid_side) {
         settings.push(format!("localizer.seed_grid_side={n}"));
     }
@@ -194,6 +196,13 @@ fn run_trial(
         while let Some(s) = status.receive()? {
             was_converged = s.state() == Some(LocalizationState::Converged);
             trial.ended_ambiguous = s.state() == Some(LocalizationState::Ambiguous);
+            if let Some(track) = track.as_deref_mut() {
+                let t_s = s.stamp_ns as f64 * 1e-9;
+                let at = truths.at(t_s).unwrap_or(truth);
+                let mean = s.mean_pose.map(f64::from);
+                let (e_m, e_rad) = pose_error(mean, at);
+                track.search_errors.push([t_s, e_m, e_rad]);
+            }
             if let Some(out) = trace.as_mut() {
                 let at = truths.at(s.stamp_ns as f64 * 1e-9).unwrap_or(truth);
                 out.push_str(&format!(
@@ -217,7 +226,7 @@ fn run_trial(
         }
         while let Some(p) = poses.receive()? {
             let at = truths.at(p.stamp_ns as f64 * 1e-9).unwrap_or(truth);
-            let (e_m, e_rad) = pose_error(&p, at);
+            let (e_m, e_rad) = pose_error([p.x_m, p.y_m, p.theta_rad], at);
             if let Some(out) = trace.as_mut() {
                 out.push_str(&format!(
                     "{trial_index},{:.3},estimate,,,,,,{:.4},{:.4},{:.4},,,,\n",
@@ -228,6 +237,11 @@ fn run_trial(
                 ));
             }
             trial.final_error_m = e_m;
+            if let Some(track) = track.as_deref_mut() {
+                let t_s = p.stamp_ns as f64 * 1e-9;
+                track.estimate.push(t_s, [p.x_m, p.y_m, p.theta_rad]);
+                track.estimate_errors.push([t_s, e_m, e_rad]);
+            }
             let ok = e_m <= POSITION_TOLERANCE_M && e_rad <= HEADING_TOLERANCE_RAD;
             // A converged estimate far off: counted once per run of such estimates.
             // (After a kidnapping the old track is wrong by construction: not counted.)
@@ -247,8 +261,14 @@ fn run_trial(
             let since = within_since.unwrap_or(t);
             if since - phase_start_s <= CONVERGE_WITHIN_S {
                 trial.converged_s = Some(since - phase_start_s);
+                if let Some(track) = track.as_deref_mut() {
+                    track.marks.push((since, CONVERGED_RGB));
+                }
             }
             let Some(to) = kidnap_to else { break };
+            if let Some(track) = track.as_deref_mut() {
+                track.marks.push((t, KIDNAPPED_RGB));
+            }
             teleport.publish(&Pose2D {
                 stamp_ns: t_ns,
                 x_m: to[0],
@@ -265,6 +285,9 @@ fn run_trial(
             let since = within_since.unwrap_or(t);
             if since - phase_start_s <= CONVERGE_WITHIN_S {
                 trial.recovered_s = Some(since - phase_start_s);
+                if let Some(track) = track.as_deref_mut() {
+                    track.marks.push((since, CONVERGED_RGB));
+                }
             }
             break;
         }
@@ -274,69 +297,10 @@ fn run_trial(
     }
     lockstep.stop();
     trial.collisions = watch.collisions;
+    if let Some(track) = track {
+        track.truth = truths;
+    }
     Ok(trial)
-}
-
-fn trial_line(i: usize, start: [f64; 3], t: &Trial, kidnap: bool) -> String {
-    let secs = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1} s"));
-    format!(
-        "trial {i}: start ({:.2}, {:.2}, {:.2}): converged {}, error {:.3} m, wrong {}, \
-         collisions {}{}{}",
-        start[0],
-        start[1],
-        start[2],
-        secs(t.converged_s),
-        t.final_error_m,
-        t.wrong_convergences,
-        t.collisions,
-        if t.ended_ambiguous { ", ambiguous" } else { "" },
-        if kidnap {
-            format!(", recovered {}", secs(t.recovered_s))
-        } else {
-            String::new()
-        }
-    )
-}
-
-fn percentile(mut v: Vec<f64>, q: f64) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let i = ((v.len() - 1) as f64 * q).round() as usize;
-    Some(v[i])
-}
-
-struct Summary {
-    success_rate: f64,
-    median_converge_s: Option<f64>,
-    p95_converge_s: Option<f64>,
-    median_error_m: Option<f64>,
-    wrong_convergences: u32,
-    collisions: u64,
-    recovery_rate: Option<f64>,
-    ambiguous_trials: usize,
-}
-
-fn summarize(trials: &[Trial], kidnap: bool) -> Summary {
-    let n = trials.len().max(1) as f64;
-    let times: Vec<f64> = trials.iter().filter_map(|t| t.converged_s).collect();
-    let errors: Vec<f64> = trials
-        .iter()
-        .filter(|t| t.converged_s.is_some())
-        .map(|t| t.final_error_m)
-        .collect();
-    Summary {
-        success_rate: times.len() as f64 / n,
-        median_converge_s: percentile(times.clone(), 0.5),
-        p95_converge_s: percentile(times, 0.95),
-        median_error_m: percentile(errors, 0.5),
-        wrong_convergences: trials.iter().map(|t| t.wrong_convergences).sum(),
-        collisions: trials.iter().map(|t| t.collisions).sum(),
-        ambiguous_trials: trials.iter().filter(|t| t.ended_ambiguous).count(),
-        recovery_rate: kidnap
-            .then(|| trials.iter().filter(|t| t.recovered_s.is_some()).count() as f64 / n),
-    }
 }
 
 pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
@@ -361,6 +325,15 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
     if args.trials == 0 {
         bail!("--trials must be at least 1");
     }
+    if args.picture_trial >= args.trials {
+        bail!(
+            "--picture-trial {}: there are {} trials, numbered from 0",
+            args.picture_trial,
+            args.trials
+        );
+    }
+    // Read before the trials, so a bad map stops the run at once.
+    let grid = super::localize::load_map(std::path::Path::new(&map))?;
     let world = World::load(&world_param).with_context(|| format!("world '{world_param}'"))?;
     let mut rng = Rng::new(args.seed);
     let mut plans = Vec::new();
@@ -379,11 +352,14 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
         methods.push(MethodArg::Seed);
     }
     let mut results = Vec::new();
+    let mut track = LocalizationTrack::default();
+    let progress = super::outputs::progress_bar((methods.len() * plans.len()) as u64, "trials");
     let mut trace = args.trace.as_ref().map(|_| {
         String::from("trial,t_s,state,particles,spread_m,spread_rad,mean_log_likelihood,relocalizations,x_m,y_m,theta_rad,wall_crossing_fraction,mean_x_m,mean_y_m,mean_theta_rad\n")
     });
-    for &method in &methods {
+    for (m, &method) in methods.iter().enumerate() {
         let mut trials = Vec::new();
+        progress.set_message(format!("{} trials", method_name(method)));
         for (i, &(start, kidnap)) in plans.iter().enumerate() {
             let seed = args.seed.wrapping_mul(1_000_003).wrapping_add(i as u64);
             let setup = TrialSetup {
@@ -393,19 +369,29 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
                 seed,
                 index: i,
             };
-            let trial = run_trial(args, &setup, start, kidnap, &mut trace)
+            // The pictures show the method asked for, not the comparison's.
+            let drawn = (m == 0 && i == args.picture_trial).then_some(&mut track);
+            let trial = run_trial(args, &setup, start, kidnap, &mut trace, drawn)
                 .with_context(|| format!("trial {i}"))?;
             if args.per_trial {
-                eprintln!("{}", trial_line(i, start, &trial, kidnap.is_some()));
+                progress
+                    .suspend(|| eprintln!("{}", trial_line(i, start, &trial, kidnap.is_some())));
             }
+            progress.inc(1);
             trials.push(trial);
         }
         results.push(summarize(&trials, args.kidnap));
     }
+    progress.finish_and_clear();
     if let (Some(path), Some(csv)) = (&args.trace, &trace) {
         mbot_actors::mapping::files::write_atomically(path, csv.as_bytes())
             .with_context(|| format!("trace {}", path.display()))?;
     }
+    let pictures: Vec<String> = track
+        .save(&grid, &args.picture_out)?
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
     let wall_s = wall.elapsed().as_secs_f64();
     let ours = &results[0];
     let seed_rate = results.get(1).map(|s| s.success_rate);
@@ -427,6 +413,8 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
                 "seed_method_wrong_convergences": results.get(1).map(|s| s.wrong_convergences),
                 "kidnap_recovery_rate": ours.recovery_rate,
                 "wall_time_s": wall_s,
+                "picture_trial": args.picture_trial,
+                "pictures": pictures,
             })
         );
     } else {
@@ -455,6 +443,12 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
                 seed.wrong_convergences
             );
         }
+        println!(
+            "trial {}'s pictures: {} (blue truth, red estimate, grey the particles' mean; green when it converged{})",
+            args.picture_trial,
+            pictures.join(", "),
+            if args.kidnap { ", black when kidnapped" } else { "" }
+        );
         println!("wall time {wall_s:.1} s");
     }
     Ok(())

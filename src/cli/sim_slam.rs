@@ -1,10 +1,11 @@
 //! `mbot sim slam --world NAME`: a route driven on SLAM's pose through a built-in world, in
 //! lockstep with the real schedule, SLAM scored against the simulator's ground truth.
 
+use super::outputs::{error_picture_path, save_error_plot, ErrorTrack};
 use super::scenario::{insert_path, Scenario};
 use anyhow::{bail, Context};
 use clap::Args;
-use mbot_actors::evaluation::{compare, Trajectory};
+use mbot_actors::evaluation::{compare, errors_over_time, Trajectory};
 use mbot_actors::mapping::{wire, Grid};
 use mbot_runtime::msg::{Path as PathMsg, MAX_PATH_POSES};
 use mbot_runtime::topics;
@@ -40,7 +41,8 @@ pub struct SimSlamArgs {
     /// Simulator settings, `key=value` as in `[params.driver_read]`.
     #[arg(long = "sim", value_name = "KEY=VALUE")]
     pub sim_settings: Vec<String>,
-    /// Write the map as PREFIX.yaml + PREFIX.pgm and a picture as PREFIX.png.
+    /// Write the map as PREFIX.yaml + PREFIX.pgm, a picture as PREFIX.png, and the error
+    /// over time as PREFIX-error.png.
     #[arg(long, default_value = "sim-slam-map")]
     pub map_out: PathBuf,
     #[arg(long)]
@@ -182,6 +184,11 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
     let stats = compare(&ours, &truth).context("SLAM published no pose")?;
     let odo_truth = truth.aligned_to(truth.t_s[0], [0.0; 3]);
     let odometry_stats = odo_truth.as_ref().and_then(|t| compare(&odometry, t));
+    let slam_errors = errors_over_time(&ours, &truth, f64::INFINITY);
+    let odometry_errors = odo_truth
+        .as_ref()
+        .map(|t| errors_over_time(&odometry, t, f64::INFINITY))
+        .unwrap_or_default();
     let max = stats.max_axis;
 
     let grid = grid.context("SLAM published no map")?;
@@ -194,6 +201,24 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
             (&ours_xy, super::outputs::ESTIMATE_RGB),
         ],
     )?;
+    let error_png = error_picture_path(&args.map_out);
+    save_error_plot(
+        &error_png,
+        &[
+            ErrorTrack {
+                name: "SLAM",
+                rows: &slam_errors,
+                rgb: super::outputs::ESTIMATE_RGB,
+            },
+            ErrorTrack {
+                name: "odometry",
+                rows: &odometry_errors,
+                rgb: super::outputs::ODOMETRY_RGB,
+            },
+        ],
+        &[],
+    )?;
+    let pictures = [png.display().to_string(), error_png.display().to_string()];
     let mean_beams = beams as f64 / scans_seen.max(1) as f64;
     let realtime_factor = sim_s / wall_s.max(1e-9);
 
@@ -222,6 +247,7 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
                 "sim_time_s": sim_s,
                 "map": yaml.display().to_string(),
                 "picture": png.display().to_string(),
+                "pictures": pictures,
             })
         );
     } else {
@@ -248,7 +274,11 @@ pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
         println!(
             "map: {} (+ .pgm), picture: {} (blue truth, red SLAM)",
             yaml.display(),
-            png.display()
+            pictures[0]
+        );
+        println!(
+            "error over time: {} (red SLAM, orange odometry alone)",
+            pictures[1]
         );
     }
     Ok(())

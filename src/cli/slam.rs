@@ -1,9 +1,12 @@
 //! `mbot slam --log FILE`: a recorded run replayed through the real SLAM actor in lockstep,
 //! scored against the motion-capture ground truth beside the course's own SLAM_POSE.
 
+use super::outputs::{error_picture_path, save_error_plot, ErrorTrack};
 use anyhow::{bail, Context};
 use clap::Args;
-use mbot_actors::evaluation::{compare_within, estimate_clock_offset, ErrorStats, Trajectory};
+use mbot_actors::evaluation::{
+    compare_within, errors_over_time, estimate_clock_offset, ErrorStats, Trajectory,
+};
 use mbot_actors::mapping::{wire, Grid};
 use mbot_drivers::replay::{resolve_log_path, Message, ReplaySource};
 use mbot_runtime::executor::lockstep::Lockstep;
@@ -20,7 +23,8 @@ pub struct SlamArgs {
     pub log: PathBuf,
     #[arg(long, default_value_t = 1000)]
     pub particles: usize,
-    /// Write the map as PREFIX.yaml + PREFIX.pgm and a picture as PREFIX.png.
+    /// Write the map as PREFIX.yaml + PREFIX.pgm, a picture as PREFIX.png, and the error
+    /// over time as PREFIX-error.png.
     #[arg(long, default_value = "slam-map")]
     pub map_out: PathBuf,
     #[arg(long, default_value_t = 1)]
@@ -50,12 +54,40 @@ fn score(estimate: &Trajectory, truth: &Trajectory) -> anyhow::Result<(f64, Erro
     Ok((offset, stats))
 }
 
+/// The log's own odometry put on the truth's clock and moved onto the truth where both
+/// begin, then its error over time on the truth's clock; None when too short to align.
+fn odometry_errors(odometry: &Trajectory, truth: &Trajectory) -> Option<Vec<[f64; 3]>> {
+    let offset = estimate_clock_offset(odometry, truth, 1.0, 0.005)?;
+    let truth = truth.shifted(offset);
+    let start = truth.t_s.first()?.max(*odometry.t_s.first()?);
+    let aligned = odometry.aligned_to(start, truth.at(start)?)?;
+    let rows = errors_over_time(&aligned, &truth, MAX_TRUTH_GAP_S);
+    Some(rows.iter().map(|r| [r[0] - offset, r[1], r[2]]).collect())
+}
+
+/// `estimate`'s error over time against `truth` shifted onto its clock by `offset_s`, put
+/// back on the truth's clock so that every estimate shares one time axis.
+fn errors_on_truth_clock(
+    estimate: &Trajectory,
+    truth: &Trajectory,
+    offset_s: f64,
+) -> Vec<[f64; 3]> {
+    errors_over_time(estimate, &truth.shifted(offset_s), MAX_TRUTH_GAP_S)
+        .into_iter()
+        .map(|r| [r[0] - offset_s, r[1], r[2]])
+        .collect()
+}
+
 pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
     let path = resolve_log_path(&args.log);
     let source =
         ReplaySource::open(&path).with_context(|| format!("reading {}", path.display()))?;
     // Ground truth and the course's SLAM, on their own clocks, from the log itself.
-    let (mut truth, mut course) = (Trajectory::default(), Trajectory::default());
+    let (mut truth, mut course, mut odometry) = (
+        Trajectory::default(),
+        Trajectory::default(),
+        Trajectory::default(),
+    );
     for m in source.iter() {
         if let Message::Pose(p) = m.message {
             // Seconds since the log's first event, so all clocks start near zero.
@@ -64,6 +96,7 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
             match m.channel {
                 "TRUE_POSE" => truth.push(t, pose),
                 "SLAM_POSE" => course.push(t, pose),
+                "ODOMETRY" => odometry.push(t, pose),
                 _ => {}
             }
         }
@@ -155,6 +188,36 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
         ],
     )?;
 
+    let slam_errors = errors_on_truth_clock(&ours, &truth, our_offset);
+    let course_errors = course_score
+        .as_ref()
+        .map(|(offset, _)| errors_on_truth_clock(&course, &truth, *offset))
+        .unwrap_or_default();
+    let odometry_errors = odometry_errors(&odometry, &truth).unwrap_or_default();
+    let error_png = error_picture_path(&args.map_out);
+    save_error_plot(
+        &error_png,
+        &[
+            ErrorTrack {
+                name: "odometry",
+                rows: &odometry_errors,
+                rgb: super::outputs::ODOMETRY_RGB,
+            },
+            ErrorTrack {
+                name: "course SLAM",
+                rows: &course_errors,
+                rgb: super::outputs::COURSE_RGB,
+            },
+            ErrorTrack {
+                name: "SLAM",
+                rows: &slam_errors,
+                rgb: super::outputs::ESTIMATE_RGB,
+            },
+        ],
+        &[],
+    )?;
+    let pictures = [png.display().to_string(), error_png.display().to_string()];
+
     let realtime_factor = source.duration_ns() as f64 * 1e-9 / wall_s.max(1e-9);
     let beams = mean_scored_beams(&source);
     let (course_rmse, course_offset) = match &course_score {
@@ -190,6 +253,7 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
                 "course_clock_offset_s": course_offset,
                 "map": yaml.display().to_string(),
                 "picture": png.display().to_string(),
+                "pictures": pictures,
             })
         );
     } else {
@@ -227,7 +291,11 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
         println!(
             "map: {} (+ .pgm), picture: {} (blue truth, red SLAM)",
             yaml.display(),
-            png.display()
+            pictures[0]
+        );
+        println!(
+            "error over time: {} (red SLAM, purple the course's SLAM_POSE, orange the log's odometry)",
+            pictures[1]
         );
     }
     Ok(())

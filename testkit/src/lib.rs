@@ -11,6 +11,12 @@
 //! let counts = mbot_testkit::count_allocations(|| hot_path());
 //! assert_eq!(counts.other, 0);
 //! ```
+//!
+//! [`Picture`] reads a PNG that a command wrote back into pixels, so a test can check its
+//! size and what it shows.
+
+mod picture;
+pub use picture::Picture;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -1,12 +1,21 @@
 //! # mbot-viz
 //!
 //! Pictures of runs, for people who would rather look than read: trajectories in the plane
-//! drawn over an optional occupancy map, written as PNG. A small raster of its own (lines,
-//! markers, cells) keeps it free of font and system-library dependencies; legends and figures
-//! go in the command's text output beside the file.
+//! drawn over an optional occupancy map, and values over time ([`plot`]), written as PNG. A
+//! small raster of its own (lines, markers, cells) and a tiny bitmap font for tick labels
+//! ([`font`]) keep it free of font and system-library dependencies; legends and figures go
+//! in the command's text output beside the file.
 //!
 //! Files are written atomically: to a temporary name first, then renamed, so a failure never
 //! leaves half a picture behind.
+
+pub mod font;
+pub mod plot;
+mod raster;
+mod ticks;
+
+pub use raster::Raster;
+pub use ticks::Axis;
 
 use std::io::BufWriter;
 use std::path::Path;
@@ -14,6 +23,12 @@ use std::path::Path;
 /// An RGB colour.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Rgb(pub u8, pub u8, pub u8);
+
+impl From<[u8; 3]> for Rgb {
+    fn from(c: [u8; 3]) -> Self {
+        Rgb(c[0], c[1], c[2])
+    }
+}
 
 pub const WHITE: Rgb = Rgb(255, 255, 255);
 pub const BLACK: Rgb = Rgb(0, 0, 0);
@@ -29,6 +44,22 @@ pub enum VizError {
     Write { path: String, reason: String },
     #[error("empty extent: nothing to draw")]
     Empty,
+    #[error("'{0}': no finite point to plot")]
+    EmptySeries(String),
+    #[error("the font has no glyph for {0:?}")]
+    NoGlyph(char),
+    #[error("{bytes} bytes for a {width}x{height} RGB picture")]
+    Size {
+        width: usize,
+        height: usize,
+        bytes: usize,
+    },
+    #[error("a {width}x{height} picture is too small for {what}")]
+    TooSmall {
+        width: usize,
+        height: usize,
+        what: String,
+    },
 }
 
 /// World bounds of a picture, in metres.
@@ -74,9 +105,7 @@ impl Extent {
 
 /// A picture of the plane: x to the right, y up.
 pub struct Canvas {
-    width: usize,
-    height: usize,
-    pixels: Vec<u8>,
+    raster: Raster,
     extent: Extent,
     scale_px_per_m: f64,
 }
@@ -91,16 +120,14 @@ impl Canvas {
         let width = ((span_x * scale).ceil() as usize).max(1);
         let height = ((span_y * scale).ceil() as usize).max(1);
         Self {
-            width,
-            height,
-            pixels: vec![255; width * height * 3],
+            raster: Raster::new(width, height, WHITE),
             extent,
             scale_px_per_m: scale,
         }
     }
 
     pub fn size(&self) -> (usize, usize) {
-        (self.width, self.height)
+        self.raster.size()
     }
 
     /// Pixel column and row of a world point (row 0 at the top).
@@ -112,48 +139,27 @@ impl Canvas {
     }
 
     pub fn pixel(&self, col: usize, row: usize) -> Option<Rgb> {
-        (col < self.width && row < self.height).then(|| {
-            let i = (row * self.width + col) * 3;
-            Rgb(self.pixels[i], self.pixels[i + 1], self.pixels[i + 2])
-        })
-    }
-
-    fn put(&mut self, col: i64, row: i64, c: Rgb) {
-        if col >= 0 && row >= 0 && (col as usize) < self.width && (row as usize) < self.height {
-            let i = (row as usize * self.width + col as usize) * 3;
-            self.pixels[i..i + 3].copy_from_slice(&[c.0, c.1, c.2]);
-        }
+        self.raster.pixel(col, row)
     }
 
     /// Fills the world rectangle [x0, x1] x [y0, y1].
     pub fn fill_rect(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, c: Rgb) {
         let (c0, r1) = self.to_px(x0.min(x1), y0.min(y1));
         let (c1, r0) = self.to_px(x0.max(x1), y0.max(y1));
-        for row in r0.floor() as i64..r1.ceil() as i64 {
-            for col in c0.floor() as i64..c1.ceil() as i64 {
-                self.put(col, row, c);
-            }
-        }
+        self.raster.fill(
+            c0.floor() as i64,
+            r0.floor() as i64,
+            c1.ceil() as i64,
+            r1.ceil() as i64,
+            c,
+        );
     }
 
     /// A line `thickness_px` wide between two world points.
     pub fn line(&mut self, a: [f64; 2], b: [f64; 2], thickness_px: i64, c: Rgb) {
-        let (x0, y0) = self.to_px(a[0], a[1]);
-        let (x1, y1) = self.to_px(b[0], b[1]);
-        let steps = (x1 - x0).abs().max((y1 - y0).abs()).ceil().max(1.0) as i64;
-        let half = thickness_px / 2;
-        for i in 0..=steps {
-            let t = i as f64 / steps as f64;
-            let (x, y) = (
-                (x0 + t * (x1 - x0)).round() as i64,
-                (y0 + t * (y1 - y0)).round() as i64,
-            );
-            for dy in -half..=half {
-                for dx in -half..=half {
-                    self.put(x + dx, y + dy, c);
-                }
-            }
-        }
+        let from = self.to_px(a[0], a[1]);
+        let to = self.to_px(b[0], b[1]);
+        self.raster.line(from, to, thickness_px, c);
     }
 
     /// A polyline through world points.
@@ -166,17 +172,13 @@ impl Canvas {
     /// A filled square marker centred on a world point.
     pub fn marker(&mut self, p: [f64; 2], size_px: i64, c: Rgb) {
         let (x, y) = self.to_px(p[0], p[1]);
-        let half = size_px / 2;
-        for dy in -half..=half {
-            for dx in -half..=half {
-                self.put(x.round() as i64 + dx, y.round() as i64 + dy, c);
-            }
-        }
+        self.raster
+            .dot(x.round() as i64, y.round() as i64, size_px, c);
     }
 
     /// Writes the picture as PNG, atomically.
     pub fn save_png(&self, path: &Path) -> Result<(), VizError> {
-        save_rgb_png(path, self.width, self.height, &self.pixels)
+        self.raster.save_png(path)
     }
 }
 
@@ -261,7 +263,7 @@ mod tests {
         let mut buf = vec![0; reader.output_buffer_size().unwrap()];
         let info = reader.next_frame(&mut buf).unwrap();
         assert_eq!((info.width, info.height), (64, 32));
-        assert_eq!(&buf[..info.buffer_size()], &c.pixels[..]);
+        assert_eq!(&buf[..info.buffer_size()], c.raster.pixels());
         assert!(!dir.join("t.png.partial").exists());
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -191,12 +191,7 @@ pub fn compare_within(
     let (mut sx, mut sy, mut st, mut max, mut n) = (0.0, 0.0, 0.0, 0.0f64, 0usize);
     let mut max_axis = [0.0f64; 3];
     let mut last = None;
-    for (&t, p) in estimate.t_s.iter().zip(&estimate.poses) {
-        if truth.gap_around(t).is_some_and(|g| g > max_gap_s) {
-            continue;
-        }
-        let Some(q) = truth.at(t) else { continue };
-        let (ex, ey, et) = (p[0] - q[0], p[1] - q[1], wrap(p[2] - q[2]));
+    for (_, [ex, ey, et]) in matched_errors(estimate, truth, max_gap_s) {
         sx += ex * ex;
         sy += ey * ey;
         st += et * et;
@@ -220,6 +215,38 @@ pub fn compare_within(
         final_xy_m,
         final_theta_rad,
     })
+}
+
+/// The error over time that [`compare_within`] sums up: at each estimate time it scores,
+/// `[t_s, position error m, heading error rad]` (both errors as magnitudes), for plotting.
+pub fn errors_over_time(
+    estimate: &Trajectory,
+    truth: &Trajectory,
+    max_gap_s: f64,
+) -> Vec<[f64; 3]> {
+    matched_errors(estimate, truth, max_gap_s)
+        .map(|(t, [ex, ey, et])| [t, ex.hypot(ey), et.abs()])
+        .collect()
+}
+
+/// (t, [x, y, heading] error) at each of the estimate's times that the truth covers without
+/// a gap over `max_gap_s`.
+fn matched_errors<'a>(
+    estimate: &'a Trajectory,
+    truth: &'a Trajectory,
+    max_gap_s: f64,
+) -> impl Iterator<Item = (f64, [f64; 3])> + 'a {
+    estimate
+        .t_s
+        .iter()
+        .zip(&estimate.poses)
+        .filter_map(move |(&t, p)| {
+            if truth.gap_around(t).is_some_and(|g| g > max_gap_s) {
+                return None;
+            }
+            let q = truth.at(t)?;
+            Some((t, [p[0] - q[0], p[1] - q[1], wrap(p[2] - q[2])]))
+        })
 }
 
 /// Distance from `p` to the nearest point of the polyline through `vertices`.
@@ -345,6 +372,31 @@ mod tests {
         estimate.poses[5][0] += 1.0;
         assert!(compare(&estimate, &truth).unwrap().rmse_x_m > 0.2);
         assert!(compare_within(&estimate, &truth, 0.15).unwrap().rmse_x_m < 1e-9);
+    }
+
+    #[test]
+    fn errors_over_time_are_magnitudes_at_the_scored_times_only() {
+        let mut truth = Trajectory::default();
+        let mut estimate = Trajectory::default();
+        for i in 0..=10 {
+            let t = f64::from(i) * 0.1;
+            truth.push(t, [t, 0.0, 0.0]);
+            // 3-4-5 off in position, heading off by -0.2 rad.
+            estimate.push(t, [t + 0.03, -0.04, -0.2]);
+        }
+        estimate.push(2.0, [0.0; 3]);
+        let rows = errors_over_time(&estimate, &truth, f64::INFINITY);
+        assert_eq!(rows.len(), 11, "the estimate at 2 s is after the truth");
+        for (i, r) in rows.iter().enumerate() {
+            assert!((r[0] - i as f64 * 0.1).abs() < 1e-12);
+            assert!(
+                (r[1] - 0.05).abs() < 1e-12 && (r[2] - 0.2).abs() < 1e-12,
+                "{r:?}"
+            );
+        }
+        truth.t_s.drain(3..7);
+        truth.poses.drain(3..7);
+        assert_eq!(errors_over_time(&estimate, &truth, 0.15).len(), 7);
     }
 
     #[test]
