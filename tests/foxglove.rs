@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use viewer::*;
 
 mod common;
-use common::{mbot_command as mbot, text};
+use common::{mbot_command as mbot, text, wait_exit};
 
 fn robot(tag: &str) -> String {
     format!("f{}-{tag}", std::process::id())
@@ -59,20 +59,6 @@ fn start_daemon(robot: &str, port: u16) -> Daemon {
         .spawn()
         .expect("daemon starts");
     Daemon(child)
-}
-
-fn wait_exit(child: &mut Child, within: Duration) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status;
-        }
-        assert!(
-            t0.elapsed() < within,
-            "process did not exit within {within:?}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Scheduling policy (0 SCHED_OTHER, 1 SCHED_FIFO) of each thread of `pid`, by name.

@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{mbot_command as mbot, text};
+use common::{mbot_command as mbot, text, wait_exit};
 
 const COLS: usize = 100;
 const ROWS: usize = 30;
@@ -37,20 +37,6 @@ fn start_slam_daemon(robot: &str) -> Child {
         .stderr(Stdio::piped())
         .spawn()
         .expect("daemon starts")
-}
-
-fn wait_exit(child: &mut Child, within: Duration) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status;
-        }
-        assert!(
-            t0.elapsed() < within,
-            "process did not exit within {within:?}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Waits until the daemon reports its executors and SLAM has published a map.

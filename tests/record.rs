@@ -11,7 +11,7 @@ use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{mbot_command as mbot, text};
+use common::{mbot_command as mbot, signal, text, wait_exit};
 
 fn robot(tag: &str) -> String {
     format!("r{}-{tag}", std::process::id())
@@ -60,22 +60,6 @@ impl Drop for Daemon {
     fn drop(&mut self) {
         signal(&self.0, libc::SIGTERM);
         let _ = wait_exit(&mut self.0, Duration::from_secs(10));
-    }
-}
-
-fn signal(child: &Child, sig: i32) {
-    // SAFETY: plain kill(2) on our own child's pid.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
-}
-
-fn wait_exit(child: &mut Child, within: Duration) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status;
-        }
-        assert!(t0.elapsed() < within, "process did not exit in {within:?}");
-        std::thread::sleep(Duration::from_millis(20));
     }
 }
 

@@ -3,7 +3,9 @@
 //! the scheduler and the host did to it, not our runtime; on a virtual machine whose vCPU is
 //! descheduled for tens of milliseconds at a time this is what tells the two apart.
 
+use anyhow::{Context, Result};
 use mbot_runtime::clock::{monotonic_ns, sleep_until_ns};
+use std::path::Path;
 
 /// What the bare timer saw, in the executor's terms.
 #[derive(Debug, Clone, Copy)]
@@ -49,6 +51,25 @@ pub fn measure(
         .join()
         .expect("the bare timer thread does not panic")
     })
+}
+
+/// The period, SCHED_FIFO priority and core of the fixed-rate executor `executor` of the
+/// schedule in `schedule`: what a bare timer beside it needs.
+pub fn timing_of(schedule: &Path, executor: &str) -> Result<(u64, Option<i32>, Option<usize>)> {
+    let registry = crate::cli::registry(mbot_drivers::DriverKind::Sim);
+    let loaded = mbot_runtime::Schedule::load(schedule, &registry)?;
+    let spec = loaded
+        .executors
+        .iter()
+        .find(|e| e.name == executor)
+        .with_context(|| format!("{}: no executor '{executor}'", schedule.display()))?;
+    let period_ns = spec.trigger.period_ns();
+    anyhow::ensure!(
+        period_ns > 0,
+        "{}: executor '{executor}' is not fixed-rate; it has no deadlines to keep",
+        schedule.display()
+    );
+    Ok((period_ns, spec.priority, spec.core))
 }
 
 fn summarize(mut late_ns: Vec<u64>, missed: u64, fifo: bool) -> BareTimerRun {

@@ -153,31 +153,6 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
     })
 }
 
-/// The period, priority and core the executor under test runs with.
-fn executor_timing(args: &DeadlinesArgs) -> Result<(u64, Option<i32>, Option<usize>)> {
-    let registry = crate::cli::registry(DriverKind::Sim);
-    let schedule = Schedule::load(&args.schedule, &registry)?;
-    let spec = schedule
-        .executors
-        .iter()
-        .find(|e| e.name == args.executor)
-        .with_context(|| {
-            format!(
-                "{}: no executor '{}'",
-                args.schedule.display(),
-                args.executor
-            )
-        })?;
-    let period_ns = spec.trigger.period_ns();
-    anyhow::ensure!(
-        period_ns > 0,
-        "{}: executor '{}' is not fixed-rate; it has no deadlines to keep",
-        args.schedule.display(),
-        args.executor
-    );
-    Ok((period_ns, spec.priority, args.core.or(spec.core)))
-}
-
 fn median(mut v: Vec<u64>) -> u64 {
     v.sort_unstable();
     v.get(v.len() / 2).copied().unwrap_or(0)
@@ -188,7 +163,8 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
         args.seconds > 0.0 && args.rounds > 0,
         "--seconds and --rounds must be positive"
     );
-    let (period_ns, priority, core) = executor_timing(args)?;
+    let (period_ns, priority, core) = bare_timer::timing_of(&args.schedule, &args.executor)?;
+    let core = args.core.or(core);
     let mut runs = Vec::new();
     let mut bare = Vec::new();
     let progress = crate::cli::progress::bar("deadlines", 3 * args.rounds as u64, "runs");

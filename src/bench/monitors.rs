@@ -317,30 +317,13 @@ pub fn run(args: &MonitorsArgs) -> Result<()> {
         None
     } else {
         eprintln!("a bare timer at the executor's rate, priority and core");
-        let registry = crate::cli::registry(mbot_drivers::DriverKind::Sim);
-        let schedule = mbot_runtime::Schedule::load(&args.schedule, &registry)?;
-        let spec = schedule
-            .executors
-            .iter()
-            .find(|e| e.name == args.executor)
-            .with_context(|| {
-                format!(
-                    "{}: no executor '{}'",
-                    args.schedule.display(),
-                    args.executor
-                )
-            })?;
-        let period_ns = spec.trigger.period_ns();
-        anyhow::ensure!(
-            period_ns > 0,
-            "executor '{}' is not fixed-rate",
-            args.executor
-        );
+        let (period_ns, priority, core) =
+            super::bare_timer::timing_of(&args.schedule, &args.executor)?;
         Some(super::bare_timer::measure(
             period_ns,
             args.seconds,
-            spec.priority,
-            spec.core,
+            priority,
+            core,
         ))
     };
     let mut out = figures_json(&loaded, args.seconds);

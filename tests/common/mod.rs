@@ -4,7 +4,8 @@
 #![allow(dead_code)]
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::{Child, Command, ExitStatus, Output};
+use std::time::{Duration, Instant};
 
 /// The `mbot` binary, run from the project folder with its log kept to warnings.
 pub fn mbot_command() -> Command {
@@ -17,6 +18,27 @@ pub fn mbot_command() -> Command {
 /// Runs `mbot ARGS` to its end.
 pub fn mbot(args: &[&str]) -> Output {
     mbot_command().args(args).output().expect("mbot runs")
+}
+
+/// Waits for `child` to exit; fails the test when it takes longer than `within`.
+pub fn wait_exit(child: &mut Child, within: Duration) -> ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        assert!(
+            t0.elapsed() < within,
+            "process did not exit within {within:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Sends `sig` to `child`.
+pub fn signal(child: &Child, sig: i32) {
+    // SAFETY: plain kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
 }
 
 /// A process's output as text.
