@@ -4,7 +4,7 @@
 //! allocator and counts, per thread and only while asked to, the allocations made, so a test
 //! can prove that a hot path (the 50 Hz chain, a SLAM update) allocates nothing of its own.
 //!
-//! ```ignore
+//! ```text
 //! #[global_allocator]
 //! static ALLOC: mbot_testkit::CountingAlloc = mbot_testkit::CountingAlloc;
 //!
