@@ -8,10 +8,10 @@ use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod common;
-use common::{mbot_command as mbot, signal, text, wait_exit};
+use common::{mbot_command as mbot, signal, text, wait_exit, wait_until_listed};
 
 fn robot(tag: &str) -> String {
     format!("r{}-{tag}", std::process::id())
@@ -41,17 +41,7 @@ impl Daemon {
             .spawn()
             .expect("daemon starts");
         let d = Self(child);
-        // Attached monitors see it once its node is up.
-        let t0 = Instant::now();
-        while !text(&mbot().args(["monitor", "list"]).output().unwrap().stdout)
-            .contains(&format!("daemon {robot} "))
-        {
-            assert!(
-                t0.elapsed() < Duration::from_secs(20),
-                "daemon did not start"
-            );
-            std::thread::sleep(Duration::from_millis(100));
-        }
+        wait_until_listed(robot);
         d
     }
 }

@@ -35,6 +35,19 @@ pub fn wait_exit(child: &mut Child, within: Duration) -> ExitStatus {
     }
 }
 
+/// Waits until `mbot monitor list` shows a daemon of `robot`: monitors attached from then
+/// on see it. Fails the test after 20 s.
+pub fn wait_until_listed(robot: &str) {
+    let t0 = Instant::now();
+    while !text(&mbot(&["monitor", "list"]).stdout).contains(&format!("daemon {robot} ")) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "daemon did not start"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
 /// Sends `sig` to `child`.
 pub fn signal(child: &Child, sig: i32) {
     // SAFETY: plain kill(2) on our own child's pid.

@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 pub static ONE_DAEMON_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 pub use super::common::mbot_command as mbot;
+use super::common::wait_until_listed;
 
 pub fn robot(tag: &str) -> String {
     format!("c{}-{tag}", std::process::id())
@@ -34,16 +35,7 @@ impl Daemon {
             .spawn()
             .expect("daemon starts");
         let d = Self(child);
-        let t0 = Instant::now();
-        while !text(&mbot().args(["monitor", "list"]).output().unwrap().stdout)
-            .contains(&format!("daemon {robot} "))
-        {
-            assert!(
-                t0.elapsed() < Duration::from_secs(20),
-                "daemon did not start"
-            );
-            std::thread::sleep(Duration::from_millis(100));
-        }
+        wait_until_listed(robot);
         d
     }
 }
