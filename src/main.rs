@@ -20,9 +20,8 @@ struct Cli {
 enum Command {
     /// Run a schedule: the runtime daemon.
     Daemon(cli::daemon::DaemonArgs),
-    /// Attach to a running daemon.
-    #[command(subcommand)]
-    Monitor(cli::monitor::MonitorCommand),
+    /// Attach to a running daemon (on this machine, or through its bridge with --zenoh).
+    Monitor(cli::monitor::MonitorArgs),
     /// Odometry and gyrodometry recomputed from a log, against its ground truth.
     Odometry(cli::odometry::OdometryArgs),
     /// Calibrate the motors: sweep the duty, fit the motor model, write it to the config.
@@ -50,6 +49,9 @@ enum Command {
     Record(cli::record::RecordArgs),
     /// Publish an MCAP recording's topics again, bit for bit, in real time or in lockstep.
     Replay(cli::replay::ReplayArgs),
+    /// Put the robot's topics on the network (Zenoh) for monitors on other machines.
+    #[cfg(feature = "zenoh")]
+    Bridge(cli::bridge::BridgeArgs),
     /// Measurements.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -85,7 +87,7 @@ fn main() -> std::process::ExitCode {
         .with_writer(std::io::stderr)
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("MBOT_LOG")
-                .unwrap_or_else(|_| "info".into()),
+                .unwrap_or_else(|_| "info,zenoh=warn".into()),
         )
         .init();
     // iceoryx2 reports through its own logger; keep it to real problems.
@@ -98,6 +100,8 @@ fn main() -> std::process::ExitCode {
         Command::Monitor(cmd) => cli::monitor::run(cmd),
         Command::Log(cmd) => cli::log::run(cmd),
         Command::Record(args) => cli::record::run(args),
+        #[cfg(feature = "zenoh")]
+        Command::Bridge(args) => cli::bridge::run(args),
         Command::Replay(args) => cli::replay::run(args),
         Command::Slam(args) => cli::slam::run(args),
         Command::Localize(args) => cli::localize::run(args),

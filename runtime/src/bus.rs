@@ -579,6 +579,18 @@ impl Listener {
     pub fn service_name(&self) -> &str {
         &self.service
     }
+
+    /// The file descriptor that becomes readable when notified, for waiting on many
+    /// listeners at once ([`crate::wakeup::Wakeup`]); `None` for [`Transport::Local`], whose
+    /// events live in the process's memory.
+    pub fn raw_fd(&self) -> Option<i32> {
+        match &self.inner {
+            // SAFETY: the descriptor is only read (registered with epoll) while this
+            // listener, which owns it, is alive.
+            ListenerKind::Ipc(l) => Some(unsafe { l.file_descriptor().native_handle() }),
+            ListenerKind::Local(_) => None,
+        }
+    }
 }
 
 /// Asks an on-demand executor to run.

@@ -14,8 +14,9 @@
 //!   [`executor::lockstep`] in simulated time, deterministically.
 //! - [`schedule`] and [`config`]: the TOML files that say what runs where and what the robot
 //!   is; bad files are rejected with the file, line and key.
-//! - [`clock`], [`rt`], [`safety`], [`shutdown`], [`discovery`]: time, real-time thread
-//!   settings, the motor-safety hook, clean stops, and finding running daemons.
+//! - [`clock`], [`rt`], [`safety`], [`shutdown`], [`discovery`], [`wakeup`]: time, real-time
+//!   thread settings, the motor-safety hook, clean stops, finding running daemons, and
+//!   sleeping until any of several topics receives.
 //!
 //! Nothing on an executor's periodic path allocates: ports are opened when an actor is built,
 //! samples are loaned from shared memory, and the stats histograms are preallocated.
@@ -33,6 +34,7 @@ pub mod schedule;
 pub mod shutdown;
 pub mod stats;
 pub mod topic;
+pub mod wakeup;
 
 pub use actor::{Actor, ActorError, ActorFactory, ActorRegistry, BuildContext, TickContext};
 pub use bus::{Bus, BusError, Publisher, Subscriber, Transport};

@@ -75,6 +75,7 @@ pub struct TopicInfo {
     pub name: &'static str,
     pub type_name: &'static str,
     pub payload_bytes: usize,
+    pub qos: Qos,
     /// Opens a subscriber of this topic with its payload type erased.
     pub open:
         fn(&crate::bus::Bus) -> Result<Box<dyn crate::bus::AnySubscriber>, crate::bus::BusError>,
@@ -102,6 +103,7 @@ macro_rules! topics {
                 name: $name,
                 type_name: stringify!($ty),
                 payload_bytes: core::mem::size_of::<$ty>(),
+                qos: $konst.qos,
                 open: |bus| bus.any_subscriber($konst),
                 open_listener: |bus| bus.listener($konst),
             }, )*

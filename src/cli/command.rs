@@ -24,6 +24,8 @@ pub struct TargetArgs {
     /// Give up when the robot has not answered within this long.
     #[arg(long, default_value_t = 3.0)]
     pub timeout_s: f64,
+    #[command(flatten)]
+    pub zenoh: super::attach::ZenohArgs,
 }
 
 impl TargetArgs {
@@ -119,6 +121,44 @@ pub fn readers_in_daemon<T: Message>(
 /// Sends `kind` to the daemon and waits until every command reader in it has answered.
 fn send(target: &TargetArgs, kind: CommandKind) -> anyhow::Result<Done> {
     let timeout = target.timeout()?;
+    // One command per process: the pid tells this sender's answers from another's.
+    let seq = std::process::id();
+    let command = Command {
+        stamp_ns: monotonic_ns(),
+        kind: kind as u32,
+        seq,
+    };
+    if target.zenoh.is_remote() {
+        let attached =
+            super::attach::attach(target.robot_name.as_deref(), "--robot-name", &target.zenoh)?;
+        let bus = Bus::new(
+            attached.transport,
+            &attached.robot,
+            &monitor_role("command"),
+        )?;
+        // Subscribed before sending, so no answer can be missed.
+        let answers = bus.subscriber(topics::COMMAND_ACK)?;
+        let woken = bus.listener(topics::COMMAND_ACK)?;
+        let raw = mbot_record::layout::as_bytes(&command);
+        let readers = attached
+            .send_remote(topics::COMMAND.name, raw, timeout)?
+            .readers;
+        if readers == 0 {
+            bail!(
+                "robot '{}' takes no commands: nothing in its daemon reads 'command' (its bridge \
+                 let the command in)",
+                attached.robot
+            );
+        }
+        return await_answers(
+            &attached.robot,
+            &answers,
+            &woken,
+            readers,
+            &command,
+            timeout,
+        );
+    }
     let daemon = find_daemon(target.robot_name.as_deref(), "--robot-name")?;
     let robot = daemon.robot.clone();
     let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("command"))?;
@@ -131,19 +171,26 @@ fn send(target: &TargetArgs, kind: CommandKind) -> anyhow::Result<Done> {
             daemon.pid
         );
     }
-    // Subscribed before sending, so no answer can be missed.
     let answers = bus.subscriber(topics::COMMAND_ACK)?;
     let woken = bus.listener(topics::COMMAND_ACK)?;
-    // One command per process: the pid tells this sender's answers from another's.
-    let seq = std::process::id();
     // Kept until the answers: a subscriber that has not yet connected to a publisher that
     // is gone never gets its sample.
     let commands = bus.publisher(topics::COMMAND)?;
-    commands.publish(&Command {
-        stamp_ns: monotonic_ns(),
-        kind: kind as u32,
-        seq,
-    })?;
+    commands.publish(&command)?;
+    await_answers(&robot, &answers, &woken, readers, &command, timeout)
+}
+
+/// Waits until `readers` command readers have answered `command`, and says what was done.
+fn await_answers(
+    robot: &str,
+    answers: &mbot_runtime::Subscriber<mbot_runtime::msg::CommandAck>,
+    woken: &mbot_runtime::bus::Listener,
+    readers: usize,
+    command: &Command,
+    timeout: Duration,
+) -> anyhow::Result<Done> {
+    let (seq, kind) = (command.seq, command.kind().unwrap_or(CommandKind::Stop));
+    let robot = robot.to_string();
     let deadline = Instant::now() + timeout;
     let mut heard: Vec<(String, CommandOutcome)> = Vec::new();
     while heard.len() < readers {

@@ -29,6 +29,8 @@ pub struct DriveArgs {
     /// The robot's name (default: the only robot with a running daemon).
     #[arg(long = "robot-name", visible_alias = "robot")]
     pub robot_name: Option<String>,
+    #[command(flatten)]
+    pub zenoh: super::attach::ZenohArgs,
 }
 
 /// After the final zero, the sender stays this many periods, so the robot reads the zero
@@ -50,21 +52,12 @@ pub fn run(args: &DriveArgs) -> anyhow::Result<()> {
     if !(args.rate_hz.is_finite() && (1.0..=1000.0).contains(&args.rate_hz)) {
         bail!("--rate-hz must be between 1 and 1000, got {}", args.rate_hz);
     }
-    let daemon = find_daemon(args.robot_name.as_deref(), "--robot-name")?;
-    let robot = daemon.robot.clone();
-    let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("drive"))?;
-    if readers_in_daemon(&bus, topics::TELEOP, &daemon)? == 0 {
-        bail!(
-            "robot '{robot}' takes no teleoperation: nothing in its daemon (pid {}) reads \
-             'teleop' (motion_control does, in schedules/control.toml, navigate.toml, explore.toml)",
-            daemon.pid
-        );
-    }
-    let publisher = bus.publisher(topics::TELEOP)?;
+    let sender = Sender::open(args)?;
+    let robot = sender.robot().to_string();
     shutdown::install_signal_handlers();
     let session = std::process::id();
     let send = |v_mps: f64, w_radps: f64| {
-        publisher.publish(&TeleopTwist {
+        sender.send(&TeleopTwist {
             stamp_ns: monotonic_ns(),
             v_mps: v_mps as f32,
             w_radps: w_radps as f32,
@@ -100,3 +93,79 @@ pub fn run(args: &DriveArgs) -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// Where the teleoperation goes: the robot's topic on this machine, or its bridge.
+// One per process, never moved: boxing a variant would buy nothing.
+#[allow(clippy::large_enum_variant)]
+enum Sender {
+    Local {
+        robot: String,
+        // The publisher's node.
+        _bus: Bus,
+        publisher: mbot_runtime::Publisher<TeleopTwist>,
+    },
+    Remote(super::attach::Attached),
+}
+
+impl Sender {
+    fn open(args: &DriveArgs) -> anyhow::Result<Self> {
+        let no_reader = |robot: &str| {
+            anyhow::anyhow!(
+                "robot '{robot}' takes no teleoperation: nothing in its daemon reads 'teleop' \
+                 (motion_control does, in schedules/control.toml, navigate.toml, explore.toml)"
+            )
+        };
+        if args.zenoh.is_remote() {
+            let attached =
+                super::attach::attach(args.robot_name.as_deref(), "--robot-name", &args.zenoh)?;
+            let stand = TeleopTwist {
+                stamp_ns: 0,
+                v_mps: 0.0,
+                w_radps: 0.0,
+                session: std::process::id(),
+                _reserved: 0,
+            };
+            // A standing command first: refused unless the robot lets `drive` in.
+            let raw = mbot_record::layout::as_bytes(&stand);
+            if attached
+                .send_remote(topics::TELEOP.name, raw, SEND_TIMEOUT)?
+                .readers
+                == 0
+            {
+                return Err(no_reader(&attached.robot));
+            }
+            return Ok(Self::Remote(attached));
+        }
+        let daemon = find_daemon(args.robot_name.as_deref(), "--robot-name")?;
+        let bus = Bus::new(Transport::Ipc, &daemon.robot, &monitor_role("drive"))?;
+        if readers_in_daemon(&bus, topics::TELEOP, &daemon)? == 0 {
+            return Err(no_reader(&daemon.robot));
+        }
+        Ok(Self::Local {
+            robot: daemon.robot,
+            publisher: bus.publisher(topics::TELEOP)?,
+            _bus: bus,
+        })
+    }
+
+    fn robot(&self) -> &str {
+        match self {
+            Self::Local { robot, .. } => robot,
+            Self::Remote(a) => &a.robot,
+        }
+    }
+
+    fn send(&self, command: &TeleopTwist) -> anyhow::Result<()> {
+        match self {
+            Self::Local { publisher, .. } => Ok(publisher.publish(command)?),
+            Self::Remote(a) => {
+                let raw = mbot_record::layout::as_bytes(command);
+                a.send_remote(topics::TELEOP.name, raw, SEND_TIMEOUT)?;
+                Ok(())
+            }
+        }
+    }
+}
+
+/// How long one teleoperation command may take to reach a remote robot's bridge.
+const SEND_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);

@@ -38,32 +38,57 @@ pub fn run(args: &GoalArgs) -> anyhow::Result<()> {
         }
     }
     let timeout = args.target.timeout()?;
-    let daemon = find_daemon(args.target.robot_name.as_deref(), "--robot-name")?;
-    let robot = daemon.robot.clone();
-    let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("goal"))?;
-    if readers_in_daemon(&bus, topics::GOAL, &daemon)? == 0 {
-        bail!(
-            "robot '{robot}' runs no planner: nothing in its daemon (pid {}) reads 'goal' \
-             (a schedule with an astar_planner executor does, such as schedules/navigate.toml)",
-            daemon.pid
-        );
-    }
-    // Subscribed before sending: the planner answers every goal with a path (empty when it
-    // found none).
-    let paths = bus.subscriber(topics::PATH)?;
-    let woken = bus.listener(topics::PATH)?;
-    let poses = bus.subscriber(topics::POSE)?;
-    // Kept until the answer: a subscriber that has not yet connected to a publisher that
-    // is gone never gets its sample.
-    let goals = bus.publisher(topics::GOAL)?;
-    let sent_ns = monotonic_ns();
-    goals.publish(&Pose2D {
-        stamp_ns: sent_ns,
+    let goal_at = |stamp_ns| Pose2D {
+        stamp_ns,
         x_m: args.x_m,
         y_m: args.y_m,
         theta_rad,
-        utime_ref_ns: sent_ns,
-    })?;
+        utime_ref_ns: stamp_ns,
+    };
+    let no_planner = |robot: &str| {
+        anyhow::anyhow!(
+            "robot '{robot}' runs no planner: nothing in its daemon reads 'goal' (a schedule \
+             with an astar_planner executor does, such as schedules/navigate.toml)"
+        )
+    };
+    // Kept until the answer: a subscriber that has not yet connected to a publisher that
+    // is gone never gets its sample.
+    let _goals;
+    let _attached;
+    let (robot, bus, sent_ns, paths, woken, poses);
+    if args.target.zenoh.is_remote() {
+        let attached = super::attach::attach(
+            args.target.robot_name.as_deref(),
+            "--robot-name",
+            &args.target.zenoh,
+        )?;
+        robot = attached.robot.clone();
+        bus = Bus::new(attached.transport, &robot, &monitor_role("goal"))?;
+        // Subscribed before sending: the planner answers every goal with a path (empty when
+        // it found none).
+        (paths, woken, poses) = answer_ports(&bus)?;
+        let raw_goal = goal_at(0);
+        let raw = mbot_record::layout::as_bytes(&raw_goal);
+        let accepted = attached.send_remote(topics::GOAL.name, raw, timeout)?;
+        if accepted.readers == 0 {
+            return Err(no_planner(&robot));
+        }
+        // The robot stamped the goal on its own clock, which the planner's path carries.
+        sent_ns = accepted.stamp_ns;
+        _attached = attached;
+    } else {
+        let daemon = find_daemon(args.target.robot_name.as_deref(), "--robot-name")?;
+        robot = daemon.robot.clone();
+        bus = Bus::new(Transport::Ipc, &robot, &monitor_role("goal"))?;
+        if readers_in_daemon(&bus, topics::GOAL, &daemon)? == 0 {
+            return Err(no_planner(&robot));
+        }
+        (paths, woken, poses) = answer_ports(&bus)?;
+        let goals = bus.publisher(topics::GOAL)?;
+        sent_ns = monotonic_ns();
+        goals.publish(&goal_at(sent_ns))?;
+        _goals = goals;
+    }
     let goal = format!("goal ({:.2}, {:.2})", args.x_m, args.y_m);
     let deadline = Instant::now() + timeout;
     let answer = loop {
@@ -100,4 +125,19 @@ pub fn run(args: &GoalArgs) -> anyhow::Result<()> {
         ),
         None => bail!("robot '{robot}' found no path to the {goal}"),
     }
+}
+
+type AnswerPorts = (
+    mbot_runtime::Subscriber<mbot_runtime::msg::Path>,
+    mbot_runtime::bus::Listener,
+    mbot_runtime::Subscriber<Pose2D>,
+);
+
+/// The planner's answer (a path) and where the robot is.
+fn answer_ports(bus: &Bus) -> anyhow::Result<AnswerPorts> {
+    Ok((
+        bus.subscriber(topics::PATH)?,
+        bus.listener(topics::PATH)?,
+        bus.subscriber(topics::POSE)?,
+    ))
 }

@@ -51,6 +51,9 @@ pub struct LocalizeArgs {
     /// Without --log: give up when the robot has not answered within this long.
     #[arg(long, default_value_t = 3.0, conflicts_with = "log")]
     pub timeout_s: f64,
+    /// Reach the robot through its bridge (without --log).
+    #[command(flatten)]
+    pub zenoh: super::attach::ZenohArgs,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     #[arg(long, value_enum, default_value_t = MethodArg::FreeSpace)]
@@ -190,6 +193,7 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
         return super::command::localize(&super::command::TargetArgs {
             robot_name: args.robot_name.clone(),
             timeout_s: args.timeout_s,
+            zenoh: args.zenoh.clone(),
         });
     };
     let config = load_config(args)?;

@@ -1,5 +1,8 @@
 //! Subcommands of the `mbot` binary.
 
+pub mod attach;
+#[cfg(feature = "zenoh")]
+pub mod bridge;
 pub mod calibrate;
 pub mod command;
 pub mod daemon;
@@ -43,9 +46,14 @@ pub fn registry(driver: DriverKind) -> ActorRegistry {
 
 /// The robot a monitor attaches to: the one named, or the only one with a running daemon.
 pub fn resolve_robot(named: Option<&str>) -> anyhow::Result<String> {
+    resolve_robot_flag(named, "--robot")
+}
+
+/// [`resolve_robot`], where `flag` is the option that names a robot.
+pub fn resolve_robot_flag(named: Option<&str>, flag: &str) -> anyhow::Result<String> {
     match named {
         Some(name) => Ok(name.to_string()),
-        None => Ok(find_daemon(None, "--robot")?.robot),
+        None => Ok(find_daemon(None, flag)?.robot),
     }
 }
 

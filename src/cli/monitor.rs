@@ -1,6 +1,7 @@
 //! `mbot monitor ...`: processes that attach to a running daemon, watch it and ask it things.
 //! Attaching opens subscribers only; the daemon's executors never wait for a monitor.
 
+use super::attach::{attach, ZenohArgs};
 use super::{monitor_role, resolve_robot};
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
@@ -11,6 +12,15 @@ use mbot_runtime::topics;
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
+
+/// `mbot monitor [--zenoh ENDPOINT]... COMMAND`.
+#[derive(Debug, Args)]
+pub struct MonitorArgs {
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    #[command(subcommand)]
+    pub command: MonitorCommand,
+}
 
 #[derive(Debug, Subcommand)]
 pub enum MonitorCommand {
@@ -63,13 +73,18 @@ pub struct RequestArgs {
     pub robot: Option<String>,
 }
 
-pub fn run(cmd: &MonitorCommand) -> anyhow::Result<()> {
-    match cmd {
+pub fn run(args: &MonitorArgs) -> anyhow::Result<()> {
+    let zenoh = &args.zenoh;
+    match &args.command {
+        MonitorCommand::List if zenoh.is_remote() => super::attach::list_remote(zenoh),
         MonitorCommand::List => list(),
-        MonitorCommand::Echo(a) => echo(a),
-        MonitorCommand::Stats(a) => stats(a),
+        MonitorCommand::Echo(a) => echo(a, zenoh),
+        MonitorCommand::Stats(a) => stats(a, zenoh),
+        MonitorCommand::Request(_) if zenoh.is_remote() => {
+            bail!("`monitor request` runs on the robot's machine only: the bridge lets no requests in")
+        }
         MonitorCommand::Request(a) => request(a),
-        MonitorCommand::Top(a) => super::top::run(a),
+        MonitorCommand::Top(a) => super::top::run(a, zenoh),
     }
 }
 
@@ -102,7 +117,7 @@ fn list() -> anyhow::Result<()> {
     Ok(())
 }
 
-fn echo(args: &EchoArgs) -> anyhow::Result<()> {
+fn echo(args: &EchoArgs, zenoh: &ZenohArgs) -> anyhow::Result<()> {
     let Some(info) = topics::find(&args.topic) else {
         let known: Vec<_> = topics::ALL.iter().map(|t| t.name).collect();
         bail!(
@@ -111,8 +126,9 @@ fn echo(args: &EchoArgs) -> anyhow::Result<()> {
             known.join(", ")
         );
     };
-    let robot = resolve_robot(args.robot.as_deref())?;
-    let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("echo"))?;
+    let attached = attach(args.robot.as_deref(), "--robot", zenoh)?;
+    let robot = attached.robot.clone();
+    let bus = Bus::new(attached.transport, &robot, &monitor_role("echo"))?;
     let mut subscriber = (info.open)(&bus)?;
     let listener = (info.open_listener)(&bus)?;
     let timeout = Duration::from_secs_f64(args.timeout_s.max(0.0));
@@ -133,18 +149,27 @@ fn echo(args: &EchoArgs) -> anyhow::Result<()> {
         }
         if last.elapsed() >= timeout {
             bail!(
-                "no sample on mbot/{robot}/{} for {:.1} s",
+                "no sample on mbot/{robot}/{} for {:.1} s{}",
                 info.name,
-                args.timeout_s
+                args.timeout_s,
+                refused_note(&attached)
             );
         }
         listener.wait(Duration::from_millis(100))?;
     }
 }
 
-fn stats(args: &StatsArgs) -> anyhow::Result<()> {
-    let robot = resolve_robot(args.robot.as_deref())?;
-    let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("stats"))?;
+/// What a remote monitor that heard nothing should know: samples came, but were refused.
+fn refused_note(attached: &super::attach::Attached) -> String {
+    attached.refusal().map_or_else(String::new, |why| {
+        format!(" (samples from the network were refused: {why})")
+    })
+}
+
+fn stats(args: &StatsArgs, zenoh: &ZenohArgs) -> anyhow::Result<()> {
+    let attached = attach(args.robot.as_deref(), "--robot", zenoh)?;
+    let robot = attached.robot.clone();
+    let bus = Bus::new(attached.transport, &robot, &monitor_role("stats"))?;
     let subscriber = bus.subscriber(topics::EXECUTOR_STATS)?;
     let listener = bus.listener(topics::EXECUTOR_STATS)?;
     let live = !args.json && std::io::stdout().is_terminal();
@@ -186,8 +211,9 @@ fn stats(args: &StatsArgs) -> anyhow::Result<()> {
         }
         if last.elapsed() >= timeout {
             bail!(
-                "no executor stats from robot '{robot}' for {:.1} s",
-                args.timeout_s
+                "no executor stats from robot '{robot}' for {:.1} s{}",
+                args.timeout_s,
+                refused_note(&attached)
             );
         }
         listener

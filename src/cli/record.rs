@@ -1,14 +1,15 @@
 //! `mbot record`: a monitor process that writes a running daemon's topics to an MCAP file.
 //! It only opens subscribers: a slow disk drops samples in the recorder, never in the daemon.
 
-use super::{monitor_role, resolve_robot};
+use super::attach::{attach, ZenohArgs};
+use super::monitor_role;
 use anyhow::{bail, Context};
 use clap::Args;
 use mbot_record::replay::{RECORDING_METADATA, ROBOT_CONFIG_METADATA, SCHEDULE_METADATA};
 use mbot_record::{codec, writer, McapWriter, Recorder};
-use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::bus::Bus;
 use mbot_runtime::clock::monotonic_ns;
-use mbot_runtime::{discovery, shutdown};
+use mbot_runtime::shutdown;
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -38,6 +39,8 @@ pub struct RecordArgs {
     /// The daemon's --seed, stored in the file for `mbot replay --lockstep`.
     #[arg(long)]
     pub seed: Option<u64>,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
 }
 
 /// How long the recorder sleeps when no topic had a sample. It polls because one listener
@@ -58,16 +61,16 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     } else {
         codec::find_all(&args.topics)?
     };
-    let robot = resolve_robot(args.robot_name.as_deref())?;
+    let attached = attach(args.robot_name.as_deref(), "--robot-name", &args.zenoh)?;
+    let robot = attached.robot.clone();
     mbot_runtime::bus::validate_name(&robot)?;
-    let daemon = discovery::running_daemons()?
-        .into_iter()
-        .find(|(r, _)| *r == robot)
-        .map(|(_, pid)| pid);
-    let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("record"))?;
+    let daemon = attached.daemon_pid()?;
+    let bus = Bus::new(attached.transport, &robot, &monitor_role("record"))?;
     shutdown::install_signal_handlers();
 
     let mut out = McapWriter::create(&args.out, FLUSH_EVERY)?;
+    // Through the network the stamps are still the robot's clock; log times are this
+    // machine's.
     let meta =
         writer::recording_metadata(&robot, &topics, "CLOCK_MONOTONIC", "mbot record", args.seed);
     out.add_metadata(RECORDING_METADATA, meta)?;
@@ -101,10 +104,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         }
         if daemon.is_some() && checked_daemon.elapsed() >= Duration::from_secs(1) {
             checked_daemon = Instant::now();
-            if !discovery::running_daemons()?
-                .iter()
-                .any(|(r, _)| *r == robot)
-            {
+            if attached.daemon_pid()?.is_none() {
                 break "the daemon stopped";
             }
         }

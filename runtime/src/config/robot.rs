@@ -1,7 +1,7 @@
 //! The robot config (`configs/robots/*.toml`): geometry, motor calibration and gains.
 //! Every default is the seed report's value (wheelbase, Tables I-III).
 
-use super::{find_key_line, load_toml, parse_toml, BbbConfig, ConfigError};
+use super::{find_key_line, load_toml, parse_toml, BbbConfig, BridgeConfig, ConfigError};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -26,6 +26,9 @@ pub struct RobotConfig {
     /// The BeagleBone Blue's devices, for the `bbb` driver (absent on other platforms).
     #[serde(default)]
     pub bbb: Option<BbbConfig>,
+    /// How `mbot bridge` reaches the network.
+    #[serde(default)]
+    pub bridge: BridgeConfig,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -243,6 +246,7 @@ impl RobotConfig {
             odometry: OdometryConfig::default(),
             motion: MotionConfig::default(),
             bbb: None,
+            bridge: BridgeConfig::default(),
         }
     }
 
@@ -302,6 +306,9 @@ impl RobotConfig {
                 let message = format!("must be a positive number, got {v}");
                 return Err(invalid("motion", key, message));
             }
+        }
+        if let Err(e) = self.bridge.validate() {
+            return Err(invalid("bridge", e.key, e.message));
         }
         if let Some(bbb) = &self.bbb {
             if let Err(e) = bbb.validate() {

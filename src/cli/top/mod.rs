@@ -17,12 +17,13 @@ mod view;
 #[cfg(test)]
 mod view_tests;
 
-use super::{monitor_role, resolve_robot};
+use super::attach::{attach, Attached, ZenohArgs};
+use super::monitor_role;
 use anyhow::{bail, Context};
 use clap::Args;
-use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::bus::Bus;
 use mbot_runtime::clock::monotonic_ns;
-use mbot_runtime::{discovery, shutdown};
+use mbot_runtime::shutdown;
 use model::{DaemonProcess, Model};
 use source::Source;
 use std::io::IsTerminal;
@@ -81,35 +82,39 @@ const DAEMON_CHECK_PERIOD_NS: u64 = 1_000_000_000;
 struct Session {
     // The subscribers are ports of this node: it lives as long as they do.
     _bus: Bus,
+    // Declared after the bus: a remote robot's mirror stops after the subscribers close.
+    attached: Attached,
     source: Source,
     model: Model,
     daemon_checked_ns: u64,
 }
 
 impl Session {
-    fn attach(args: &TopArgs) -> anyhow::Result<Self> {
+    fn attach(args: &TopArgs, zenoh: &ZenohArgs) -> anyhow::Result<Self> {
         if !(args.window_s.is_finite() && args.window_s > 0.0) {
             bail!(
                 "--window-s {}: expected a positive number of seconds",
                 args.window_s
             );
         }
-        let robot = resolve_robot(args.robot.as_deref())?;
+        let attached = attach(args.robot.as_deref(), "--robot", zenoh)?;
+        let robot = attached.robot.clone();
         mbot_runtime::bus::validate_name(&robot)?;
-        let daemon = daemon_process(&robot)?;
+        let daemon = daemon_process(&attached)?;
         if daemon == DaemonProcess::Gone {
             bail!(
                 "no daemon of robot '{robot}' is running (start one with `mbot daemon`; \
                  `mbot monitor list` shows the running ones)"
             );
         }
-        let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("top"))?;
+        let bus = Bus::new(attached.transport, &robot, &monitor_role("top"))?;
         let now_ns = monotonic_ns();
         let mut model = Model::new(&robot, daemon, now_ns, (args.window_s * 1e9) as u64);
         let source = Source::attach(&bus, &mut model, now_ns)
             .with_context(|| format!("subscribing to the topics of robot '{robot}'"))?;
         Ok(Self {
             _bus: bus,
+            attached,
             source,
             model,
             daemon_checked_ns: now_ns,
@@ -121,20 +126,17 @@ impl Session {
         self.source.poll(&mut self.model, now_ns)?;
         if now_ns.saturating_sub(self.daemon_checked_ns) >= DAEMON_CHECK_PERIOD_NS {
             self.daemon_checked_ns = now_ns;
-            self.model.daemon = daemon_process(&self.model.robot)?;
+            self.model.daemon = daemon_process(&self.attached)?;
         }
         Ok(())
     }
 }
 
-fn daemon_process(robot: &str) -> anyhow::Result<DaemonProcess> {
-    let daemons = discovery::running_daemons().context("looking for running daemons")?;
-    Ok(daemons
-        .iter()
-        .find(|(r, _)| r == robot)
-        .map_or(DaemonProcess::Gone, |&(_, pid)| DaemonProcess::Running {
-            pid,
-        }))
+fn daemon_process(attached: &Attached) -> anyhow::Result<DaemonProcess> {
+    let pid = attached
+        .daemon_pid()
+        .context("looking for running daemons")?;
+    Ok(pid.map_or(DaemonProcess::Gone, |pid| DaemonProcess::Running { pid }))
 }
 
 /// What woke a front end's wait.
@@ -189,8 +191,8 @@ fn run_loop(
     }
 }
 
-pub fn run(args: &TopArgs) -> anyhow::Result<()> {
-    let mut session = Session::attach(args)?;
+pub fn run(args: &TopArgs, zenoh: &ZenohArgs) -> anyhow::Result<()> {
+    let mut session = Session::attach(args, zenoh)?;
     shutdown::install_signal_handlers();
     let refresh = Duration::from_millis(args.refresh_ms);
     if args.frames.is_some() || !std::io::stdout().is_terminal() {
