@@ -191,6 +191,8 @@ pub struct Mirror {
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
+/// How often the mirror hands late subscribers the history.
+const REFRESH_NS: u64 = 20_000_000;
 /// Frames waiting for the mirror's thread.
 const MIRROR_QUEUE: usize = 1024;
 
@@ -363,8 +365,18 @@ fn mirror_loop(
     };
     let mut players: Vec<Option<Box<dyn Player>>> = (0..codec::ALL.len()).map(|_| None).collect();
     let mut next_seq: Vec<Option<u32>> = vec![None; codec::ALL.len()];
+    let mut refreshed_ns = 0u64;
     while !stop.load(Ordering::Acquire) {
-        let Ok((topic, frame)) = rx.recv_timeout(Duration::from_millis(100)) else {
+        // A state the robot publishes rarely (a goal, a path) is still handed to a monitor
+        // that subscribes after it arrived.
+        let now_ns = mbot_runtime::clock::monotonic_ns();
+        if now_ns.saturating_sub(refreshed_ns) >= REFRESH_NS {
+            refreshed_ns = now_ns;
+            for p in players.iter().flatten() {
+                let _ = p.refresh();
+            }
+        }
+        let Ok((topic, frame)) = rx.recv_timeout(Duration::from_millis(20)) else {
             continue;
         };
         let (header, raw) = match wire::decode(topic, &frame) {

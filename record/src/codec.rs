@@ -43,6 +43,8 @@ pub trait Tap {
 pub trait Player {
     /// Publishes `raw` as the topic's type; false (nothing sent) when its length is wrong.
     fn publish(&self, raw: &[u8]) -> Result<bool, BusError>;
+    /// Hands subscribers that attached since the last publish the topic's history.
+    fn refresh(&self) -> Result<(), BusError>;
 }
 
 /// What recording and replay know of one topic.
@@ -203,6 +205,10 @@ impl<T: Message> Player for PlayerOf<T> {
             copy_from_bytes(slot, raw);
         })?;
         Ok(true)
+    }
+
+    fn refresh(&self) -> Result<(), BusError> {
+        self.0.update_connections()
     }
 }
 

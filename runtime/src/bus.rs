@@ -435,6 +435,17 @@ impl<T: Message> Publisher<T> {
     pub fn service_name(&self) -> &str {
         &self.service
     }
+
+    /// Connects subscribers that appeared since the last send and hands them the history:
+    /// a publisher that sends rarely (a mirror of a state) calls it so a late subscriber
+    /// still finds the latest value.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        either!(&self.inner, PubKind, p => p.update_connections()).map_err(|e| BusError::Port {
+            service: self.service.clone(),
+            reason: reason(e),
+        })
+    }
 }
 
 // The ports live as long as their owner; boxing the larger one would only add a

@@ -82,3 +82,9 @@ pub fn data_dir() -> PathBuf {
 pub fn square_log() -> PathBuf {
     data_dir().join("lcm/logs/sweep_drive_square_10mx10m_5cm.log")
 }
+
+/// Sends `sig` to process `pid` (one the test started).
+pub fn signal_pid(pid: i32, sig: i32) {
+    // SAFETY: plain kill(2) on a process the test started.
+    assert_eq!(unsafe { libc::kill(pid, sig) }, 0);
+}

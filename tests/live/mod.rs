@@ -1,6 +1,8 @@
 //! A real-time daemon on the simulator, started and stopped by a test, and the test's own
 //! view of its topics (a bus of its own, as any monitor has): for tests that command it.
 
+#![allow(dead_code)]
+
 use mbot_runtime::bus::{Bus, Subscriber, Transport};
 use mbot_runtime::msg::{ExplorationStatus, LocalizationStatus, Pose2D};
 use mbot_runtime::topics;
@@ -37,6 +39,10 @@ impl Daemon {
         let d = Self(child);
         wait_until_listed(robot);
         d
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.0.id() as i32
     }
 }
 

@@ -1,0 +1,201 @@
+//! The Zenoh bridge between processes over the loopback: a monitor "on another machine"
+//! (`--zenoh`) sees what a local one sees, two robots share one monitor and stay apart, and
+//! commands reach the robot only when its operator let them in.
+
+mod bridging;
+mod common;
+mod live;
+
+use bridging::{loopback_endpoint, BridgeProcess};
+use live::{fails, ok, robot, run, text, Daemon, ONE_DAEMON_AT_A_TIME};
+use std::time::Duration;
+
+/// Runs a command that must succeed; returns all it printed.
+fn printed(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "mbot {args:?} failed: {}",
+        text(&out.stderr)
+    );
+    text(&out.stdout)
+}
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    ONE_DAEMON_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+}
+
+#[test]
+fn a_remote_monitor_lists_echoes_stats_tops_and_records_what_a_local_one_does() {
+    let _one = lock();
+    let name = robot("zmon");
+    let daemon = Daemon::start("schedules/slam.toml", &name);
+    let at = loopback_endpoint();
+    let bridge = BridgeProcess::start(&name, &["--listen", &at]);
+    assert!(
+        bridge.banner.contains("commands in: none (read-only)"),
+        "{}",
+        bridge.banner
+    );
+
+    let list = printed(&["monitor", "--zenoh", &at, "list"]);
+    assert!(
+        list.contains(&format!(
+            "daemon {name} (pid {} on the robot), via zenoh",
+            daemon.pid()
+        )),
+        "{list}"
+    );
+    assert!(list.contains("commands let in: none (read-only)"), "{list}");
+
+    let echo = printed(&["monitor", "--zenoh", &at, "echo", "pose", "--count", "10"]);
+    let poses: Vec<&str> = echo.lines().collect();
+    assert_eq!(poses.len(), 10, "{echo}");
+    assert!(
+        poses
+            .iter()
+            .all(|l| l.starts_with("t=") && l.contains("x_m=")),
+        "{echo}"
+    );
+
+    let stats = printed(&["monitor", "--zenoh", &at, "stats", "--json", "--count", "4"]);
+    let executors: Vec<serde_json::Value> = stats
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(executors
+        .iter()
+        .any(|e| e["executor"] == "control" && e["period_ns"] == 20_000_000));
+
+    let top = printed(&[
+        "monitor",
+        "top",
+        "--zenoh",
+        &at,
+        "--frames",
+        "1",
+        "--refresh-ms",
+        "2000",
+    ]);
+    assert!(
+        top.contains(&format!("robot {name}  daemon pid {}", daemon.pid())),
+        "{top}"
+    );
+    let encoders_hz: f64 = top
+        .lines()
+        .find_map(|l| l.trim_start_matches('│').strip_prefix("encoders"))
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no encoders rate in {top}"));
+    assert!(
+        (35.0..=55.0).contains(&encoders_hz),
+        "encoders at {encoders_hz} Hz through the bridge"
+    );
+
+    let file = std::env::temp_dir().join(format!("{name}.mcap"));
+    let recorded = printed(&[
+        "record",
+        "--zenoh",
+        &at,
+        "--topics",
+        "encoders,pose",
+        "--duration-s",
+        "2",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    let encoders: u64 = recorded
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("encoders"))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("{recorded}"));
+    assert!(
+        (70..=110).contains(&encoders),
+        "{encoders} encoder samples in 2 s: {recorded}"
+    );
+    let _ = std::fs::remove_file(&file);
+
+    drop(daemon);
+    let t0 = std::time::Instant::now();
+    loop {
+        let list = printed(&["monitor", "--zenoh", &at, "list"]);
+        if list.contains(&format!("robot {name}: bridge running, no daemon")) {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(10), "{list}");
+    }
+    let summary = bridge.stop();
+    assert!(
+        summary.contains(" dropped) in ") && summary.contains("(0 dropped)"),
+        "{summary}"
+    );
+}
+
+#[test]
+fn two_robots_bridged_to_one_monitor_show_both_apart() {
+    let _one = lock();
+    let (one, two) = (robot("zfa"), robot("zfb"));
+    let d1 = Daemon::start("schedules/control.toml", &one);
+    let d2 = Daemon::start("schedules/control.toml", &two);
+    let at = loopback_endpoint();
+    let _b1 = BridgeProcess::start(&one, &["--listen", &at]);
+    // The second robot reaches the monitor through the first one's bridge (a router).
+    let _b2 = BridgeProcess::start(&two, &["--listen", &loopback_endpoint(), "--connect", &at]);
+
+    let t0 = std::time::Instant::now();
+    let list = loop {
+        let list = printed(&["monitor", "--zenoh", &at, "list"]);
+        if list.contains(&two) || t0.elapsed() > Duration::from_secs(10) {
+            break list;
+        }
+    };
+    assert!(
+        list.contains(&format!("daemon {one} (pid {} on the robot)", d1.pid())),
+        "{list}"
+    );
+    assert!(
+        list.contains(&format!("daemon {two} (pid {} on the robot)", d2.pid())),
+        "{list}"
+    );
+    for name in [&one, &two] {
+        let echo = printed(&[
+            "monitor", "--zenoh", &at, "echo", "encoders", "--robot", name, "--count", "3",
+        ]);
+        assert_eq!(echo.lines().count(), 3, "{echo}");
+    }
+    let err = fails(&["monitor", "--zenoh", &at, "echo", "pose", "--count", "1"]);
+    assert!(
+        err.contains("several robots") && err.contains("--robot"),
+        "{err}"
+    );
+}
+
+#[test]
+fn commands_through_the_bridge_reach_the_robot_only_when_let_in() {
+    let _one = lock();
+    let name = robot("zcmd");
+    let _daemon = Daemon::start("schedules/navigate.toml", &name);
+    let at = loopback_endpoint();
+    let bridge = BridgeProcess::start(&name, &["--listen", &at, "--allow-commands", "stop"]);
+
+    let line = ok(&["stop", "--zenoh", &at]);
+    assert_eq!(line, format!("robot '{name}' stopped (by motion_control)"));
+    for refused in [
+        &["explore", "stop", "--zenoh", &at][..],
+        &["goal", "1", "0", "--zenoh", &at],
+        &["drive", "0.1", "0", "--zenoh", &at],
+    ] {
+        let err = fails(refused);
+        assert!(
+            err.contains("does not let '") && err.contains("allowed: stop"),
+            "{err}"
+        );
+    }
+    let summary = bridge.stop();
+    assert!(
+        summary.contains("commands let in 1, refused 3"),
+        "{summary}"
+    );
+}
