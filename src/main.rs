@@ -72,6 +72,9 @@ enum BenchCommand {
     Deadlines(bench::deadlines::DeadlinesArgs),
     /// Whether monitors attached to a running daemon disturb its 50 Hz executor or its recording.
     Monitors(bench::monitors::MonitorsArgs),
+    /// Latency and scan throughput through the Zenoh bridge, over the loopback.
+    #[cfg(feature = "zenoh")]
+    Bridge(bench::bridge::BridgeBenchArgs),
     /// A* planning time and the course's pass rule on its six test grids (Table VII).
     Astar(bench::astar::AstarArgs),
     /// The subscriber side of `bench latency`, started by it in a second process.
@@ -118,6 +121,8 @@ fn main() -> std::process::ExitCode {
         Command::Bench(BenchCommand::Deadlines(args)) => bench::deadlines::run(args),
         Command::Bench(BenchCommand::Astar(args)) => bench::astar::run(args),
         Command::Bench(BenchCommand::Monitors(args)) => bench::monitors::run(args),
+        #[cfg(feature = "zenoh")]
+        Command::Bench(BenchCommand::Bridge(args)) => bench::bridge::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

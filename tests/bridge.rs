@@ -2,6 +2,8 @@
 //! (`--zenoh`) sees what a local one sees, two robots share one monitor and stay apart, and
 //! commands reach the robot only when its operator let them in.
 
+#![cfg(feature = "zenoh")]
+
 mod bridging;
 mod common;
 mod live;
@@ -198,4 +200,31 @@ fn commands_through_the_bridge_reach_the_robot_only_when_let_in() {
         summary.contains("commands let in 1, refused 3"),
         "{summary}"
     );
+}
+
+#[test]
+fn the_bridge_benchmark_measures_latency_and_throughput() {
+    let _one = lock();
+    let out = printed(&[
+        "bench",
+        "bridge",
+        "--json",
+        "--rounds",
+        "1",
+        "--seconds",
+        "1",
+        "--scan-seconds",
+        "1",
+        "--scan-rate-hz",
+        "100",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let f = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("no {k} in {v}"));
+    assert!(f("p50_us") > 0.0 && f("p50_us") <= f("p99_us"), "{v}");
+    assert!(f("local_p50_us") > 0.0, "{v}");
+    // A pose topic keeps 4 samples per subscriber: a stall of this machine longer than 40 ms
+    // at 100 Hz costs the bridge's tap the oldest, as it would any monitor.
+    assert!(f("poses_lost") <= 5.0, "{v}");
+    assert!(f("scans_per_s") > 50.0, "{v}");
+    assert!(f("dropped") <= 10.0, "{v}");
 }

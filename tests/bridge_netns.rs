@@ -7,6 +7,8 @@
 //! Making namespaces needs root and `ip`; where the test cannot, it says so and runs over
 //! the loopback, where the cut is a bridge stopped (SIGSTOP) and continued.
 
+#![cfg(feature = "zenoh")]
+
 mod bridging;
 mod common;
 mod live;

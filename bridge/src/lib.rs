@@ -30,6 +30,8 @@ pub use bridge::{Bridge, BridgeOptions, TopicCounts};
 pub use commands::RemoteCommand;
 pub use error::{BridgeError, FrameError};
 pub use remote::{Mirror, Remote, RemoteRobot};
+/// The Zenoh this crate is built on, for callers that use its sessions directly.
+pub use zenoh;
 
 #[cfg(target_endian = "big")]
 compile_error!("the wire format sends samples in little-endian byte order");

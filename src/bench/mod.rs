@@ -2,6 +2,8 @@
 
 pub mod astar;
 pub mod bare_timer;
+#[cfg(feature = "zenoh")]
+pub mod bridge;
 pub mod deadlines;
 mod ipc;
 pub mod latency;

@@ -6,7 +6,6 @@
 use anyhow::bail;
 use clap::Args;
 use mbot_runtime::bus::Transport;
-use mbot_runtime::config::BridgeConfig;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -29,7 +28,8 @@ impl ZenohArgs {
     }
 
     /// The `[bridge]` settings to connect with.
-    pub fn bridge_config(&self) -> anyhow::Result<BridgeConfig> {
+    #[cfg(feature = "zenoh")]
+    pub fn bridge_config(&self) -> anyhow::Result<mbot_runtime::config::BridgeConfig> {
         for endpoint in &self.endpoints {
             if let Err(e) = mbot_runtime::config::check_endpoint(endpoint) {
                 bail!("--zenoh {e}");
@@ -37,12 +37,13 @@ impl ZenohArgs {
         }
         Ok(match &self.zenoh_config {
             Some(path) => mbot_runtime::RobotConfig::load(path)?.bridge,
-            None => BridgeConfig::default(),
+            None => mbot_runtime::config::BridgeConfig::default(),
         })
     }
 }
 
 /// How long a remote monitor waits for the robots' bridges to answer.
+#[cfg(feature = "zenoh")]
 pub const REMOTE_TIMEOUT: Duration = Duration::from_secs(3);
 
 /// A command a robot's bridge let in.
