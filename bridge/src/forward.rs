@@ -204,6 +204,58 @@ pub fn topic_indices(codecs: &[&'static TopicCodec]) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mbot_runtime::msg::Twist;
+    use std::sync::Arc;
+
+    #[test]
+    fn a_stalled_sender_fills_the_queue_and_the_tap_drops_and_counts_the_rest() {
+        let robot = format!("fwdq{}", std::process::id());
+        let topic = wire::topic_index("cmd_vel").unwrap();
+        let shared = Arc::new(Shared::default());
+        // Nobody takes from the queue: a link that stalls.
+        let (tx, rx) = std::sync::mpsc::sync_channel(3);
+        let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel(1);
+        let tap = {
+            let (robot, shared) = (robot.clone(), shared.clone());
+            std::thread::spawn(move || {
+                let limits = TapLimits {
+                    queue_bytes: 1 << 20,
+                    bulk_period_ns: 0,
+                };
+                run_tap(&robot, &[topic], limits, &tx, &shared, &ready_tx)
+            })
+        };
+        ready_rx.recv().unwrap().unwrap();
+        let bus = Bus::new(Transport::Ipc, &robot, "publisher").unwrap();
+        let publisher = bus.publisher(mbot_runtime::topics::CMD_VEL).unwrap();
+        for i in 0..10 {
+            publisher
+                .publish(&Twist {
+                    stamp_ns: i,
+                    v_mps: 0.1,
+                    w_radps: 0.0,
+                })
+                .unwrap();
+        }
+        let deadline = std::time::Instant::now() + Duration::from_secs(5);
+        while shared.dropped[topic].load(Ordering::Relaxed) < 7 {
+            assert!(std::time::Instant::now() < deadline, "the tap did not drop");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        shared.stop.store(true, Ordering::Release);
+        tap.join().unwrap().unwrap();
+        assert_eq!(shared.dropped[topic].load(Ordering::Relaxed), 7);
+        // The three queued are the oldest, in order, each a frame of its sample.
+        let stamps: Vec<u64> = rx
+            .try_iter()
+            .map(|q| wire::decode(q.topic, &q.frame).unwrap().0.stamp_ns)
+            .collect();
+        assert_eq!(stamps, [0, 1, 2]);
+        assert_eq!(
+            shared.queued_bytes.load(Ordering::Relaxed),
+            3 * (wire::HEADER_BYTES + 16)
+        );
+    }
 
     #[test]
     fn late_joiners_get_the_states_and_not_the_streams() {

@@ -2,8 +2,9 @@
 //! (a router: it listens, and routes between the monitors and robots that reach it) and the
 //! one a remote monitor opens (a peer that connects to the endpoints it is given).
 //!
-//! Both leave multicast scouting off unless the config turns it on, so nothing is found or
-//! announced beyond the endpoints named; the admin space stays closed.
+//! Both leave multicast scouting off (and gossip connects nothing) unless the config turns
+//! it on, so nothing is found, announced or connected to beyond the endpoints named; the
+//! admin space stays closed.
 
 use crate::error::BridgeError;
 use mbot_runtime::config::BridgeConfig;
@@ -46,6 +47,16 @@ pub fn settings(role: Role, config: &BridgeConfig) -> Vec<(&'static str, Value)>
         (
             "scouting/multicast/enabled",
             json!(config.multicast_scouting),
+        ),
+        // Gossip would have a monitor connect to whatever endpoints the routers it reached
+        // advertise; the bridges route instead, so only the endpoints named are connected.
+        (
+            "scouting/gossip/autoconnect",
+            if config.multicast_scouting {
+                json!({ "router": [], "peer": ["router", "peer"] })
+            } else {
+                json!({ "router": [], "peer": [] })
+            },
         ),
         ("transport/link/tx/lease", json!(config.lease_ms)),
         ("adminspace/enabled", json!(false)),
@@ -127,6 +138,10 @@ mod tests {
         let config = BridgeConfig::default();
         let bridge = settings(Role::Bridge, &config);
         assert_eq!(value(&bridge, "scouting/multicast/enabled"), &json!(false));
+        assert_eq!(
+            value(&bridge, "scouting/gossip/autoconnect"),
+            &json!({ "router": [], "peer": [] })
+        );
         assert_eq!(
             value(&bridge, "listen/endpoints"),
             &json!(["tcp/127.0.0.1:7447"])
