@@ -1,23 +1,18 @@
 //! A bridge and a remote monitor in one process, over real iceoryx2 shared memory and a real
 //! Zenoh TCP link on the loopback: what goes out, what comes in, what is refused.
 
+mod common;
+
+use common::{command, free_port};
+
 use mbot_bridge::{commands, wire, Bridge, BridgeOptions, Remote};
 use mbot_record::codec;
 use mbot_record::layout::as_bytes;
 use mbot_runtime::bus::{Bus, Transport};
 use mbot_runtime::config::BridgeConfig;
-use mbot_runtime::msg::{Command, CommandKind, Pose2D, Twist};
+use mbot_runtime::msg::{CommandKind, Pose2D, Twist};
 use mbot_runtime::topics;
 use std::time::{Duration, Instant};
-
-/// A port nothing listens on now (the kernel's choice, released at once).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 fn robot_name(tag: &str) -> String {
     format!("gate{tag}{}", std::process::id())
@@ -78,11 +73,7 @@ fn a_command_not_let_in_is_refused_and_an_allowed_one_arrives_on_the_robot() {
         err.contains("does not let 'goal' in") && err.contains("allowed: stop"),
         "{err}"
     );
-    let explore = Command {
-        stamp_ns: 5,
-        kind: CommandKind::ExploreStop as u32,
-        seq: 1,
-    };
+    let explore = command(CommandKind::ExploreStop, 1);
     let err = remote
         .send(&robot, "command", as_bytes(&explore), timeout)
         .unwrap_err();
@@ -93,11 +84,7 @@ fn a_command_not_let_in_is_refused_and_an_allowed_one_arrives_on_the_robot() {
         .unwrap_err();
     assert!(err.to_string().contains("takes nothing on 'pose'"), "{err}");
 
-    let stop = Command {
-        stamp_ns: 5,
-        kind: CommandKind::Stop as u32,
-        seq: 77,
-    };
+    let stop = command(CommandKind::Stop, 77);
     let answer = remote
         .send(&robot, "command", as_bytes(&stop), timeout)
         .unwrap();
@@ -127,11 +114,7 @@ fn a_read_only_bridge_refuses_every_command() {
     let robot = robot_name("ro");
     let (bridge, endpoint) = start(&robot, &[]);
     let remote = Remote::connect(&[endpoint], &BridgeConfig::default()).unwrap();
-    let stop = Command {
-        stamp_ns: 5,
-        kind: CommandKind::Stop as u32,
-        seq: 1,
-    };
+    let stop = command(CommandKind::Stop, 1);
     let err = remote
         .send(&robot, "command", as_bytes(&stop), Duration::from_secs(5))
         .unwrap_err()

@@ -4,20 +4,16 @@
 //! The certificates are made for the test by the `openssl` command (Debian's `openssl`,
 //! which `scripts/setup` installs where it is missing).
 
+mod common;
+
+use common::free_port;
+
 use mbot_bridge::{commands, Bridge, BridgeOptions, Remote};
 use mbot_record::codec;
 use mbot_runtime::config::{BridgeAuthConfig, BridgeConfig, BridgeTlsConfig};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 fn temp_dir(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("mbot-security-{tag}-{}", std::process::id()));
