@@ -209,6 +209,27 @@ mod tests {
         assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
     }
 
+    /// The values of the x86_64 build. The board's build (`scripts/board-test`, ARMv7) must
+    /// find the same, or a laptop and a robot would refuse each other's samples; a change
+    /// of a wire type changes its value here, on purpose or not.
+    #[test]
+    fn the_wire_schemas_are_the_same_on_every_platform_and_change_only_on_purpose() {
+        let expected = [
+            ("encoders", 0x3ea3_bc31_de8d_3a3b_u64),
+            ("scan", 0x2d38_77cf_8562_6fbe),
+            ("pose", 0x6518_8568_781c_581a),
+            ("map", 0xa9fe_6e36_ce9c_6bf6),
+            ("executor_stats", 0xd116_54c8_bce3_4325),
+            ("teleop", 0x5f7d_1d3a_950e_7780),
+            ("command", 0xd80e_d553_90bf_c15a),
+            ("command_ack", 0xdc0b_208c_6760_6a7e),
+        ];
+        for (topic, value) in expected {
+            let found = fingerprint(topic_index(topic).unwrap());
+            assert_eq!(found, value, "schema of '{topic}': {found:#018x}");
+        }
+    }
+
     #[test]
     fn truncated_and_foreign_bytes_are_refused_with_where() {
         let (topic, frame) = pose_frame();
