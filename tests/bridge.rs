@@ -119,7 +119,27 @@ fn a_remote_monitor_lists_echoes_stats_tops_and_records_what_a_local_one_does() 
     );
     let _ = std::fs::remove_file(&file);
 
+    // A remote top sees the daemon go, as a local one does.
+    let watching = live::mbot()
+        .args([
+            "monitor",
+            "top",
+            "--zenoh",
+            &at,
+            "--frames",
+            "5",
+            "--refresh-ms",
+            "1000",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
     drop(daemon);
+    let frames = watching.wait_with_output().unwrap();
+    let last = text(&frames.stdout);
+    let last = last.rsplit("mbot top").next().unwrap();
+    assert!(last.contains("DAEMON GONE"), "{last}");
     let t0 = std::time::Instant::now();
     loop {
         let list = printed(&["monitor", "--zenoh", &at, "list"]);

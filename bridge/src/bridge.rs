@@ -138,12 +138,26 @@ impl Bridge {
             keys::all_topics(&robot),
             Box::new(move |query| answer_latest(&query, &latest.latest)),
         )?);
+        let info = InfoSource {
+            robot: robot.clone(),
+            topics: topics.clone(),
+            allow: options.allow.clone(),
+            shared: shared.clone(),
+            inbound: inbound_counts.clone(),
+        };
+        queryables.push(declare(
+            keys::bridge(&robot),
+            Box::new(move |query| {
+                let answer = info.info().to_string();
+                let _ = query.reply(query.key_expr().clone(), answer).wait();
+            }),
+        )?);
         let token = session
             .liveliness()
             .declare_token(keys::bridge(&robot))
             .wait()
             .map_err(|e| BridgeError::zenoh("declaring the bridge's liveliness token", e))?;
-        let bridge = Self {
+        Ok(Self {
             robot,
             topics,
             allow: options.allow,
@@ -154,12 +168,7 @@ impl Bridge {
             threads,
             _queryables: queryables,
             _token: token,
-        };
-        let info_shared = bridge.info_source();
-        let info = bridge.declare_info(info_shared)?;
-        let mut bridge = bridge;
-        bridge._queryables.push(info);
-        Ok(bridge)
+        })
     }
 
     fn info_source(&self) -> InfoSource {
@@ -170,18 +179,6 @@ impl Bridge {
             shared: self.shared.clone(),
             inbound: self.inbound.clone(),
         }
-    }
-
-    fn declare_info(&self, source: InfoSource) -> Result<Queryable<()>, BridgeError> {
-        let key = keys::bridge(&self.robot);
-        self.session
-            .declare_queryable(key.clone())
-            .callback(move |query| {
-                let info = source.info().to_string();
-                let _ = query.reply(query.key_expr().clone(), info).wait();
-            })
-            .wait()
-            .map_err(|e| BridgeError::zenoh(format!("declaring a queryable on '{key}'"), e))
     }
 
     pub fn robot(&self) -> &str {

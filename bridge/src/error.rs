@@ -13,8 +13,6 @@ pub enum BridgeError {
     Zenoh { what: String, reason: String },
     #[error("bridge config: key 'bridge.{key}': {message}")]
     Config { key: String, message: String },
-    #[error("'{key}': {reason}")]
-    Frame { key: String, reason: FrameError },
     #[error("unknown command '{name}' (known: {known})")]
     UnknownCommand { name: String, known: String },
     #[error("{0}")]
