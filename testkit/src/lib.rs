@@ -122,3 +122,12 @@ pub fn data_file(relative: &str) -> std::path::PathBuf {
     assert!(path.is_file(), "{} is missing", path.display());
     path
 }
+
+/// A loopback TCP port nothing listens on now (the kernel's choice, released at once), for
+/// a test's own server.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a loopback port")
+        .port()
+}

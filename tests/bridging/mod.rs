@@ -7,14 +7,7 @@ use std::io::{BufRead, BufReader, Read};
 use std::process::{Child, ChildStdout, Stdio};
 use std::time::Duration;
 
-/// A port nothing listens on now (the kernel's choice, released at once).
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+pub use mbot_testkit::free_port;
 
 /// A loopback endpoint on a free port.
 pub fn loopback_endpoint() -> String {

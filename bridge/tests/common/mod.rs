@@ -4,14 +4,7 @@
 
 use mbot_runtime::msg::{Command, CommandKind};
 
-/// A port nothing listens on now (the kernel's choice, released at once).
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+pub use mbot_testkit::free_port;
 
 /// A command as a sender makes it, stamped on its own clock (5 ns).
 pub fn command(kind: CommandKind, seq: u32) -> Command {
