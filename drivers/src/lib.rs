@@ -16,6 +16,7 @@ pub mod actors;
 pub mod bbb;
 pub mod hardware;
 pub mod replay;
+pub mod selftest;
 pub mod sim;
 
 pub use hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};

@@ -2,7 +2,7 @@
 //! nothing: buffers are made at open, sysfs paths become C strings on the stack. The fake
 //! devices are fed between the counted stretches, so only the driver's own work counts.
 
-use mbot_drivers::bbb::fake::{FakeClock, FakeI2c, FakeLidarPort, FakeLines, TempTree};
+use mbot_drivers::bbb::fake::{BoardTree, FakeClock, FakeI2c, FakeLidarPort, FakeLines, Kernel};
 use mbot_drivers::bbb::mpu9250::RawSample;
 use mbot_drivers::bbb::rplidar::protocol::Node;
 use mbot_drivers::bbb::{BbbConfig, BbbDevices, BbbRobot};
@@ -16,35 +16,28 @@ static ALLOC: CountingAlloc = CountingAlloc;
 
 #[test]
 fn a_tick_of_the_bbb_robot_allocates_nothing() {
-    let tree = TempTree::new("alloc");
-    let chip = tree.pwm_chip("pwm", 4, 2);
-    tree.pwm_channel(&chip, "pwm-4:0");
-    tree.pwm_channel(&chip, "pwm-4:1");
-    tree.write("c0/count", "0\n");
-    tree.write("c1/count", "0\n");
+    // The 5.10 board: counters through the counter subsystem, found at open.
+    let board = BoardTree::new(Kernel::K510);
     let mut config = BbbConfig::default();
-    config.motors.left.pwmchip = tree.path("pwm");
-    config.motors.right.pwmchip = tree.path("pwm");
-    config.encoders.left.path = tree.path("c0/count");
-    config.encoders.right.path = tree.path("c1/count");
     config.imu.bias_samples = 10;
     let i2c = FakeI2c::mpu9250();
     let port = FakeLidarPort::new(Vec::new());
     port.set_max_read(4096);
-    let clock = FakeClock::new(0);
+    let clock = FakeClock::for_board(0);
     let devices = BbbDevices {
         imu: Box::new(i2c.clone()),
         lidar: Some(Box::new(port.clone())),
         clock: Arc::new(clock.clone()),
     };
-    let mut robot = BbbRobot::with_devices(&config, devices, &mut FakeLines::default()).unwrap();
+    let mut robot =
+        BbbRobot::with_devices(&config, &board.root(), devices, &mut FakeLines::default()).unwrap();
     let mut scan = LidarScan::boxed_empty();
     // 2000 nodes a second, 360 a revolution: 40 nodes a 20 ms tick.
     let mut node = 0usize;
     let (mut allocations, mut scans) = (0, 0);
     for tick in 0..300u64 {
-        tree.write("c0/count", &format!("{}\n", tick * 37));
-        tree.write("c1/count", &format!("{}\n", 4_294_967_295 - tick * 41));
+        board.set_count(0, tick as i64 * 37);
+        board.set_count(1, 4_294_967_295 - tick as i64 * 41);
         i2c.push_sample(
             RawSample {
                 accel: [10, -20, 8192],

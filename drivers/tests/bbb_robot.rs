@@ -1,8 +1,12 @@
-//! `BbbRobot` opened over a fake board: a temporary sysfs tree for the PWM channels and
-//! encoder counters, recording GPIO lines, a register-map MPU-9250 and a scripted
-//! RPLidar, used through the `Hardware` traits as the driver actors use it.
+//! `BbbRobot` opened over a fake board with the default config: a 5.10 kernel's sysfs tree
+//! for the PWM channels and encoder counters (found by device, not configured), recording
+//! GPIO lines, a register-map MPU-9250 and a scripted RPLidar, used through the
+//! `Hardware` traits as the driver actors use it. Each kernel's own facts are held by
+//! `bbb_kernels.rs`.
 
-use mbot_drivers::bbb::fake::{FakeClock, FakeI2c, FakeLidarPort, FakeLines, TempTree};
+use mbot_drivers::bbb::fake::{
+    BoardTree, FakeClock, FakeI2c, FakeLidarPort, FakeLines, Kernel, TempTree,
+};
 use mbot_drivers::bbb::mpu9250::{reg, RawSample};
 use mbot_drivers::bbb::rplidar::protocol::Node;
 use mbot_drivers::bbb::{BbbConfig, BbbDevices, BbbRobot};
@@ -11,10 +15,8 @@ use mbot_runtime::msg::LidarScan;
 use mbot_runtime::{ActorRegistry, RobotConfig};
 use std::sync::Arc;
 
-const CHIP: &str = "ocp/48302000.epwmss/48302200.pwm/pwm/pwmchip4";
-
 struct Board {
-    tree: TempTree,
+    tree: BoardTree,
     config: BbbConfig,
     i2c: FakeI2c,
     port: FakeLidarPort,
@@ -35,19 +37,13 @@ fn revolution(nodes: usize, mm: u16) -> Vec<u8> {
         .collect()
 }
 
+/// A 5.10 board with every default: the devices are found, not configured.
 fn board() -> Board {
-    let tree = TempTree::new("robot");
-    let chip = tree.pwm_chip("ocp/48302000.epwmss/48302200.pwm/pwm", 4, 2);
-    tree.pwm_channel(&chip, "pwm-4:0");
-    tree.pwm_channel(&chip, "pwm-4:1");
-    tree.write("counter/counter0/count0/count", "4294967290\n");
-    tree.write("counter/counter0/count0/enable", "0\n");
-    tree.write("counter/counter1/count0/count", "100\n");
+    let tree = BoardTree::new(Kernel::K510);
+    // eQEP0 (left) just below the wrap, eQEP1 (right) at 100.
+    tree.set_count(0, 4_294_967_290);
+    tree.set_count(1, 100);
     let mut config = BbbConfig::default();
-    config.motors.left.pwmchip = tree.path("ocp/48302000.epwmss/48302200.pwm/pwm");
-    config.motors.right.pwmchip = tree.path(CHIP);
-    config.encoders.left.path = tree.path("counter/counter0/count0/count");
-    config.encoders.right.path = tree.path("counter/counter1/count0/count");
     config.imu.bias_samples = 10;
     let i2c = FakeI2c::mpu9250();
     for _ in 0..10 {
@@ -67,7 +63,7 @@ fn board() -> Board {
         config,
         i2c,
         port,
-        clock: FakeClock::new(1_000_000),
+        clock: FakeClock::for_board(1_000_000),
     }
 }
 
@@ -77,11 +73,18 @@ fn open(b: &Board, lines: &mut FakeLines) -> Result<BbbRobot, mbot_drivers::Driv
         lidar: Some(Box::new(b.port.clone())),
         clock: Arc::new(b.clock.clone()),
     };
-    BbbRobot::with_devices(&b.config, devices, lines)
+    BbbRobot::with_devices(&b.config, &b.tree.root(), devices, lines)
+}
+
+fn pwm(b: &Board, channel: u32, file: &str) -> String {
+    std::fs::read_to_string(b.tree.ehrpwm1_file(channel, file))
+        .unwrap()
+        .trim()
+        .to_string()
 }
 
 fn duty(b: &Board, channel: u32) -> String {
-    b.tree.read(&format!("{CHIP}/pwm-4:{channel}/duty_cycle"))
+    pwm(b, channel, "duty_cycle")
 }
 
 #[test]
@@ -89,9 +92,10 @@ fn the_robot_drives_counts_senses_and_scans_through_the_hardware_traits() {
     let b = board();
     let mut lines = FakeLines::default();
     let mut robot = open(&b, &mut lines).unwrap();
-    assert_eq!(b.tree.read(&format!("{CHIP}/pwm-4:0/period")), "40000");
-    assert_eq!(b.tree.read(&format!("{CHIP}/pwm-4:1/enable")), "1");
-    assert_eq!(b.tree.read("counter/counter0/count0/enable"), "1");
+    assert_eq!(pwm(&b, 0, "period"), "40000");
+    assert_eq!(pwm(&b, 1, "enable"), "1");
+    let enable = std::fs::read_to_string(b.tree.eqep_dir(0).join("enable")).unwrap();
+    assert_eq!(enable.trim(), "1");
     assert_eq!(lines.line("motor standby").level(), Some(true));
 
     robot.set_duty(0.5, 0.25).unwrap();
@@ -103,10 +107,11 @@ fn the_robot_drives_counts_senses_and_scans_through_the_hardware_traits() {
         "polarity -1"
     );
 
-    b.tree.write("counter/counter0/count0/count", "6\n");
-    b.tree.write("counter/counter1/count0/count", "90\n");
-    // Left wrapped forward by 12; right counted down 10 with sign -1.
-    assert_eq!(robot.read_ticks().unwrap(), (12, 10));
+    b.tree.set_count(0, 6);
+    b.tree.set_count(1, 90);
+    // Left wrapped up by 12 with sign -1 (the course firmware's ENCODER_DIR_LEFT): 12
+    // ticks back; right counted down 10 with sign +1.
+    assert_eq!(robot.read_ticks().unwrap(), (-12, -10));
 
     b.i2c.push_sample(
         RawSample {
@@ -155,7 +160,7 @@ fn the_robot_drives_counts_senses_and_scans_through_the_hardware_traits() {
     drop(robot);
     assert_eq!((duty(&b, 0), duty(&b, 1)), ("0".into(), "0".into()));
     assert_eq!(lines.line("motor standby").level(), Some(false));
-    assert_eq!(b.tree.read(&format!("{CHIP}/pwm-4:0/enable")), "0");
+    assert_eq!(pwm(&b, 0, "enable"), "0");
     let written = b.port.written();
     assert_eq!(
         &written[written.len() - 2..],
@@ -167,28 +172,32 @@ fn the_robot_drives_counts_senses_and_scans_through_the_hardware_traits() {
 #[test]
 fn a_failing_device_stops_what_was_already_opened_and_names_itself() {
     let b = board();
-    b.i2c.set_reg(reg::WHO_AM_I, 0x73);
+    b.i2c.set_reg(reg::WHO_AM_I, 0x12);
     let mut lines = FakeLines::default();
     let Err(e) = open(&b, &mut lines) else {
-        panic!("opened with an MPU-9255");
+        panic!("opened with an unknown chip");
     };
     assert_eq!(
         e.to_string(),
-        "imu: /dev/i2c-2: device 0x68: WHO_AM_I (register 0x75) reads 0x73, not the MPU-9250's 0x71"
+        "imu: /dev/i2c-2: device 0x68: WHO_AM_I (register 0x75) reads 0x12, which is none of \
+         0x71 MPU-9250, 0x73 MPU-9255, 0x70 MPU-6500"
     );
     // The motors had been opened: dropping them put the bridges to sleep.
     assert_eq!(
         lines.line("motor standby").history(),
         vec![false, true, false]
     );
-    assert_eq!(b.tree.read(&format!("{CHIP}/pwm-4:0/enable")), "0");
+    assert_eq!(pwm(&b, 0, "enable"), "0");
     assert!(
         b.port.written().is_empty(),
         "the LIDAR was touched before the IMU was up"
     );
 
     let mut b = board();
-    b.config.encoders.right.path = b.tree.path("counter/counter7/count0/count");
+    // An override is a path on the board, looked up under the root like every other.
+    let counter7 = "/sys/bus/counter/devices/counter7/count0/count";
+    b.config.encoders.right.path = Some(counter7.into());
+    let missing = b.tree.tree.path(&counter7[1..]);
     let Err(e) = open(&b, &mut FakeLines::default()) else {
         panic!("opened without the right encoder");
     };
@@ -196,7 +205,7 @@ fn a_failing_device_stops_what_was_already_opened_and_names_itself() {
     assert!(
         text.starts_with(&format!(
             "encoders: {}: cannot open to read",
-            b.config.encoders.right.path.display()
+            missing.display()
         )),
         "{text}"
     );
@@ -225,12 +234,9 @@ fn hardware_open_needs_a_bbb_section_and_names_the_devices_it_cannot_open() {
     );
 
     let tree = TempTree::new("robot-open");
-    let mut config = BbbConfig::default();
-    config.imu.bus = tree.path("i2c-2");
-    let robot = RobotConfig {
-        bbb: Some(config),
-        ..RobotConfig::with_name("m")
-    };
+    let bus = tree.path("i2c-2");
+    let text = format!("name = \"m\"\n[bbb.imu]\nbus = \"{}\"\n", bus.display());
+    let robot = RobotConfig::parse(std::path::Path::new("m.toml"), &text).unwrap();
     let settings: toml::Table = toml::from_str("world = \"maze\"").unwrap();
     let Err(e) = BbbRobot::open(&robot, &settings, 1) else {
         panic!("opened a bus that is not there");
@@ -261,6 +267,9 @@ fn the_example_robot_config_spells_out_the_defaults() {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/robots/mbot-bbb.toml");
     let robot = RobotConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(robot.bbb, Some(BbbConfig::default()));
+    assert_eq!(
+        BbbConfig::from_robot(&robot).unwrap(),
+        Some(BbbConfig::default())
+    );
     assert_eq!(robot.name, "mbot-bbb");
 }

@@ -1,10 +1,10 @@
 //! The RPLidar A1 driver against hostile input: random and corrupted byte streams
 //! (proptest, fixed seed), and a pseudo-terminal with a thread playing the LIDAR.
 
+use mbot_drivers::bbb::config::BbbLidarConfig;
 use mbot_drivers::bbb::rplidar::protocol::{Command, Descriptor, Node, NodeParser};
 use mbot_drivers::bbb::rplidar::{RpLidar, ScanStream, TtyPort};
 use mbot_drivers::bbb::MonotonicClock;
-use mbot_runtime::config::BbbLidarConfig;
 use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
 use proptest::prelude::*;
 use std::io::{Read, Write};
@@ -333,4 +333,36 @@ fn a_pseudo_terminal_lidar_with_faults_delivers_whole_revolutions() {
         assert!(last_offset > 0 && last_offset < 2_000_000_000, "{scans:?}");
     }
     assert_eq!(scans.last().map(|s| s.0), Some(5));
+}
+
+/// Slamtec's SDK (net_serial.cpp): on the A1's USB adapter DTR set stops the motor. With
+/// HUPCL, closing the port drops DTR and the motor spins up again after our stop, so the
+/// port is opened with HUPCL cleared, and stays so after it is closed.
+#[test]
+fn the_serial_port_keeps_dtr_after_close_hupcl_cleared() {
+    let pty = open_pty();
+    let cflag = || {
+        // SAFETY: all-zero is a valid termios for tcgetattr to overwrite.
+        let mut t: libc::termios = unsafe { std::mem::zeroed() };
+        // SAFETY: the slave is an open terminal; `t` a termios to fill.
+        assert_eq!(
+            unsafe { libc::tcgetattr(pty._slave.as_raw_fd(), &mut t) },
+            0
+        );
+        t.c_cflag
+    };
+    // A USB serial port starts with the kernel's tty_std_termios (drivers/tty/tty_io.c:
+    // `B38400 | CS8 | CREAD | HUPCL`); a pty does not, so it is given HUPCL as a ttyUSB has.
+    // SAFETY: all-zero is a valid termios for tcgetattr to overwrite; the slave is open.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        assert_eq!(libc::tcgetattr(pty._slave.as_raw_fd(), &mut t), 0);
+        t.c_cflag |= libc::HUPCL;
+        assert_eq!(libc::tcsetattr(pty._slave.as_raw_fd(), libc::TCSANOW, &t), 0);
+    }
+    assert_ne!(cflag() & libc::HUPCL, 0, "HUPCL set as a ttyUSB starts");
+    let port = TtyPort::open(&pty.slave_path, 115_200).unwrap();
+    assert_eq!(cflag() & libc::HUPCL, 0, "HUPCL still set while open");
+    drop(port);
+    assert_eq!(cflag() & libc::HUPCL, 0, "HUPCL set again at close");
 }

@@ -1,6 +1,8 @@
 //! `mbot calibrate`: the seed's motor calibration. Sweeps the duty from -1 to 1 while the
 //! robot spins in place, measures each wheel's loaded speed, fits the inverse motor map
-//! (eq. 3) per wheel and direction, and writes it into the robot config.
+//! (eq. 3) per wheel and direction, and writes it into the config `--out` names. On the
+//! simulator the sweep runs in lockstep; on the robot (`--driver bbb`,
+//! [`super::calibrate_board`]) in real time, after the motion self-test passed.
 
 use super::scenario::Scenario;
 use anyhow::Context;
@@ -17,7 +19,8 @@ pub struct CalibrateArgs {
     /// The robot config to calibrate.
     #[arg(long, default_value = "configs/robots/sim.toml")]
     pub robot: PathBuf,
-    /// Where to write the calibrated config (the same file by default).
+    /// Where to write the calibrated config. Without it nothing is written: name the
+    /// `--robot` file itself to update it in place.
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[arg(long, default_value = "schedules/calibrate.toml")]
@@ -25,8 +28,17 @@ pub struct CalibrateArgs {
     /// Where to write the picture of the fit.
     #[arg(long, default_value = "calibration.png")]
     pub plot: PathBuf,
+    /// The simulator's seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// The hardware to sweep: the simulator (`sim`), or the robot itself (`bbb`), which
+    /// first runs the motion self-test and refuses while it fails.
+    #[arg(long, default_value = "sim", value_parser = ["sim", "bbb"])]
+    pub driver: String,
+    /// Confirms that the robot stands on the floor with room to spin in place (`bbb`).
+    #[arg(long)]
+    pub yes: bool,
+    /// Print the fit as one JSON object.
     #[arg(long)]
     pub json: bool,
 }
@@ -34,37 +46,75 @@ pub struct CalibrateArgs {
 /// Wheel speeds below this count as standing (inside the deadband).
 const MOVING_MPS: f64 = 0.01;
 
-pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
-    let scenario = Scenario::load(&args.schedule, &args.robot, args.seed)?;
-    let params = scenario.schedule.params_of("pwm_sweep");
+/// Each step's summed wheel speeds while it measured, on the sweep's own time: from the
+/// first sample, which the first tick publishes.
+pub struct SweepSums {
+    pub plan: SweepPlan,
+    sums: Vec<(f64, f64, u32)>,
+    first_stamp_ns: Option<u64>,
+}
+
+impl SweepSums {
+    pub fn new(plan: SweepPlan) -> Self {
+        let steps = plan.duties.len();
+        Self {
+            plan,
+            sums: vec![(0.0, 0.0, 0); steps],
+            first_stamp_ns: None,
+        }
+    }
+
+    /// Adds a wheel-speed sample; returns the sweep's time at it, in seconds.
+    pub fn add(&mut self, stamp_ns: u64, left_mps: f64, right_mps: f64) -> f64 {
+        let first = *self.first_stamp_ns.get_or_insert(stamp_ns);
+        let t_s = stamp_ns.saturating_sub(first) as f64 * 1e-9;
+        if let Some(step) = self.plan.at(t_s).filter(|st| st.measuring) {
+            let acc = &mut self.sums[step.index];
+            acc.0 += left_mps;
+            acc.1 += right_mps;
+            acc.2 += 1;
+        }
+        t_s
+    }
+}
+
+pub fn sweep_plan(params: &toml::Table) -> SweepPlan {
     let get = |k: &str, d: f64| params.get(k).and_then(|v| v.as_float()).unwrap_or(d);
-    let plan = SweepPlan {
+    SweepPlan {
         duties: mbot_actors::control::calibration::sweep_duties(get("duty_step", 0.05)),
         settle_s: get("settle_s", 1.0),
         measure_s: get("measure_s", 1.0),
-    };
+    }
+}
+
+/// The sweep in lockstep on the simulator.
+fn measure_sim(args: &CalibrateArgs) -> anyhow::Result<SweepSums> {
+    let scenario = Scenario::load(&args.schedule, &args.robot, args.seed)?;
+    let mut sweep = SweepSums::new(sweep_plan(&scenario.schedule.params_of("pwm_sweep")));
+    let duration_s = sweep.plan.duration_s();
     let (bus, mut lockstep) = scenario.start()?;
     let speeds = bus.subscriber(topics::WHEEL_SPEEDS)?;
-    let steps = plan.duties.len();
-    let mut sums = vec![(0.0f64, 0.0f64, 0u32); steps];
-    let progress = super::progress::bar("duty sweep", plan.duration_s().ceil() as u64, "s");
-    while lockstep.clock().now_ns() as f64 * 1e-9 < plan.duration_s() {
+    let progress = super::progress::bar("duty sweep", duration_s.ceil() as u64, "s");
+    while lockstep.clock().now_ns() as f64 * 1e-9 < duration_s {
         lockstep.step()?;
         progress.set_position(lockstep.clock().now_ns() / 1_000_000_000);
         while let Some(s) = speeds.receive()? {
-            // The sweep started with the first tick; its clock is the simulated one.
-            let t_s = s.stamp_ns as f64 * 1e-9 - 0.02;
-            if let Some(step) = plan.at(t_s).filter(|st| st.measuring) {
-                let acc = &mut sums[step.index];
-                acc.0 += f64::from(s.left_mps);
-                acc.1 += f64::from(s.right_mps);
-                acc.2 += 1;
-            }
+            sweep.add(s.stamp_ns, f64::from(s.left_mps), f64::from(s.right_mps));
         }
     }
     lockstep.stop();
     progress.finish_and_clear();
+    Ok(sweep)
+}
 
+pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
+    let sweep = match args.driver.as_str() {
+        "bbb" => super::calibrate_board::measure(args)?,
+        _ => measure_sim(args)?,
+    };
+    let plan = &sweep.plan;
+    let sums = &sweep.sums;
+    let steps = plan.duties.len();
     let mean = |i: usize, left: bool| {
         let (l, r, n) = sums[i];
         if n == 0 {
@@ -91,14 +141,16 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let fit_left = fit_wheel("left", &left, MOVING_MPS)?;
     let fit_right = fit_wheel("right", &right, MOVING_MPS)?;
 
-    let out = args.out.clone().unwrap_or_else(|| args.robot.clone());
-    write_calibration(
-        &args.robot,
-        &out,
-        &fit_left.calibration(),
-        &fit_right.calibration(),
-    )?;
+    if let Some(out) = &args.out {
+        write_calibration(
+            &args.robot,
+            out,
+            &fit_left.calibration(),
+            &fit_right.calibration(),
+        )?;
+    }
     plot(&args.plot, &left, &right, &fit_left, &fit_right)?;
+    let written = args.out.as_ref().map(|o| o.display().to_string());
 
     if args.json {
         let wheel = |f: &WheelFit| {
@@ -109,7 +161,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         };
         println!(
             "{}",
-            json!({ "left": wheel(&fit_left), "right": wheel(&fit_right), "config": out.display().to_string(), "plot": args.plot.display().to_string() })
+            json!({ "left": wheel(&fit_left), "right": wheel(&fit_right), "config": written, "plot": args.plot.display().to_string() })
         );
     } else {
         println!("duty = slope * speed + intercept, by least squares over the moving points");
@@ -125,11 +177,14 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
                 );
             }
         }
-        println!(
-            "wrote the calibration to {} and the fit to {}",
-            out.display(),
-            args.plot.display()
-        );
+        match &written {
+            Some(out) => println!("wrote the calibration to {out}"),
+            None => println!(
+                "wrote no config (--out names where the calibration goes; {} is unchanged)",
+                args.robot.display()
+            ),
+        }
+        println!("wrote the fit to {}", args.plot.display());
     }
     Ok(())
 }

@@ -4,12 +4,14 @@ pub mod attach;
 #[cfg(feature = "zenoh")]
 pub mod bridge;
 pub mod calibrate;
+pub mod calibrate_board;
 pub mod command;
 pub mod daemon;
 pub mod daemon_record;
 pub mod drive;
 pub mod goal;
 pub mod hw;
+pub mod hw_motion;
 pub mod install;
 pub mod live;
 pub mod localize;

@@ -1,17 +1,25 @@
-//! What of the board's devices is there, for `mbot hw check`: one entry per device, with
-//! what was found, or what is missing and where it was looked for.
+//! What of the board's devices is there, for `mbot hw check`: the kernel's layout, and one
+//! entry per device with where it was looked for and what was found, or what is missing.
 //!
-//! Nothing is changed: no PWM channel is exported, no line requested, the serial port is
-//! not opened (opening it would raise DTR and stop a spinning LIDAR; the LIDAR's health is
-//! checked when the driver starts). The IMU's `WHO_AM_I`, a read-only register, is read.
+//! It fails wherever the driver would, and changes nothing: the PWM chip and channel are
+//! found as the driver finds them but not exported; GPIO lines are probed with the
+//! read-only line-info ioctls, v2 then v1, as the driver's request is ([`probe_line`]),
+//! never requested; the counters are read, not enabled; the serial port is not opened
+//! (opening it would raise DTR and stop a spinning LIDAR; the LIDAR's health is checked
+//! when the driver starts). The IMU's `WHO_AM_I`, a read-only register, is read. GPIO
+//! chips and I2C buses come through seams ([`ChipOpener`], [`I2cOpener`]), so the check
+//! runs in tests against each kernel's fakes.
 
+use super::config::{BbbConfig, BbbEncoderConfig, BbbMotorConfig, GpioLineConfig};
+use super::eqep::count_file;
 use super::error::BbbError;
-use super::gpio;
-use super::i2c::{I2cDevice, LinuxI2c};
-use super::mpu9250::{reg, WHO_AM_I_MPU9250};
+use super::gpio::{probe_line, Abi, ChipOpener};
+use super::i2c::I2cOpener;
+use super::layout::{kernel_release, Layout, SysRoot};
+use super::motors::pwm_chip;
+use super::mpu9250::{chip_name, reg, unknown_chip};
 use super::pwm::{channel_dir, resolve_chip};
 use super::sysfs;
-use mbot_runtime::config::{BbbConfig, BbbEncoderConfig, BbbMotorConfig, GpioLineConfig};
 use std::os::unix::fs::FileTypeExt;
 use std::path::Path;
 
@@ -20,72 +28,220 @@ use std::path::Path;
 pub struct DeviceCheck {
     /// e.g. "left motor PWM", "IMU".
     pub device: String,
-    /// What was found, or what is missing and the path where it was looked for.
+    /// Where it was looked for (under the root).
+    pub path: String,
+    /// What was found, or what is missing.
     pub result: Result<String, String>,
 }
 
-/// Looks at every device `config` names.
-pub fn check(config: &BbbConfig) -> Vec<DeviceCheck> {
+/// The board as the check saw it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CheckReport {
+    pub layout: Layout,
+    /// The kernel's release, where the tree shows it.
+    pub kernel: Option<String>,
+    pub devices: Vec<DeviceCheck>,
+}
+
+impl CheckReport {
+    pub fn missing(&self) -> usize {
+        self.devices.iter().filter(|d| d.result.is_err()).count()
+    }
+}
+
+/// Looks at every device `config` names, under `root`.
+pub fn check(
+    config: &BbbConfig,
+    root: &SysRoot,
+    gpio: &mut dyn ChipOpener,
+    i2c: &mut dyn I2cOpener,
+) -> CheckReport {
+    let layout = Layout::detect(root);
     let m = &config.motors;
-    let mut out = Vec::new();
-    let mut add = |device: &str, result: Result<String, String>| {
-        out.push(DeviceCheck {
+    let mut devices = Vec::new();
+    let mut add = |device: &str, (path, result): (String, Result<String, String>)| {
+        devices.push(DeviceCheck {
             device: device.to_string(),
+            path,
             result,
         })
     };
-    add("left motor PWM", pwm(&m.left));
-    add("right motor PWM", pwm(&m.right));
-    add("motor standby line", line(&m.standby));
-    add("left motor in_a line", line(&m.left.in_a));
-    add("left motor in_b line", line(&m.left.in_b));
-    add("right motor in_a line", line(&m.right.in_a));
-    add("right motor in_b line", line(&m.right.in_b));
-    add("left encoder", encoder(&config.encoders.left));
-    add("right encoder", encoder(&config.encoders.right));
-    add("IMU", imu(config));
-    add("LIDAR", lidar(config));
-    out
+    add("left motor PWM", pwm(&m.left, root));
+    add("right motor PWM", pwm(&m.right, root));
+    add("motor standby line", line(&m.standby, gpio));
+    add("left motor in_a line", line(&m.left.in_a, gpio));
+    add("left motor in_b line", line(&m.left.in_b, gpio));
+    add("right motor in_a line", line(&m.right.in_a, gpio));
+    add("right motor in_b line", line(&m.right.in_b, gpio));
+    add("left encoder", encoder(&config.encoders.left, root, layout));
+    add(
+        "right encoder",
+        encoder(&config.encoders.right, root, layout),
+    );
+    add("IMU", imu(config, i2c));
+    add("LIDAR", lidar(config, root));
+    CheckReport {
+        layout,
+        kernel: kernel_release(root),
+        devices,
+    }
 }
 
 fn text(e: BbbError) -> String {
     e.to_string()
 }
 
-fn pwm(motor: &BbbMotorConfig) -> Result<String, String> {
-    let (chip, n) = resolve_chip(&motor.pwmchip).map_err(text)?;
-    let ch = motor.channel;
-    let npwm = chip.join("npwm");
-    let count = if npwm.exists() {
-        Some(sysfs::read_i64(&npwm).map_err(text)?)
-    } else {
-        None
+fn shown(path: &Path) -> String {
+    path.display().to_string()
+}
+
+fn pwm(motor: &BbbMotorConfig, root: &SysRoot) -> (String, Result<String, String>) {
+    let chip_dir = match pwm_chip(motor, root) {
+        Ok(dir) => dir,
+        Err(e) => {
+            let path = e.path().map(shown).unwrap_or_default();
+            return (path, Err(text(e)));
+        }
     };
-    if let Some(dir) = channel_dir(&chip, n, ch) {
-        let value = |name: &str| sysfs::read_trimmed(&dir.join(name)).map_err(text);
-        let enabled = if value("enable")? == "1" {
-            "enabled"
+    let result = (|| {
+        let (chip, n) = resolve_chip(&chip_dir).map_err(text)?;
+        let ch = motor.channel;
+        let npwm = chip.join("npwm");
+        let count = if npwm.exists() {
+            Some(sysfs::read_i64(&npwm).map_err(text)?)
         } else {
-            "disabled"
+            None
         };
-        return Ok(format!(
-            "channel {ch} exported at {} (period {} ns, duty {} ns, {enabled})",
-            dir.display(),
-            value("period")?,
-            value("duty_cycle")?
-        ));
-    }
-    match count {
-        Some(c) if i64::from(ch) >= c => Err(format!(
-            "{}: has {c} channels, no channel {ch}",
-            chip.display()
-        )),
-        _ => Ok(format!(
-            "pwmchip{n} at {}; channel {ch} not exported yet (the driver writes {ch} to {})",
-            chip.display(),
-            chip.join("export").display()
-        )),
-    }
+        if let Some(dir) = channel_dir(&chip, n, ch) {
+            let value = |name: &str| sysfs::read_trimmed(&dir.join(name)).map_err(text);
+            let enabled = if value("enable")? == "1" {
+                "enabled"
+            } else {
+                "disabled"
+            };
+            return Ok(format!(
+                "pwmchip{n} of {}: channel {ch} exported at {} (period {} ns, duty {} ns, \
+                 {enabled})",
+                motor.pwm_device,
+                dir.display(),
+                value("period")?,
+                value("duty_cycle")?
+            ));
+        }
+        match count {
+            Some(c) if i64::from(ch) >= c => Err(format!(
+                "{}: has {c} channels, no channel {ch}",
+                chip.display()
+            )),
+            _ => Ok(format!(
+                "pwmchip{n} of {} at {}; channel {ch} not exported yet (the driver writes \
+                 {ch} to {})",
+                motor.pwm_device,
+                chip.display(),
+                chip.join("export").display()
+            )),
+        }
+    })();
+    (shown(&chip_dir), result)
+}
+
+fn line(config: &GpioLineConfig, gpio: &mut dyn ChipOpener) -> (String, Result<String, String>) {
+    let path = shown(&config.chip);
+    let result = (|| {
+        let chip = gpio.open_chip(&config.chip).map_err(text)?;
+        let probe = probe_line(chip.as_ref(), config.line).map_err(text)?;
+        let abi = match probe.abi {
+            Abi::V2 => "uAPI v2",
+            Abi::V1 => "uAPI v1 (this kernel has no v2)",
+        };
+        if probe.line.used {
+            let who = if probe.line.consumer.is_empty() {
+                "someone".to_string()
+            } else {
+                format!("'{}'", probe.line.consumer)
+            };
+            return Err(format!(
+                "{path}: line {} of {} [{}] is held by {who}",
+                config.line, probe.chip.name, probe.chip.label
+            ));
+        }
+        Ok(format!(
+            "line {} of {} [{}] ({} lines), free, {abi}",
+            config.line, probe.chip.name, probe.chip.label, probe.chip.lines
+        ))
+    })();
+    (path, result)
+}
+
+fn encoder(
+    config: &BbbEncoderConfig,
+    root: &SysRoot,
+    layout: Layout,
+) -> (String, Result<String, String>) {
+    let path = match count_file(config, root, layout) {
+        Ok(p) => p,
+        Err(e) => {
+            let path = e.path().map(shown).unwrap_or_default();
+            return (path, Err(text(e)));
+        }
+    };
+    let result = (|| {
+        let v = sysfs::read_i64(&path).map_err(text)?;
+        let dir = path.parent().unwrap_or(Path::new("/"));
+        let mut notes = Vec::new();
+        for name in ["enable", "enabled"] {
+            if sysfs::read_trimmed(&dir.join(name)).is_ok_and(|s| s == "0") {
+                notes.push("off (the driver turns it on)".to_string());
+            }
+        }
+        if let Ok(ceiling) = sysfs::read_i64(&dir.join("ceiling")) {
+            if ceiling == 0 {
+                let full = config.modulus - 1;
+                notes.push(format!("ceiling 0 (the driver writes {full})"));
+            } else if i128::from(ceiling) + 1 != i128::from(config.modulus) {
+                return Err(format!(
+                    "{}: ceiling {ceiling}, but the config's modulus is {} (another program \
+                     set it: write {} to it, or set `modulus` to match)",
+                    dir.join("ceiling").display(),
+                    config.modulus,
+                    config.modulus - 1
+                ));
+            }
+        }
+        let notes = if notes.is_empty() {
+            String::new()
+        } else {
+            format!("; {}", notes.join(", "))
+        };
+        Ok(format!(
+            "{} of {} reads {v}{notes}",
+            path.display(),
+            config.eqep
+        ))
+    })();
+    (shown(&path), result)
+}
+
+fn imu(config: &BbbConfig, i2c: &mut dyn I2cOpener) -> (String, Result<String, String>) {
+    let i = &config.imu;
+    let path = shown(&i.bus);
+    let result = (|| {
+        let mut dev = i2c.open(&i.bus, i.address, i.force).map_err(text)?;
+        let mut who = [0u8];
+        dev.read_regs(reg::WHO_AM_I, &mut who).map_err(text)?;
+        let Some(chip) = chip_name(who[0]) else {
+            return Err(format!(
+                "{path}: device {:#04x}: {}",
+                i.address,
+                unknown_chip(who[0])
+            ));
+        };
+        Ok(format!(
+            "{chip} (WHO_AM_I {:#04x}) at {:#04x} on {path}",
+            who[0], i.address
+        ))
+    })();
+    (path, result)
 }
 
 fn is_char_device(path: &Path, what: &str) -> Result<(), String> {
@@ -99,207 +255,19 @@ fn is_char_device(path: &Path, what: &str) -> Result<(), String> {
     }
 }
 
-fn line(config: &GpioLineConfig) -> Result<String, String> {
-    let chip = config.chip.as_path();
-    is_char_device(chip, "a GPIO chip")?;
-    let info = gpio::chip_info(chip).map_err(text)?;
-    if config.line >= info.lines {
-        return Err(format!(
-            "{}: {} [{}] has {} lines, no line {}",
-            chip.display(),
-            info.name,
-            info.label,
-            info.lines,
-            config.line
-        ));
-    }
-    Ok(format!(
-        "line {} of {} [{}] ({} lines) at {}",
-        config.line,
-        info.name,
-        info.label,
-        info.lines,
-        chip.display()
-    ))
-}
-
-fn encoder(config: &BbbEncoderConfig) -> Result<String, String> {
-    let path = config.path.as_path();
-    match sysfs::read_i64(path) {
-        Ok(v) => Ok(format!("{} reads {v}", path.display())),
-        Err(e) if !path.exists() => Err(format!(
-            "{e} (kernels 4.x name .../4830x180.eqep/position, 5.x and later \
-             /sys/bus/counter/devices/counterN/count0/count)"
-        )),
-        Err(e) => Err(e.to_string()),
-    }
-}
-
-fn imu(config: &BbbConfig) -> Result<String, String> {
-    let i = &config.imu;
-    is_char_device(&i.bus, "an I2C bus")?;
-    let mut dev = LinuxI2c::open(&i.bus, i.address).map_err(text)?;
-    let mut who = [0u8];
-    dev.read_regs(reg::WHO_AM_I, &mut who).map_err(text)?;
-    if who[0] != WHO_AM_I_MPU9250 {
-        return Err(format!(
-            "{}: device {:#04x} answers WHO_AM_I {:#04x}, not the MPU-9250's {WHO_AM_I_MPU9250:#04x}",
-            i.bus.display(),
-            i.address,
-            who[0]
-        ));
-    }
-    Ok(format!(
-        "MPU-9250 (WHO_AM_I {:#04x}) at {:#04x} on {}",
-        who[0],
-        i.address,
-        i.bus.display()
-    ))
-}
-
-fn lidar(config: &BbbConfig) -> Result<String, String> {
+fn lidar(config: &BbbConfig, root: &SysRoot) -> (String, Result<String, String>) {
     let l = &config.lidar;
+    let port = root.path(&l.port);
     if !l.enabled {
-        return Ok("disabled in the config (bbb.lidar.enabled = false)".into());
+        let found = "disabled in the config (bbb.lidar.enabled = false)".to_string();
+        return (shown(&port), Ok(found));
     }
-    is_char_device(
-        &l.port,
-        "the LIDAR's serial port: is the USB adapter plugged in?",
-    )?;
-    Ok(format!(
-        "{} is there (not opened: the driver checks the LIDAR's health when it starts)",
-        l.port.display()
-    ))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::super::fake::TempTree;
-    use super::*;
-    use std::path::PathBuf;
-
-    #[test]
-    fn a_fake_tree_with_some_devices_missing_is_reported_device_by_device() {
-        let tree = TempTree::new("check");
-        let chip = tree.pwm_chip("ehrpwm1/pwm", 4, 2);
-        tree.pwm_channel(&chip, "pwm-4:0");
-        tree.write(&format!("{chip}/pwm-4:0/period"), "40000\n");
-        tree.write(&format!("{chip}/pwm-4:0/enable"), "1\n");
-        tree.write("counter0/count0/count", "1234\n");
-        tree.write("gpiochip0", "not a device");
-        let mut config = BbbConfig::default();
-        config.motors.left.pwmchip = tree.path("ehrpwm1/pwm");
-        config.motors.right.pwmchip = tree.path(&chip);
-        config.motors.standby.chip = tree.path("gpiochip0");
-        config.motors.left.in_a.chip = tree.path("gpiochip2");
-        config.encoders.left.path = tree.path("counter0/count0/count");
-        config.encoders.right.path = tree.path("counter1/count0/count");
-        config.imu.bus = tree.path("i2c-2");
-        config.lidar.port = tree.path("ttyUSB0");
-        let checks = check(&config);
-        let result = |device: &str| {
-            checks
-                .iter()
-                .find(|c| c.device == device)
-                .unwrap_or_else(|| panic!("no check of {device}: {checks:?}"))
-                .result
-                .clone()
-        };
-        let chip_path = tree.path(&chip);
-        assert_eq!(
-            result("left motor PWM"),
-            Ok(format!(
-                "channel 0 exported at {} (period 40000 ns, duty 0 ns, enabled)",
-                chip_path.join("pwm-4:0").display()
-            ))
-        );
-        assert_eq!(
-            result("right motor PWM"),
-            Ok(format!(
-                "pwmchip4 at {}; channel 1 not exported yet (the driver writes 1 to {})",
-                chip_path.display(),
-                chip_path.join("export").display()
-            ))
-        );
-        let standby = result("motor standby line").unwrap_err();
-        assert_eq!(
-            standby,
-            format!(
-                "{}: exists but is not a character device (a GPIO chip)",
-                tree.path("gpiochip0").display()
-            )
-        );
-        let in_a = result("left motor in_a line").unwrap_err();
-        assert!(
-            in_a.starts_with(&format!(
-                "{}: missing (a GPIO chip)",
-                tree.path("gpiochip2").display()
-            )),
-            "{in_a}"
-        );
-        assert_eq!(
-            result("left encoder"),
-            Ok(format!(
-                "{} reads 1234",
-                config.encoders.left.path.display()
-            ))
-        );
-        let right = result("right encoder").unwrap_err();
-        assert!(
-            right.starts_with(&config.encoders.right.path.display().to_string()),
-            "{right}"
-        );
-        assert!(right.contains("count0/count)"), "{right}");
-        let imu = result("IMU").unwrap_err();
-        assert!(
-            imu.starts_with(&format!(
-                "{}: missing (an I2C bus)",
-                config.imu.bus.display()
-            )),
-            "{imu}"
-        );
-        let lidar = result("LIDAR").unwrap_err();
-        assert!(
-            lidar.starts_with(&format!("{}: missing", config.lidar.port.display())),
-            "{lidar}"
-        );
-        assert_eq!(checks.len(), 11);
-    }
-
-    #[test]
-    fn a_channel_beyond_the_chip_and_a_chip_folder_without_chips_are_errors() {
-        let tree = TempTree::new("check-pwm");
-        let chip = tree.pwm_chip("pwm", 0, 2);
-        tree.mkdir("empty/pwm");
-        let mut config = BbbConfig::default();
-        config.motors.left.pwmchip = tree.path(&chip);
-        config.motors.left.channel = 2;
-        config.motors.right.pwmchip = tree.path("empty/pwm");
-        config.lidar.port = PathBuf::from("/dev/null");
-        let checks = check(&config);
-        assert_eq!(
-            checks[0].result,
-            Err(format!(
-                "{}: has 2 channels, no channel 2",
-                tree.path(&chip).display()
-            ))
-        );
-        assert_eq!(
-            checks[1].result,
-            Err(format!(
-                "{}: holds no pwmchipN folder",
-                tree.path("empty/pwm").display()
-            ))
-        );
-        assert!(checks[10]
-            .result
-            .as_ref()
-            .is_ok_and(|s| s.starts_with("/dev/null is there")));
-        config.lidar.enabled = false;
-        let checks = check(&config);
-        assert_eq!(
-            checks[10].result,
-            Ok("disabled in the config (bbb.lidar.enabled = false)".into())
-        );
-    }
+    let what = "the LIDAR's serial port: is the USB adapter plugged in?";
+    let result = is_char_device(&port, what).map(|()| {
+        format!(
+            "{} is there (not opened: the driver checks the LIDAR's health when it starts)",
+            port.display()
+        )
+    });
+    (shown(&port), result)
 }

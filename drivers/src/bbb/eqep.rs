@@ -3,7 +3,8 @@
 //!
 //! Kernels 4.x show eQEP `n` as `.../4830x180.eqep/position` (a signed 32-bit value);
 //! 5.x and later as `/sys/bus/counter/devices/counterN/count0/count` (unsigned, wrapping
-//! at `ceiling`). The config names each wheel's file, its sign and the counter's modulus.
+//! at `ceiling`). The config names each wheel's eQEP unit (found in the board's layout,
+//! [`super::layout::find_eqep`]) or its file, its sign and the counter's modulus.
 //!
 //! # Wraparound
 //!
@@ -18,12 +19,16 @@
 //!
 //! At open the driver turns the counter on if its `enable` (5.x) or `enabled` (4.x) file
 //! says 0, and checks that a `ceiling` file beside it agrees with the configured modulus.
+//! A `ceiling` of 0 is the 5.x boot state, not a choice: mainline ti-eqep never sets
+//! QPOSMAX at probe, and the count then stays at 0 whatever the wheel does. So 0 is
+//! written to `modulus - 1` (4294967295 for the 32-bit eQEP), as `enable` is written to 1.
 
+use super::config::{BbbEncoderConfig, BbbEncodersConfig};
 use super::error::BbbError;
+use super::layout::{find_eqep, Layout, SysRoot};
 use super::sysfs::{self, PolledAttr};
 use crate::hardware::{DriverError, Encoders};
-use mbot_runtime::config::{BbbEncoderConfig, BbbEncodersConfig};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Accumulates a wrapping counter's readings into cumulative counts.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -113,11 +118,33 @@ pub struct EncoderCounter {
     unwrap: Unwrapper,
 }
 
+/// The count file of a wheel's encoder: the config's `path` under `root`, else its eQEP
+/// unit's in `layout`.
+pub fn count_file(
+    config: &BbbEncoderConfig,
+    root: &SysRoot,
+    layout: Layout,
+) -> Result<PathBuf, BbbError> {
+    match &config.path {
+        Some(path) => Ok(root.path(path)),
+        None => Ok(find_eqep(root, layout, &config.eqep)?.count),
+    }
+}
+
 impl EncoderCounter {
-    /// Opens the counter file, turns the counter on if needed, checks the ceiling, and
-    /// takes the first reading as 0.
-    pub fn open(config: &BbbEncoderConfig) -> Result<Self, BbbError> {
-        let path = config.path.as_path();
+    /// Finds and opens the counter file, turns the counter on if needed, checks the
+    /// ceiling, and takes the first reading as 0.
+    pub fn open(
+        config: &BbbEncoderConfig,
+        root: &SysRoot,
+        layout: Layout,
+    ) -> Result<Self, BbbError> {
+        let path = &count_file(config, root, layout)?;
+        Self::open_file(path, config)
+    }
+
+    /// Opens the counter file at `path`.
+    pub fn open_file(path: &Path, config: &BbbEncoderConfig) -> Result<Self, BbbError> {
         if let Some(dir) = path.parent() {
             enable_counter(dir)?;
             check_ceiling(dir, config.modulus)?;
@@ -163,11 +190,17 @@ fn check_ceiling(dir: &Path, modulus: u64) -> Result<(), BbbError> {
     if !file.exists() {
         return Ok(());
     }
-    let ceiling = sysfs::read_i64(&file)?;
+    let mut ceiling = sysfs::read_i64(&file)?;
+    if ceiling == 0 {
+        sysfs::write_u64(&file, modulus - 1)?;
+        ceiling = sysfs::read_i64(&file)?;
+    }
     if i128::from(ceiling) + 1 != i128::from(modulus) {
         let message = format!(
-            "reads {ceiling}, so the counter wraps at {}, but the config's modulus is {modulus}",
-            i128::from(ceiling) + 1
+            "reads {ceiling}, so the counter wraps at {}, but the config's modulus is {modulus} \
+             (another program set the ceiling: write {} to it, or set `modulus` to match)",
+            i128::from(ceiling) + 1,
+            modulus - 1
         );
         return Err(BbbError::device(&file, message));
     }
@@ -182,10 +215,14 @@ pub struct EqepEncoders {
 }
 
 impl EqepEncoders {
-    pub fn open(config: &BbbEncodersConfig) -> Result<Self, BbbError> {
+    pub fn open(
+        config: &BbbEncodersConfig,
+        root: &SysRoot,
+        layout: Layout,
+    ) -> Result<Self, BbbError> {
         Ok(Self {
-            left: EncoderCounter::open(&config.left)?,
-            right: EncoderCounter::open(&config.right)?,
+            left: EncoderCounter::open(&config.left, root, layout)?,
+            right: EncoderCounter::open(&config.right, root, layout)?,
         })
     }
 }
@@ -269,10 +306,15 @@ mod tests {
 
     fn config(tree: &TempTree, rel: &str, sign: i32, modulus: u64) -> BbbEncoderConfig {
         BbbEncoderConfig {
-            path: tree.path(rel),
+            eqep: "48300180.eqep".into(),
+            path: Some(tree.path(rel)),
             sign,
             modulus,
         }
+    }
+
+    fn open(config: &BbbEncoderConfig) -> Result<EncoderCounter, BbbError> {
+        EncoderCounter::open(config, &SysRoot::real(), Layout::Counter510)
     }
 
     #[test]
@@ -283,10 +325,14 @@ mod tests {
         tree.write("counter0/count0/ceiling", "4294967295\n");
         tree.write("eqep1/position", "-3\n");
         tree.write("eqep1/enabled", "1\n");
-        let mut enc = EqepEncoders::open(&BbbEncodersConfig {
-            left: config(&tree, "counter0/count0/count", 1, U32),
-            right: config(&tree, "eqep1/position", -1, U32),
-        })
+        let mut enc = EqepEncoders::open(
+            &BbbEncodersConfig {
+                left: config(&tree, "counter0/count0/count", 1, U32),
+                right: config(&tree, "eqep1/position", -1, U32),
+            },
+            &SysRoot::real(),
+            Layout::Counter510,
+        )
         .unwrap();
         assert_eq!(tree.read("counter0/count0/enable"), "1");
         assert_eq!(enc.read_ticks().unwrap(), (0, 0));
@@ -302,18 +348,19 @@ mod tests {
     fn bad_counter_files_name_the_path_and_the_value() {
         let tree = TempTree::new("eqep-bad");
         let missing = config(&tree, "counter9/count0/count", 1, U32);
-        let e = EncoderCounter::open(&missing).unwrap_err().to_string();
+        let e = open(&missing).unwrap_err().to_string();
+        let path = missing.path.as_ref().unwrap();
         assert!(
-            e.starts_with(&format!("{}: cannot open", missing.path.display())),
+            e.starts_with(&format!("{}: cannot open", path.display())),
             "{e}"
         );
 
         tree.write("c/count0/count", "12\n");
         tree.write("c/count0/ceiling", "65535\n");
-        let e = EncoderCounter::open(&config(&tree, "c/count0/count", 1, U32)).unwrap_err();
+        let e = open(&config(&tree, "c/count0/count", 1, U32)).unwrap_err();
         assert!(e.to_string().contains("ceiling: reads 65535, so the counter wraps at 65536, but the config's modulus is 4294967296"), "{e}");
 
-        let mut c = EncoderCounter::open(&config(&tree, "c/count0/count", 1, 65536)).unwrap();
+        let mut c = open(&config(&tree, "c/count0/count", 1, 65536)).unwrap();
         tree.write("c/count0/count", "banana\n");
         let e = c.read().unwrap_err().to_string();
         assert!(
@@ -328,5 +375,20 @@ mod tests {
         );
         tree.write("c/count0/count", "20\n");
         assert_eq!(c.read().unwrap(), 8);
+    }
+
+    /// Mainline ti-eqep (drivers/counter/ti-eqep.c) never writes QPOSMAX at probe: after
+    /// boot `ceiling` reads 0 and the count stays 0. Opening writes the 32-bit ceiling.
+    #[test]
+    fn a_ceiling_of_zero_after_boot_is_set_to_the_counters_full_range() {
+        let tree = TempTree::new("eqep-ceiling");
+        tree.write("c/count0/count", "0\n");
+        tree.write("c/count0/ceiling", "0\n");
+        tree.write("c/count0/enable", "0\n");
+        let mut c = open(&config(&tree, "c/count0/count", 1, U32)).unwrap();
+        assert_eq!(tree.read("c/count0/ceiling"), "4294967295");
+        assert_eq!(tree.read("c/count0/enable"), "1");
+        tree.write("c/count0/count", "4294967290\n");
+        assert_eq!(c.read().unwrap(), -6);
     }
 }

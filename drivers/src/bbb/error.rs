@@ -1,7 +1,7 @@
 //! What can go wrong with the board's devices: every error names the device file it is
 //! about, and says what was read where a value was wrong.
 
-use mbot_runtime::config::BbbInvalid;
+use super::config::BbbInvalid;
 use std::path::{Path, PathBuf};
 
 /// A BeagleBone Blue device that cannot be used.

@@ -1,28 +1,32 @@
 //! # The BeagleBone Blue
 //!
 //! The MBot's real hardware, each device behind the crate's traits, and [`BbbRobot`], the
-//! [`Hardware`] the driver actors use with `--driver bbb`. Every device path and setting
-//! comes from the robot config's `[bbb]` section ([`BbbConfig`], defaults from the
-//! board's pinout); nothing here names a path of its own.
+//! [`Hardware`] the driver actors use with `--driver bbb`. Every device and setting comes
+//! from the robot config's `[bbb]` section ([`BbbConfig`], this crate's own; defaults from
+//! the board's pinout), found on whichever kernel the board runs ([`layout`]).
 //!
+//! - [`config`]: the `[bbb]` section, read from the robot config with file:line errors.
+//! - [`layout`]: the root every path is looked up under, the kernel's sysfs layout (4.19
+//!   or 5.10+), and devices found by name (PWM chips, eQEP counters, the IMU's driver).
 //! - [`pwm`]: a PWM channel through the sysfs interface (exported, configured, enabled).
 //! - [`motors`]: the two motors (a PWM channel and two direction lines each), the
 //!   H-bridges' standby line, and the thread-safe [`MotorStopper`].
-//! - [`gpio`]: output lines through the GPIO character device (uAPI v2), behind
-//!   [`OutputLine`].
+//! - [`gpio`]: output lines through the GPIO character device (uAPI v1 or v2, whichever
+//!   the kernel answers), behind [`OutputLine`].
 //! - [`eqep`]: the wheel encoders through sysfs counter files, unwrapped into i64 ticks.
 //! - [`i2c`] and [`mpu9250`]: the IMU at register level over `/dev/i2c-N`, behind
 //!   [`I2cDevice`].
 //! - [`rplidar`]: the RPLidar A1's serial protocol, parsed here, over termios.
 //! - [`mod@check`]: what is present and what is missing, for `mbot hw check`.
 //! - [`fake`]: test doubles (a temporary sysfs tree, a fake clock, recording lines, a
-//!   register-map I2C chip, a scripted LIDAR port).
+//!   register-map I2C chip, a scripted LIDAR port, and each kernel's board tree and GPIO).
 //!
 //! # Opening
 //!
 //! [`BbbRobot::with_devices`] takes the devices that are not files (the I2C chip, the
-//! serial port, the GPIO line opener, the clock), so tests inject fakes and run the real
-//! sysfs code over a temporary tree; [`Hardware::open`] opens the real ones. The order
+//! serial port, the GPIO line opener, the clock) and the root of the sysfs tree, so tests
+//! inject fakes and run the real sysfs code over a fake board's tree; [`Hardware::open`]
+//! opens the real ones under `/`. The order
 //! matters: the motors first (stopped, so nothing moves while the rest starts), then the
 //! encoders, then the IMU, whose gyro bias needs the robot still, and the LIDAR last,
 //! because its spinning motor shakes the robot. A failure drops what was opened, which
@@ -33,11 +37,13 @@
 //! so the shipped schedules run on the robot as they are.
 
 pub mod check;
+pub mod config;
 pub mod eqep;
 pub mod error;
 pub mod fake;
 pub mod gpio;
 pub mod i2c;
+pub mod layout;
 pub mod motors;
 pub mod mpu9250;
 pub mod pwm;
@@ -45,17 +51,18 @@ pub mod rplidar;
 mod sysfs;
 pub mod time;
 
-pub use check::{check, DeviceCheck};
+pub use check::{check, CheckReport, DeviceCheck};
+pub use config::BbbConfig;
 pub use eqep::{EncoderCounter, EqepEncoders, Unwrapper};
 pub use error::BbbError;
-pub use gpio::{CdevLine, CdevLines, LineOpener, OutputLine};
+pub use gpio::{CdevLines, LineOpener, OutputLine};
 pub use i2c::{I2cDevice, LinuxI2c};
-pub use mbot_runtime::config::BbbConfig;
+pub use layout::{Layout, SysRoot};
 pub use motors::{MotorDriver, MotorStopper};
 pub use mpu9250::Mpu9250;
 pub use pwm::PwmChannel;
 pub use rplidar::{LidarStats, RpLidar, SerialPort, TtyPort};
-pub use time::{Clock, MonotonicClock};
+pub use time::{Clock, MonotonicClock, SteppedClock};
 
 use crate::hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
 use mbot_runtime::msg::LidarScan;
@@ -71,12 +78,13 @@ pub struct BbbDevices {
 }
 
 impl BbbDevices {
-    /// The real I2C bus and serial port the config names, on CLOCK_MONOTONIC.
-    pub fn open(config: &BbbConfig) -> Result<Self, DriverError> {
-        let imu = LinuxI2c::open(&config.imu.bus, config.imu.address).map_err(bbb("imu"))?;
+    /// The real I2C bus and serial port the config names under `root`, on CLOCK_MONOTONIC.
+    pub fn open(config: &BbbConfig, root: &SysRoot) -> Result<Self, DriverError> {
+        let i = &config.imu;
+        let imu = LinuxI2c::open(root, &i.bus, i.address, i.force).map_err(bbb("imu"))?;
         let lidar = if config.lidar.enabled {
-            let port =
-                TtyPort::open(&config.lidar.port, config.lidar.baud).map_err(bbb("lidar"))?;
+            let port = TtyPort::open(&root.path(&config.lidar.port), config.lidar.baud)
+                .map_err(bbb("lidar"))?;
             Some(Box::new(port) as Box<dyn SerialPort>)
         } else {
             None
@@ -100,12 +108,15 @@ pub struct BbbRobot {
     encoders: EqepEncoders,
     imu: Mpu9250,
     lidar: Option<RpLidar>,
+    layout: Layout,
 }
 
 impl BbbRobot {
-    /// Opens the robot from `config` with the given devices; GPIO lines come from `lines`.
+    /// Opens the robot from `config` with the given devices, the sysfs tree under `root`;
+    /// GPIO lines come from `lines`.
     pub fn with_devices(
         config: &BbbConfig,
+        root: &SysRoot,
         devices: BbbDevices,
         lines: &mut dyn LineOpener,
     ) -> Result<Self, DriverError> {
@@ -114,9 +125,11 @@ impl BbbRobot {
             source: BbbError::Config(e),
         })?;
         let clock = devices.clock;
-        let motors =
-            MotorDriver::open(&config.motors, lines, clock.as_ref()).map_err(bbb("motors"))?;
-        let encoders = EqepEncoders::open(&config.encoders).map_err(bbb("encoders"))?;
+        let layout = Layout::detect(root);
+        let motors = MotorDriver::open(&config.motors, root, lines, clock.as_ref())
+            .map_err(bbb("motors"))?;
+        let encoders =
+            EqepEncoders::open(&config.encoders, root, layout).map_err(bbb("encoders"))?;
         let imu = Mpu9250::open(devices.imu, &config.imu, clock.clone()).map_err(bbb("imu"))?;
         let lidar = match devices.lidar {
             Some(port) if config.lidar.enabled => {
@@ -129,7 +142,13 @@ impl BbbRobot {
             encoders,
             imu,
             lidar,
+            layout,
         })
+    }
+
+    /// The kernel's sysfs layout the robot was found in.
+    pub fn layout(&self) -> Layout {
+        self.layout
     }
 
     pub fn motors(&self) -> &MotorDriver {
@@ -175,7 +194,11 @@ impl Lidar for BbbRobot {
 
 impl Hardware for BbbRobot {
     fn open(robot: &RobotConfig, settings: &toml::Table, _seed: u64) -> Result<Self, DriverError> {
-        let Some(config) = &robot.bbb else {
+        let config = BbbConfig::from_robot(robot).map_err(|e| DriverError::Device {
+            device: "config",
+            reason: e.to_string(),
+        })?;
+        let Some(config) = &config else {
             return Err(DriverError::Device {
                 device: "bbb",
                 reason: format!(
@@ -191,8 +214,9 @@ impl Hardware for BbbRobot {
                 "the bbb driver takes no settings; ignoring [params.driver_read] keys {keys:?}"
             );
         }
-        let devices = BbbDevices::open(config)?;
-        Self::with_devices(config, devices, &mut CdevLines)
+        let root = SysRoot::real();
+        let devices = BbbDevices::open(config, &root)?;
+        Self::with_devices(config, &root, devices, &mut CdevLines::real(root.clone()))
     }
 
     fn resume(&mut self) {

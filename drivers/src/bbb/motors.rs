@@ -18,13 +18,14 @@
 //!   [`MotorDriver::resume`]. Standby low is what makes the stop certain: a duty write of
 //!   the driver's own thread racing the stopper's cannot run a sleeping bridge.
 
+use super::config::{BbbMotorConfig, BbbMotorsConfig};
 use super::error::BbbError;
 use super::gpio::{LineOpener, OutputLine};
-use super::pwm::PwmChannel;
+use super::layout::{find_pwm_chip, SysRoot};
+use super::pwm::{release_foreign, PwmChannel};
 use super::sysfs;
 use super::time::Clock;
-use mbot_runtime::config::{BbbMotorConfig, BbbMotorsConfig};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -57,6 +58,7 @@ pub struct Motor {
 impl Motor {
     fn open(
         config: &BbbMotorConfig,
+        chip: &Path,
         side: &str,
         motors: &BbbMotorsConfig,
         lines: &mut dyn LineOpener,
@@ -65,7 +67,7 @@ impl Motor {
         let in_a = lines.open(&config.in_a, &format!("{side} motor in_a"), false)?;
         let in_b = lines.open(&config.in_b, &format!("{side} motor in_b"), false)?;
         let pwm = PwmChannel::open(
-            &config.pwmchip,
+            chip,
             config.channel,
             motors.pwm_period_ns,
             motors.export_timeout_ms,
@@ -143,17 +145,40 @@ pub struct MotorDriver {
     stopper_standby: Arc<Mutex<Box<dyn OutputLine>>>,
 }
 
+/// The PWM chip folder of a motor: its `pwmchip` under `root`, else its device's chip.
+pub fn pwm_chip(config: &BbbMotorConfig, root: &SysRoot) -> Result<PathBuf, BbbError> {
+    match &config.pwmchip {
+        Some(dir) => Ok(root.path(dir)),
+        None => find_pwm_chip(root, &config.pwm_device),
+    }
+}
+
 impl MotorDriver {
     /// Opens both motors stopped, then takes the bridges out of standby.
     pub fn open(
         config: &BbbMotorsConfig,
+        root: &SysRoot,
         lines: &mut dyn LineOpener,
         clock: &dyn Clock,
     ) -> Result<Self, BbbError> {
         let mut standby = lines.open(&config.standby, "motor standby", false)?;
         let stopper_standby = Arc::new(Mutex::new(standby.duplicate()?));
-        let left = Motor::open(&config.left, "left", config, lines, clock)?;
-        let right = Motor::open(&config.right, "right", config, lines, clock)?;
+        let left_chip = pwm_chip(&config.left, root)?;
+        let right_chip = pwm_chip(&config.right, root)?;
+        // Both channels share ehrpwm1's period: neither can be set up while the other
+        // holds a foreign one.
+        for (chip, motor) in [(&left_chip, &config.left), (&right_chip, &config.right)] {
+            let (period, timeout) = (config.pwm_period_ns, config.export_timeout_ms);
+            if release_foreign(chip, motor.channel, period, timeout, clock)? {
+                tracing::info!(
+                    "unexported PWM channel {} of {}: it was left at another period",
+                    motor.channel,
+                    chip.display()
+                );
+            }
+        }
+        let left = Motor::open(&config.left, &left_chip, "left", config, lines, clock)?;
+        let right = Motor::open(&config.right, &right_chip, "right", config, lines, clock)?;
         standby.set(true)?;
         Ok(Self {
             left,
@@ -267,7 +292,8 @@ mod tests {
     fn duty_sign_picks_the_direction_lines_and_polarity_flips_it() {
         let (tree, config) = board();
         let mut lines = FakeLines::default();
-        let mut m = MotorDriver::open(&config, &mut lines, &FakeClock::new(0)).unwrap();
+        let mut m =
+            MotorDriver::open(&config, &SysRoot::real(), &mut lines, &FakeClock::new(0)).unwrap();
         let level = |role: &str| lines.line(role).level();
         assert_eq!(lines.line("motor standby").history(), vec![false, true]);
         m.set_duty(0.5, 0.5).unwrap();
@@ -303,7 +329,8 @@ mod tests {
     fn duty_is_clamped_and_nan_is_zero() {
         let (tree, config) = board();
         let mut lines = FakeLines::default();
-        let mut m = MotorDriver::open(&config, &mut lines, &FakeClock::new(0)).unwrap();
+        let mut m =
+            MotorDriver::open(&config, &SysRoot::real(), &mut lines, &FakeClock::new(0)).unwrap();
         m.set_duty(3.0, f32::NAN).unwrap();
         assert_eq!(
             (duty(&tree, 0), duty(&tree, 1)),
@@ -325,7 +352,8 @@ mod tests {
     fn stop_zeroes_and_coasts_and_drop_puts_the_bridges_to_sleep() {
         let (tree, config) = board();
         let mut lines = FakeLines::default();
-        let mut m = MotorDriver::open(&config, &mut lines, &FakeClock::new(0)).unwrap();
+        let mut m =
+            MotorDriver::open(&config, &SysRoot::real(), &mut lines, &FakeClock::new(0)).unwrap();
         m.set_duty(0.7, -0.7).unwrap();
         m.stop().unwrap();
         assert_eq!((duty(&tree, 0), duty(&tree, 1)), ("0".into(), "0".into()));
@@ -350,7 +378,8 @@ mod tests {
     fn the_emergency_stopper_zeroes_the_motors_from_another_thread_until_resumed() {
         let (tree, config) = board();
         let mut lines = FakeLines::default();
-        let mut m = MotorDriver::open(&config, &mut lines, &FakeClock::new(0)).unwrap();
+        let mut m =
+            MotorDriver::open(&config, &SysRoot::real(), &mut lines, &FakeClock::new(0)).unwrap();
         m.set_duty(0.8, -0.8).unwrap();
         assert_eq!(
             (duty(&tree, 0), duty(&tree, 1)),
@@ -380,7 +409,8 @@ mod tests {
     fn a_missing_gpio_chip_fails_the_open_naming_it() {
         let (_tree, config) = board();
         let mut lines = FakeLines::with_missing_chip(Path::new("/dev/gpiochip1"));
-        let Err(e) = MotorDriver::open(&config, &mut lines, &FakeClock::new(0)) else {
+        let Err(e) = MotorDriver::open(&config, &SysRoot::real(), &mut lines, &FakeClock::new(0))
+        else {
             panic!("opened without the right motor's in_a chip");
         };
         assert!(

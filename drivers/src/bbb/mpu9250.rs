@@ -3,8 +3,11 @@
 //!
 //! # Design
 //!
-//! - **Open.** `WHO_AM_I` must read 0x71 (anything else is refused, saying what it read:
-//!   an MPU-6500 or a wrong address would give plausible but wrong numbers). Then a reset
+//! - **Open.** `WHO_AM_I` must name a chip with the MPU-9250's gyro and accelerometer
+//!   registers: 0x71 (MPU-9250), 0x73 (MPU-9255, on many BeagleBone Blues) or 0x70 (an
+//!   MPU-6500 die). librobotcontrol's mpu.c also takes 0x68 and 0x69 (MPU-6050/9150:
+//!   another register map, no `ACCEL_CONFIG2`), which we refuse, saying what was read:
+//!   a wrong chip or address would give plausible but wrong numbers. Then a reset
 //!   (`PWR_MGMT_1` = 0x80) and 100 ms for it, the PLL clock (0x01: steadier than the
 //!   internal oscillator), all axes on, the sample-rate divider, the digital low-pass
 //!   filter for gyro (`CONFIG`) and accelerometer (`ACCEL_CONFIG2`) alike, and the full
@@ -21,11 +24,11 @@
 //!
 //! Axes are the chip's; on the BeagleBone Blue lying flat, z is up, as the stack expects.
 
+use super::config::{BbbImuConfig, BBB_DLPF_HZ};
 use super::error::BbbError;
 use super::i2c::I2cDevice;
 use super::time::Clock;
 use crate::hardware::ImuReading;
-use mbot_runtime::config::{BbbImuConfig, BBB_DLPF_HZ};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -44,6 +47,31 @@ pub mod reg {
 
 /// What `WHO_AM_I` reads on an MPU-9250.
 pub const WHO_AM_I_MPU9250: u8 = 0x71;
+
+/// The chips whose gyro and accelerometer registers are the MPU-9250's, by `WHO_AM_I`
+/// (librobotcontrol's mpu.c, its issue #75).
+pub const KNOWN_CHIPS: [(u8, &str); 3] =
+    [(0x71, "MPU-9250"), (0x73, "MPU-9255"), (0x70, "MPU-6500")];
+
+/// The chip a `WHO_AM_I` value names, if the driver can use it.
+pub fn chip_name(who_am_i: u8) -> Option<&'static str> {
+    KNOWN_CHIPS
+        .iter()
+        .find(|(id, _)| *id == who_am_i)
+        .map(|(_, name)| *name)
+}
+
+/// Why a `WHO_AM_I` value is refused.
+pub fn unknown_chip(who_am_i: u8) -> String {
+    let known: Vec<String> = KNOWN_CHIPS
+        .iter()
+        .map(|(id, name)| format!("{id:#04x} {name}"))
+        .collect();
+    format!(
+        "WHO_AM_I (register 0x75) reads {who_am_i:#04x}, which is none of {}",
+        known.join(", ")
+    )
+}
 const H_RESET: u8 = 0x80;
 const CLKSEL_PLL: u8 = 0x01;
 const RESET_WAIT_NS: u64 = 100_000_000;
@@ -129,6 +157,8 @@ pub struct Mpu9250 {
     clock: Arc<dyn Clock>,
     /// The bus and address, for errors that are not the bus's own.
     place: (PathBuf, u8),
+    /// The chip WHO_AM_I named ("MPU-9255").
+    chip: &'static str,
     gyro_radps_per_lsb: f32,
     accel_mps2_per_lsb: f32,
     bias_radps: [f32; 3],
@@ -155,12 +185,7 @@ impl Mpu9250 {
         let (gyro_bits, accel_bits, dlpf) = config_bits(config).map_err(refuse)?;
         let mut who = [0u8];
         dev.read_regs(reg::WHO_AM_I, &mut who)?;
-        if who[0] != WHO_AM_I_MPU9250 {
-            return Err(refuse(format!(
-                "WHO_AM_I (register 0x75) reads {:#04x}, not the MPU-9250's {WHO_AM_I_MPU9250:#04x}",
-                who[0]
-            )));
-        }
+        let chip = chip_name(who[0]).ok_or_else(|| refuse(unknown_chip(who[0])))?;
         dev.write_reg(reg::PWR_MGMT_1, H_RESET)?;
         clock.sleep_ns(RESET_WAIT_NS);
         dev.write_reg(reg::PWR_MGMT_1, CLKSEL_PLL)?;
@@ -176,6 +201,7 @@ impl Mpu9250 {
             dev,
             clock,
             place,
+            chip,
             gyro_radps_per_lsb,
             accel_mps2_per_lsb: config.accel_range_g as f32 * STANDARD_GRAVITY / 32768.0,
             bias_radps: [0.0; 3],
@@ -229,6 +255,11 @@ impl Mpu9250 {
         let mut b = [0u8; 14];
         self.dev.read_regs(reg::ACCEL_XOUT_H, &mut b)?;
         Ok(RawSample::parse(&b))
+    }
+
+    /// The chip found at open, e.g. "MPU-9255".
+    pub fn chip(&self) -> &'static str {
+        self.chip
     }
 
     /// The gyro bias measured at open.
@@ -309,20 +340,32 @@ mod tests {
         assert_eq!(i2c.burst_reads(), 20);
     }
 
+    /// librobotcontrol's mpu.c (its issue #75): boards carry an MPU-9255 (0x73) or a 6500
+    /// die (0x70) as often as a 9250 (0x71), with the same gyro and accelerometer registers.
+    #[test]
+    fn the_9250_9255_and_6500_are_taken_and_named() {
+        for (who, name) in [(0x71, "MPU-9250"), (0x73, "MPU-9255"), (0x70, "MPU-6500")] {
+            let i2c = FakeI2c::answering(who);
+            let imu = Mpu9250::open(Box::new(i2c), &config(), Arc::new(FakeClock::new(0)))
+                .unwrap_or_else(|e| panic!("{who:#04x}: {e}"));
+            assert_eq!(imu.chip(), name);
+        }
+    }
+
     #[test]
     fn a_wrong_who_am_i_is_refused_saying_what_it_read() {
-        let i2c = FakeI2c::mpu9250();
-        i2c.set_reg(reg::WHO_AM_I, 0x70);
+        let i2c = FakeI2c::answering(0x68);
         let Err(e) = Mpu9250::open(
             Box::new(i2c.clone()),
             &config(),
             Arc::new(FakeClock::new(0)),
         ) else {
-            panic!("opened a chip that is not an MPU-9250");
+            panic!("opened an MPU-6050");
         };
         assert_eq!(
             e.to_string(),
-            "/dev/i2c-2: device 0x68: WHO_AM_I (register 0x75) reads 0x70, not the MPU-9250's 0x71"
+            "/dev/i2c-2: device 0x68: WHO_AM_I (register 0x75) reads 0x68, which is none of \
+             0x71 MPU-9250, 0x73 MPU-9255, 0x70 MPU-6500"
         );
         assert!(i2c.writes().is_empty(), "wrote to an unknown chip");
     }

@@ -8,9 +8,19 @@
 //!   `export`; its folder is `pwmM` on mainline kernels and `pwm-N:M` on BeagleBoard's,
 //!   and both are looked for. udev may still be fixing the new files' permissions when the
 //!   folder appears, so the first write is retried until `export_timeout_ms`.
-//! - **Setup order.** `duty_cycle` 0 first (the kernel refuses a period shorter than the
-//!   duty), then `period`, `polarity` normal (only written if it is not, and only while
-//!   disabled), then `enable`.
+//! - **A channel left at another period.** ehrpwm's two channels share one period
+//!   register, so the TI driver (pwm-tiehrpwm.c) refuses a period that differs from the
+//!   other channel's while that one keeps its own (EINVAL, "period value conflicts with
+//!   channel"), and forgets a channel's period only when it is freed (unexported). A
+//!   channel a servo overlay or another program left exported at another period is
+//!   therefore unexported first ([`release_foreign`], before either motor's channel is
+//!   set up), as librobotcontrol's pwm.c unexports before it exports.
+//! - **Setup order.** The PWM core (`pwm_apply_state`) refuses any state with a period
+//!   of 0 or a duty above the period, and a fresh channel has period 0 (ehrpwm has no
+//!   `get_state`). So [`setup_writes`] writes `period` first, then `duty_cycle` 0, unless
+//!   the channel holds a duty above the new period, when the duty goes to 0 first (as
+//!   librobotcontrol's pwm.c writes period before duty). Then `polarity` normal (only
+//!   written if it is not, and only while disabled), then `enable`.
 //! - **Writes.** A duty equal to the last one written is not written again (one sysfs
 //!   store less per tick); whoever writes the file behind the channel's back (the
 //!   emergency stopper) makes it [`PwmChannel::invalidate`] its memory. Dropping the
@@ -69,6 +79,51 @@ pub fn channel_dir(chip: &Path, chip_number: u32, channel: u32) -> Option<PathBu
     .find(|p| p.is_dir())
 }
 
+/// Unexports `channel` of the chip `chip_dir` names if it is exported at a period other
+/// than `period_ns`, and waits for its folder to go; returns whether it did.
+pub fn release_foreign(
+    chip_dir: &Path,
+    channel: u32,
+    period_ns: u32,
+    timeout_ms: u64,
+    clock: &dyn Clock,
+) -> Result<bool, BbbError> {
+    let (chip, n) = resolve_chip(chip_dir)?;
+    let Some(dir) = channel_dir(&chip, n, channel) else {
+        return Ok(false);
+    };
+    let period = sysfs::read_i64(&dir.join("period"))?;
+    if period == 0 || period == i64::from(period_ns) {
+        return Ok(false);
+    }
+    sysfs::write_u64(&chip.join("unexport"), u64::from(channel))?;
+    let deadline = clock.now_ns() + timeout_ms * 1_000_000;
+    while channel_dir(&chip, n, channel).is_some() {
+        if clock.now_ns() >= deadline {
+            let message = format!(
+                "channel {channel} was exported at {period} ns; wrote {channel} to unexport, \
+                 but {} stayed for {timeout_ms} ms",
+                dir.display()
+            );
+            return Err(BbbError::device(&chip, message));
+        }
+        clock.sleep_ns(EXPORT_POLL_NS);
+    }
+    Ok(true)
+}
+
+/// The two writes that take a channel from `(period, duty)` ns to `period_ns` at duty 0,
+/// in an order the PWM core takes at every step.
+pub fn setup_writes(current: (u64, u64), period_ns: u32) -> [(&'static str, u64); 2] {
+    let (_, duty) = current;
+    let period = u64::from(period_ns);
+    if duty > period {
+        [("duty_cycle", 0), ("period", period)]
+    } else {
+        [("period", period), ("duty_cycle", 0)]
+    }
+}
+
 /// One PWM channel, enabled at a fixed period.
 #[derive(Debug)]
 pub struct PwmChannel {
@@ -118,9 +173,11 @@ impl PwmChannel {
             }
         };
         let duty_path = dir.join("duty_cycle");
-        loop {
-            match sysfs::write_u64(&duty_path, 0) {
-                Ok(()) => break,
+        let period_path = dir.join("period");
+        // udev may still be fixing the new files' permissions: retry the first write.
+        let current = loop {
+            match Self::current(&period_path, &duty_path) {
+                Ok(current) => break current,
                 Err(BbbError::Io { source, .. })
                     if source.kind() == std::io::ErrorKind::PermissionDenied
                         && clock.now_ns() < deadline =>
@@ -129,8 +186,26 @@ impl PwmChannel {
                 }
                 Err(e) => return Err(e),
             }
+        };
+        for (file, value) in setup_writes(current, period_ns) {
+            let path = if file == "period" {
+                &period_path
+            } else {
+                &duty_path
+            };
+            loop {
+                match sysfs::write_u64(path, value) {
+                    Ok(()) => break,
+                    Err(BbbError::Io { source, .. })
+                        if source.kind() == std::io::ErrorKind::PermissionDenied
+                            && clock.now_ns() < deadline =>
+                    {
+                        clock.sleep_ns(EXPORT_POLL_NS);
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
         }
-        sysfs::write_u64(&dir.join("period"), u64::from(period_ns))?;
         let polarity = dir.join("polarity");
         if polarity.exists() && sysfs::read_trimmed(&polarity)? != "normal" {
             sysfs::write_bytes(&dir.join("enable"), b"0")?;
@@ -143,6 +218,12 @@ impl PwmChannel {
             period_ns,
             duty_ns: Some(0),
         })
+    }
+
+    /// The channel's (period, duty) in ns now.
+    fn current(period: &Path, duty: &Path) -> Result<(u64, u64), BbbError> {
+        let read = |p: &Path| sysfs::read_i64(p).map(|v| v.max(0) as u64);
+        Ok((read(period)?, read(duty)?))
     }
 
     /// The channel's folder (`pwmM` or `pwm-N:M`).
@@ -197,6 +278,38 @@ mod tests {
         pwm_board as board, pwm_board_file as channel_file, PWM_BOARD_CHIP as CHIP,
     };
 
+    /// The kernel's rule (drivers/pwm/core.c `pwm_apply_state`): a state with period 0,
+    /// or a duty above its period, is EINVAL.
+    fn pwm_core_accepts(period: u64, duty: u64) -> bool {
+        period != 0 && duty <= period
+    }
+
+    #[test]
+    fn setup_writes_pass_the_pwm_cores_check_from_every_boot_state() {
+        // Fresh (period 0), ours already, a servo's 20 ms at 1.5 ms, a duty above ours.
+        for start in [
+            (0, 0),
+            (40_000, 0),
+            (20_000_000, 1_500_000),
+            (50_000, 45_000),
+        ] {
+            let (mut period, mut duty) = start;
+            for (file, value) in setup_writes(start, 40_000) {
+                match file {
+                    "period" => period = value,
+                    _ => duty = value,
+                }
+                assert!(
+                    pwm_core_accepts(period, duty),
+                    "from {start:?}: {file} {value}"
+                );
+            }
+            assert_eq!((period, duty), (40_000, 0));
+        }
+        // Duty first on a fresh channel is what the kernel refuses.
+        assert!(!pwm_core_accepts(0, 0));
+    }
+
     #[test]
     fn a_pwm_m_channel_gets_duty_period_polarity_and_enable() {
         let tree = TempTree::new("pwm-m");
@@ -233,7 +346,14 @@ mod tests {
     fn a_pwm_dash_channel_is_found_from_the_devices_pwm_folder() {
         let (tree, config) = board();
         let clock = FakeClock::new(0);
-        let ch = PwmChannel::open(&config.left.pwmchip, 1, 40_000, 100, &clock).unwrap();
+        let ch = PwmChannel::open(
+            config.left.pwmchip.as_deref().unwrap(),
+            1,
+            40_000,
+            100,
+            &clock,
+        )
+        .unwrap();
         assert_eq!(ch.dir(), tree.path(&format!("{CHIP}/pwm-4:1")));
         assert_eq!(tree.read(&channel_file("pwm-4:1", "period")), "40000");
         assert_eq!(tree.read(&channel_file("pwm-4:1", "enable")), "1");

@@ -3,18 +3,13 @@
 //! Unknown keys are rejected everywhere; an error names the file, the line, the column and the
 //! key, so a typo stops the daemon before anything starts.
 
-mod bbb;
 mod bridge;
 mod robot;
 
-pub use bbb::{
-    BbbConfig, BbbEncoderConfig, BbbEncodersConfig, BbbImuConfig, BbbInvalid, BbbLidarConfig,
-    BbbMotorConfig, BbbMotorsConfig, GpioLineConfig, BBB_DLPF_HZ, BBB_LIDAR_BAUDS,
-};
 pub use bridge::{check_endpoint, BridgeAuthConfig, BridgeConfig, BridgeInvalid, BridgeTlsConfig};
 pub use robot::{
-    GeometryConfig, MotionConfig, MotorCalibration, OdometryConfig, RobotConfig, VelocityConfig,
-    WheelCalibration, WheelPidConfig,
+    ConfigSource, GeometryConfig, MotionConfig, MotorCalibration, OdometryConfig, RobotConfig,
+    VelocityConfig, WheelCalibration, WheelPidConfig,
 };
 
 use std::path::{Path, PathBuf};

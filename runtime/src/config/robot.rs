@@ -1,9 +1,10 @@
 //! The robot config (`configs/robots/*.toml`): geometry, motor calibration and gains.
 //! Every default is the seed report's value (wheelbase, Tables I-III).
 
-use super::{find_key_line, load_toml, parse_toml, BbbConfig, BridgeConfig, ConfigError};
+use super::{find_key_line, load_toml, parse_toml, BridgeConfig, ConfigError};
 use serde::Deserialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Everything the stack needs to know of one robot.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -23,12 +24,31 @@ pub struct RobotConfig {
     pub odometry: OdometryConfig,
     #[serde(default)]
     pub motion: MotionConfig,
-    /// The BeagleBone Blue's devices, for the `bbb` driver (absent on other platforms).
+    /// The BeagleBone Blue's devices, kept as written: the board's driver owns the
+    /// section's type and reads it with [`RobotConfig::section`] (absent on other platforms).
     #[serde(default)]
-    pub bbb: Option<BbbConfig>,
+    pub bbb: Option<toml::Table>,
     /// How `mbot bridge` reaches the network.
     #[serde(default)]
     pub bridge: BridgeConfig,
+    /// The file and text the config was read from, for errors in sections that other
+    /// crates read later (None for a config made in code).
+    #[serde(skip)]
+    pub source: Option<ConfigSource>,
+}
+
+/// Where a config came from: its path and its text.
+#[derive(Clone, PartialEq)]
+pub struct ConfigSource {
+    pub path: PathBuf,
+    pub text: Arc<str>,
+}
+
+impl std::fmt::Debug for ConfigSource {
+    // The path says which file; the text would drown every debug print of the config.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ConfigSource({})", self.path.display())
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -222,16 +242,24 @@ impl Default for OdometryConfig {
 impl RobotConfig {
     /// Loads and checks a robot config.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let (config, text): (RobotConfig, String) = load_toml(path)?;
+        let (mut config, text): (RobotConfig, String) = load_toml(path)?;
         config.validate(path, &text)?;
+        config.source = Some(ConfigSource {
+            path: path.to_path_buf(),
+            text: text.into(),
+        });
         Ok(config)
     }
 
     /// Parses and checks robot config text (as if read from `path`): a config kept elsewhere,
     /// such as the one a recording carries.
     pub fn parse(path: &Path, text: &str) -> Result<Self, ConfigError> {
-        let config: RobotConfig = parse_toml(path, text)?;
+        let mut config: RobotConfig = parse_toml(path, text)?;
         config.validate(path, text)?;
+        config.source = Some(ConfigSource {
+            path: path.to_path_buf(),
+            text: text.into(),
+        });
         Ok(config)
     }
 
@@ -247,6 +275,7 @@ impl RobotConfig {
             motion: MotionConfig::default(),
             bbb: None,
             bridge: BridgeConfig::default(),
+            source: None,
         }
     }
 
@@ -310,17 +339,6 @@ impl RobotConfig {
         if let Err(e) = self.bridge.validate() {
             return Err(invalid("bridge", e.key, e.message));
         }
-        if let Some(bbb) = &self.bbb {
-            if let Err(e) = bbb.validate() {
-                let line = find_key_line(text, &e.table, &e.key);
-                return Err(ConfigError::Invalid {
-                    path: path.to_path_buf(),
-                    line,
-                    key: format!("{}.{}", e.table, e.key),
-                    message: e.message,
-                });
-            }
-        }
         Ok(())
     }
 }
@@ -356,13 +374,6 @@ mod tests {
         let err = RobotConfig::load(&path).unwrap_err();
         assert_eq!(err.key(), Some("wheel_base_m"));
         assert_eq!(err.line(), Some(3));
-        std::fs::write(&path, "name = \"m\"\n[bbb.imu]\ndlpf_hz = 30\n").unwrap();
-        let err = RobotConfig::load(&path).unwrap_err();
-        assert_eq!(err.key(), Some("bbb.imu.dlpf_hz"));
-        assert_eq!(err.line(), Some(3));
-        std::fs::write(&path, "name = \"m\"\n[bbb.imu]\ndlpf = 20\n").unwrap();
-        let err = RobotConfig::load(&path).unwrap_err();
-        assert_eq!(err.key(), Some("dlpf"));
         std::fs::write(&path, "name = \"m\"\n[motion]\nteleop_timeout_s = 0.0\n").unwrap();
         let err = RobotConfig::load(&path).unwrap_err();
         assert_eq!(err.key(), Some("motion.teleop_timeout_s"));
@@ -371,10 +382,17 @@ mod tests {
     }
 
     #[test]
-    fn the_bbb_section_is_optional() {
-        let c: RobotConfig = toml::from_str("name = \"m\"").unwrap();
+    fn a_platform_section_is_kept_as_written_with_its_source() {
+        let path = Path::new("robot.toml");
+        let text = "name = \"m\"\n[bbb.imu]\ndlpf = 20\n";
+        let c = RobotConfig::parse(path, text).unwrap();
+        assert_eq!(
+            c.bbb.as_ref().unwrap()["imu"]["dlpf"].as_integer(),
+            Some(20)
+        );
+        let source = c.source.as_ref().unwrap();
+        assert_eq!((source.path.as_path(), &*source.text), (path, text));
+        let c = RobotConfig::parse(path, "name = \"m\"").unwrap();
         assert_eq!(c.bbb, None);
-        let c: RobotConfig = toml::from_str("name = \"m\"\n[bbb]\n").unwrap();
-        assert_eq!(c.bbb, Some(BbbConfig::default()));
     }
 }

@@ -33,7 +33,7 @@ pub use serial::{SerialPort, TtyPort};
 
 use super::error::BbbError;
 use super::time::Clock;
-use mbot_runtime::config::BbbLidarConfig;
+use crate::bbb::config::BbbLidarConfig;
 use mbot_runtime::msg::LidarScan;
 use protocol::{DESCRIPTOR_LEN, HEALTH_LEN};
 use std::sync::Arc;

@@ -97,7 +97,9 @@ impl TtyPort {
         // SAFETY: `t` is a valid termios.
         unsafe { libc::cfmakeraw(&mut t) };
         t.c_cflag |= libc::CLOCAL | libc::CREAD;
-        t.c_cflag &= !(libc::CSTOPB | libc::PARENB | libc::CRTSCTS);
+        // HUPCL would drop DTR when the port closes: on the A1's adapter that spins the
+        // motor up again after the driver stopped it.
+        t.c_cflag &= !(libc::CSTOPB | libc::PARENB | libc::CRTSCTS | libc::HUPCL);
         t.c_iflag &= !(libc::IXON | libc::IXOFF | libc::IXANY);
         t.c_cc[libc::VMIN] = 0;
         t.c_cc[libc::VTIME] = 0;

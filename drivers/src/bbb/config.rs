@@ -1,15 +1,20 @@
 //! The `[bbb]` section of a robot config: where the BeagleBone Blue's devices are and how
-//! they are set up, for `mbot_drivers::bbb`.
+//! they are set up. The runtime keeps the section as written ([`RobotConfig::bbb`]); this
+//! crate owns its type and reads it with file:line errors ([`BbbConfig::from_robot`]).
 //!
 //! Every default is a fact of `HARDWARE.md` (the board's pins, buses and addresses); no
 //! device path is written anywhere else in the stack. The per-wheel tables (a motor, an
 //! encoder) and the GPIO lines have no partial defaults: left and right differ, so a table
-//! that is given must give every key, and one that is left out keeps the board's default.
+//! that is given must give every key (but the optional path overrides), and one that is
+//! left out keeps the board's default.
 //!
-//! PWM chip numbers change between kernels, so a motor's `pwmchip` may also name the PWM
-//! device's `pwm/` folder, which holds exactly one `pwmchipN` (the default does): the
-//! driver finds it.
+//! Where a device sits in sysfs depends on the kernel (4.19-ti and 5.10-ti nest the same
+//! PWM and eQEP devices differently, and number them in probe order), so the defaults name
+//! devices, not paths: a motor's `pwm_device` and an encoder's `eqep` are found at open
+//! ([`super::layout`]). `pwmchip` and `path` override the search for a board that differs.
 
+use mbot_runtime::config::{find_key_line, parse_toml, ConfigError};
+use mbot_runtime::RobotConfig;
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -59,20 +64,22 @@ pub struct BbbMotorsConfig {
 impl Default for BbbMotorsConfig {
     fn default() -> Self {
         // Motors 1 and 2 of HARDWARE.md on ehrpwm1 A and B; polarity as librobotcontrol's.
-        let ehrpwm1 = "/sys/devices/platform/ocp/48302000.epwmss/48302200.pwm/pwm";
+        let ehrpwm1 = || EHRPWM1.to_string();
         Self {
             pwm_period_ns: 40_000,
             standby: GpioLineConfig::new("/dev/gpiochip0", 20),
             export_timeout_ms: 1000,
             left: BbbMotorConfig {
-                pwmchip: PathBuf::from(ehrpwm1),
+                pwm_device: ehrpwm1(),
+                pwmchip: None,
                 channel: 0,
                 polarity: 1,
                 in_a: GpioLineConfig::new("/dev/gpiochip2", 0),
                 in_b: GpioLineConfig::new("/dev/gpiochip0", 31),
             },
             right: BbbMotorConfig {
-                pwmchip: PathBuf::from(ehrpwm1),
+                pwm_device: ehrpwm1(),
+                pwmchip: None,
                 channel: 1,
                 polarity: -1,
                 in_a: GpioLineConfig::new("/dev/gpiochip1", 16),
@@ -82,12 +89,19 @@ impl Default for BbbMotorsConfig {
     }
 }
 
+/// ehrpwm1, the PWM of motors 1 and 2 (ehrpwm2 is `48304200.pwm`).
+pub const EHRPWM1: &str = "48302200.pwm";
+
 /// One motor: a PWM channel for the speed, two lines for the direction.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BbbMotorConfig {
-    /// A `pwmchipN` folder, or a PWM device's `pwm/` folder holding exactly one.
-    pub pwmchip: PathBuf,
+    /// The PWM device's name, matched against each `/sys/class/pwm/pwmchip*`'s device.
+    pub pwm_device: String,
+    /// Overrides the search: a `pwmchipN` folder, or a PWM device's `pwm/` folder
+    /// holding exactly one.
+    #[serde(default)]
+    pub pwmchip: Option<PathBuf>,
     pub channel: u32,
     /// +1, or -1 for a motor mounted mirrored: multiplies the commanded duty.
     pub polarity: i32,
@@ -103,19 +117,23 @@ pub struct BbbEncodersConfig {
     pub right: BbbEncoderConfig,
 }
 
+/// The eQEP units behind encoder inputs E1, E2 and E3 (E4 is counted by the PRU).
+pub const EQEP: [&str; 3] = ["48300180.eqep", "48302180.eqep", "48304180.eqep"];
+
 impl Default for BbbEncodersConfig {
-    /// E1 and E2 (eQEP0 and eQEP1) through the counter subsystem of kernels 5.x and later;
-    /// kernels 4.x name `.../48300180.eqep/position` instead.
+    /// E1 (eQEP0) left and E2 (eQEP1) right, as the course firmware wires them. Its
+    /// `ENCODER_DIR_LEFT -1` and `ENCODER_DIR_RIGHT 1` (common/mb_defs.h) are the signs:
+    /// going forward, the left encoder counts down.
     fn default() -> Self {
-        let counter = |n: u32, sign: i32| BbbEncoderConfig {
-            path: PathBuf::from(format!("/sys/bus/counter/devices/counter{n}/count0/count")),
+        let eqep = |unit: usize, sign: i32| BbbEncoderConfig {
+            eqep: EQEP[unit].to_string(),
+            path: None,
             sign,
             modulus: 1 << 32,
         };
         Self {
-            left: counter(0, 1),
-            // Mirrored with the right motor (polarity -1): forward counts down.
-            right: counter(1, -1),
+            left: eqep(0, -1),
+            right: eqep(1, 1),
         }
     }
 }
@@ -124,8 +142,13 @@ impl Default for BbbEncodersConfig {
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BbbEncoderConfig {
-    /// The position file: `.../eqep/position` (kernel 4.x) or `.../count0/count` (5.x+).
-    pub path: PathBuf,
+    /// The eQEP unit's device name (`48300180.eqep` is E1): its `position` file on 4.x
+    /// kernels, the counter whose device it is on 5.x and later.
+    pub eqep: String,
+    /// Overrides the search: the count file, `.../eqep/position` (kernel 4.x) or
+    /// `.../count0/count` (5.x+).
+    #[serde(default)]
+    pub path: Option<PathBuf>,
     /// +1, or -1 for a mirrored wheel.
     pub sign: i32,
     /// The counter wraps to 0 at this many counts (2^32 for a 32-bit counter; the
@@ -152,6 +175,10 @@ pub struct BbbImuConfig {
     /// Largest spread (max - min) of any gyro axis over those samples: more means the
     /// robot moved, and the start is refused.
     pub bias_max_spread_dps: f64,
+    /// Takes the address even while a kernel driver holds it (`I2C_SLAVE_FORCE`). 5.x
+    /// device trees declare the IMU, so `inv_mpu6050` may bind to it; unbinding that
+    /// driver is the cleaner fix.
+    pub force: bool,
 }
 
 impl Default for BbbImuConfig {
@@ -167,6 +194,7 @@ impl Default for BbbImuConfig {
             sample_rate_divider: 4,
             bias_samples: 200,
             bias_max_spread_dps: 2.0,
+            force: false,
         }
     }
 }
@@ -224,7 +252,46 @@ pub const BBB_LIDAR_BAUDS: [u32; 5] = [57_600, 115_200, 230_400, 460_800, 921_60
 /// Bandwidths the MPU-9250's DLPF setting 1..6 gives the gyro.
 pub const BBB_DLPF_HZ: [u32; 6] = [184, 92, 41, 20, 10, 5];
 
+/// A robot config's text, read for its `[bbb]` section alone (the runtime checked the rest).
+#[derive(Deserialize)]
+struct BbbSection {
+    #[serde(default)]
+    bbb: Option<BbbConfig>,
+}
+
 impl BbbConfig {
+    /// The robot config's `[bbb]` section, checked (None when it has none). Errors name
+    /// the file, line and key, as the runtime's own do.
+    pub fn from_robot(robot: &RobotConfig) -> Result<Option<Self>, ConfigError> {
+        if robot.bbb.is_none() {
+            return Ok(None);
+        }
+        let (path, text) = match &robot.source {
+            Some(source) => (source.path.clone(), source.text.to_string()),
+            // A config made in code: its section as text, for the same errors.
+            None => {
+                let mut doc = toml::Table::new();
+                doc.insert("bbb".into(), toml::Value::Table(robot.bbb.clone().unwrap()));
+                let text = toml::to_string(&doc).unwrap_or_default();
+                (
+                    PathBuf::from(format!("robot config '{}'", robot.name)),
+                    text,
+                )
+            }
+        };
+        let section: BbbSection = parse_toml(&path, &text)?;
+        let Some(config) = section.bbb else {
+            return Ok(None);
+        };
+        config.validate().map_err(|e| ConfigError::Invalid {
+            line: find_key_line(&text, &e.table, &e.key),
+            path,
+            key: format!("{}.{}", e.table, e.key),
+            message: e.message,
+        })?;
+        Ok(Some(config))
+    }
+
     /// Checks every value the drivers rely on.
     pub fn validate(&self) -> Result<(), BbbInvalid> {
         let bad = |table: &str, key: &str, message: String| BbbInvalid {
@@ -243,11 +310,13 @@ impl BbbConfig {
                 return Err(bad(table, "polarity", message));
             }
         }
-        if m.left.pwmchip == m.right.pwmchip && m.left.channel == m.right.channel {
+        if m.left.pwm_device == m.right.pwm_device
+            && m.left.pwmchip == m.right.pwmchip
+            && m.left.channel == m.right.channel
+        {
             let message = format!(
                 "both motors use channel {} of {}",
-                m.left.channel,
-                m.left.pwmchip.display()
+                m.left.channel, m.left.pwm_device
             );
             return Err(bad("bbb.motors.right", "channel", message));
         }
@@ -330,7 +399,11 @@ mod tests {
             GpioLineConfig::new("/dev/gpiochip0", 10)
         );
         assert_eq!((c.motors.left.polarity, c.motors.right.polarity), (1, -1));
+        assert_eq!(c.motors.left.pwm_device, "48302200.pwm");
         assert_eq!(c.encoders.left.modulus, 4_294_967_296);
+        assert_eq!(c.encoders.left.eqep, "48300180.eqep");
+        assert_eq!(c.encoders.right.eqep, "48302180.eqep");
+        assert_eq!((c.encoders.left.path.as_ref(), c.imu.force), (None, false));
         assert_eq!(c.imu.bus, PathBuf::from("/dev/i2c-2"));
         assert_eq!(c.imu.address, 0x68);
         assert_eq!(c.lidar.port, PathBuf::from("/dev/ttyUSB0"));
@@ -345,6 +418,45 @@ mod tests {
         assert_eq!(c.motors, BbbMotorsConfig::default());
         let e = toml::from_str::<BbbConfig>("[motors.left]\nchannel = 1\n").unwrap_err();
         assert!(e.message().contains("missing field"), "{e}");
+    }
+
+    /// The course firmware (Aaatresh/team-2-3-mobilebot, common/mb_defs.h):
+    /// `#define ENCODER_DIR_LEFT -1`, `#define ENCODER_DIR_RIGHT 1`, applied in
+    /// mobilebot.c as `left = ENCODER_DIR_LEFT * rc_encoder_read(LEFT_MOTOR)`, with the
+    /// left motor on channel 1 (eQEP0) and the right on 2 (eQEP1).
+    #[test]
+    fn encoder_signs_are_the_course_firmwares() {
+        let c = BbbEncodersConfig::default();
+        assert_eq!((c.left.sign, c.right.sign), (-1, 1));
+        assert_eq!(
+            (c.left.eqep.as_str(), c.right.eqep.as_str()),
+            (EQEP[0], EQEP[1])
+        );
+    }
+
+    #[test]
+    fn the_section_is_read_from_the_robot_config_with_file_line_and_key() {
+        let path = std::path::Path::new("robots/r.toml");
+        let robot = |text: &str| RobotConfig::parse(path, text).unwrap();
+        let c = robot("name = \"m\"\n");
+        assert_eq!(BbbConfig::from_robot(&c).unwrap(), None);
+        let c = robot("name = \"m\"\n[bbb]\n");
+        assert_eq!(
+            BbbConfig::from_robot(&c).unwrap(),
+            Some(BbbConfig::default())
+        );
+        let c = robot("name = \"m\"\n[bbb.imu]\ndlpf_hz = 30\n");
+        let err = BbbConfig::from_robot(&c).unwrap_err();
+        assert_eq!((err.key(), err.line()), (Some("bbb.imu.dlpf_hz"), Some(3)));
+        assert!(err.to_string().starts_with("robots/r.toml:3: "), "{err}");
+        let c = robot("name = \"m\"\n\n[bbb.imu]\ndlpf = 20\n");
+        let err = BbbConfig::from_robot(&c).unwrap_err();
+        assert_eq!((err.key(), err.line()), (Some("dlpf"), Some(4)));
+        // A config made in code has no file: the error still names the key.
+        let mut c = RobotConfig::with_name("m");
+        c.bbb = Some(toml::from_str("[imu]\ngyro_range_dps = 3\n").unwrap());
+        let err = BbbConfig::from_robot(&c).unwrap_err();
+        assert_eq!(err.key(), Some("bbb.imu.gyro_range_dps"));
     }
 
     #[test]
