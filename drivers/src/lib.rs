@@ -8,6 +8,8 @@
 //! - [`sim`]: the built-in simulator, the default wherever no robot is attached.
 //! - [`bbb`]: the BeagleBone Blue (motors, encoders, IMU, RPLidar), configured by the robot
 //!   config's `[bbb]` section.
+//! - [`selftest`]: the first power-up's motion self-test (each motor against its encoder,
+//!   the gyro against the encoders' turn), on any [`Hardware`].
 //!
 //! A schedule names `driver_read` and `driver_write` in the same executor; both use one
 //! hardware handle, made by whichever is built first.

@@ -358,7 +358,10 @@ fn the_serial_port_keeps_dtr_after_close_hupcl_cleared() {
         let mut t: libc::termios = std::mem::zeroed();
         assert_eq!(libc::tcgetattr(pty._slave.as_raw_fd(), &mut t), 0);
         t.c_cflag |= libc::HUPCL;
-        assert_eq!(libc::tcsetattr(pty._slave.as_raw_fd(), libc::TCSANOW, &t), 0);
+        assert_eq!(
+            libc::tcsetattr(pty._slave.as_raw_fd(), libc::TCSANOW, &t),
+            0
+        );
     }
     assert_ne!(cflag() & libc::HUPCL, 0, "HUPCL set as a ttyUSB starts");
     let port = TtyPort::open(&pty.slave_path, 115_200).unwrap();

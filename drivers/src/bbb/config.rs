@@ -210,6 +210,8 @@ pub struct BbbLidarConfig {
     /// The A1's adapter switches the motor with DTR (clear spins); off for ports without
     /// modem lines (a pseudo-terminal).
     pub motor_dtr: bool,
+    /// How long the motor spins up before the scan is asked for (Slamtec's SDK: 500 ms).
+    pub spin_up_ms: u64,
     /// Where the LIDAR's zero points, counter-clockwise from the robot's forward axis.
     pub mount_yaw_deg: f64,
     /// How long to wait for the answer to a request at open.
@@ -225,6 +227,7 @@ impl Default for BbbLidarConfig {
             port: PathBuf::from("/dev/ttyUSB0"),
             baud: 115_200,
             motor_dtr: true,
+            spin_up_ms: 500,
             mount_yaw_deg: 0.0,
             response_timeout_ms: 1000,
             stall_timeout_ms: 2000,
@@ -378,6 +381,10 @@ impl BbbConfig {
             if v == 0 {
                 return Err(bad("bbb.lidar", key, "must be at least 1 ms".into()));
             }
+        }
+        if l.spin_up_ms > 10_000 {
+            let message = format!("must be at most 10000 ms, got {}", l.spin_up_ms);
+            return Err(bad("bbb.lidar", "spin_up_ms", message));
         }
         Ok(())
     }

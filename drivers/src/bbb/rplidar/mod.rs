@@ -61,6 +61,7 @@ pub struct RpLidar {
     stream: ScanStream,
     buf: Vec<u8>,
     motor_dtr: bool,
+    spin_up_ns: u64,
     response_timeout_ms: u64,
     stall_timeout_ns: u64,
     last_bytes_ns: u64,
@@ -82,6 +83,7 @@ impl RpLidar {
             stream: ScanStream::new(config.baud, config.mount_yaw_deg),
             buf: vec![0; READ_BUFFER],
             motor_dtr: config.motor_dtr,
+            spin_up_ns: config.spin_up_ms.saturating_mul(1_000_000),
             response_timeout_ms: config.response_timeout_ms,
             stall_timeout_ns: config.stall_timeout_ms.saturating_mul(1_000_000),
             last_bytes_ns: now,
@@ -125,6 +127,9 @@ impl RpLidar {
         }
         if self.motor_dtr {
             self.port.set_dtr(false)?;
+            // Slamtec's SDK waits this long after starting the A1's motor (DTR cleared)
+            // before it asks for a scan; scans asked for sooner come while it spins up.
+            self.clock.sleep_ns(self.spin_up_ns);
         }
         self.port.write_all(&Command::Scan.request())?;
         self.await_descriptor(Descriptor::SCAN, "scan")?;
@@ -293,6 +298,12 @@ mod tests {
             RpLidar::open(Box::new(port.clone()), &config(), Arc::new(clock.clone())).unwrap();
         assert_eq!(port.written(), [0xA5, 0x25, 0xA5, 0x52, 0xA5, 0x20]);
         assert_eq!(port.dtr(), [true, false], "motor held, then spun");
+        // The stop's 10 ms, then the SDK's 500 ms of spin-up before the scan request.
+        assert!(
+            clock.now_ns() >= 1_000 + 10_000_000 + 500_000_000,
+            "{}",
+            clock.now_ns()
+        );
         assert_eq!(lidar.health().map(|h| h.status), Some(HealthStatus::Good));
         let mut out = LidarScan::boxed_empty();
         let mut scans = 0;
