@@ -74,7 +74,7 @@ const I2C_SLAVE: u64 = 0x0703;
 const I2C_SLAVE_FORCE: u64 = 0x0706;
 
 /// The bus number of `/dev/i2c-N`.
-fn bus_number(bus: &Path) -> Option<u32> {
+pub(crate) fn bus_number(bus: &Path) -> Option<u32> {
     bus.file_name()?
         .to_str()?
         .strip_prefix("i2c-")?

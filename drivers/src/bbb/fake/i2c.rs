@@ -3,7 +3,7 @@
 
 use super::lock;
 use crate::bbb::error::BbbError;
-use crate::bbb::i2c::{address_refused, I2cDevice, I2cOpener};
+use crate::bbb::i2c::{address_refused, bus_number, I2cDevice, I2cOpener};
 use crate::bbb::layout::{i2c_driver, SysRoot};
 use crate::bbb::mpu9250::{reg, WHO_AM_I_MPU9250};
 use std::collections::VecDeque;
@@ -139,11 +139,7 @@ impl I2cOpener for FakeI2cBuses {
         address: u8,
         force: bool,
     ) -> Result<Box<dyn I2cDevice>, BbbError> {
-        let n = bus
-            .file_name()
-            .and_then(|f| f.to_str())
-            .and_then(|f| f.strip_prefix("i2c-"))
-            .and_then(|n| n.parse().ok());
+        let n = bus_number(bus);
         let Some(n) = n else {
             let e = std::io::Error::from_raw_os_error(libc::ENOENT);
             return Err(BbbError::io(
