@@ -187,7 +187,8 @@ fn measure(args: &MonitorsArgs, monitors: usize, tag: &str) -> Result<Figures> {
         windows_wanted as u64,
         "telemetry windows",
     );
-    let limit = Duration::from_secs_f64(WINDOW_S * (windows_wanted as f64 + 2.0) + 10.0);
+    let limit = Duration::try_from_secs_f64(WINDOW_S * (windows_wanted as f64 + 2.0) + 10.0)
+        .unwrap_or(Duration::MAX);
     while windows.len() < windows_wanted {
         if t0.elapsed() > limit {
             bail!(

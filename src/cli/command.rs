@@ -36,7 +36,8 @@ impl TargetArgs {
                 self.timeout_s
             );
         }
-        Ok(Duration::from_secs_f64(self.timeout_s))
+        Duration::try_from_secs_f64(self.timeout_s)
+            .map_err(|_| anyhow::anyhow!("--timeout-s {} is too long to wait for", self.timeout_s))
     }
 }
 

@@ -180,7 +180,8 @@ fn run_threaded(
     tracing::info!(robot = %name, pid = std::process::id(), "daemon running; SIGINT or SIGTERM stops it");
     let deadline = args
         .duration_s
-        .map(|d| Instant::now() + Duration::from_secs_f64(d));
+        // A duration too long for the clock is no deadline at all: it runs until stopped.
+        .and_then(|d| Instant::now().checked_add(Duration::try_from_secs_f64(d).ok()?));
     while !shutdown::requested()
         && !threads.any_finished()
         && deadline.is_none_or(|d| Instant::now() < d)
