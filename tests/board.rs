@@ -139,8 +139,7 @@ fn hw_check_of_a_robot_without_a_bbb_section_says_so() {
 
 #[test]
 fn install_service_writes_a_unit_that_runs_the_board_schedule_with_realtime_rights() {
-    let dir = std::env::temp_dir().join(format!("mbot-units-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = mbot_testkit::temp_dir("units");
     let out = mbot(&[
         "install-service",
         "--unit-dir",
@@ -192,8 +191,7 @@ fn calibrate_on_the_board_needs_yes_and_a_passing_self_test_and_writes_nothing_b
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("then run it again with --yes"), "{err}");
 
-    let dir = std::env::temp_dir().join(format!("mbot-cal-bbb-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = mbot_testkit::temp_dir("cal-bbb");
     let (config, plot) = (dir.join("out.toml"), dir.join("cal.png"));
     let out = mbot(&[
         "calibrate",

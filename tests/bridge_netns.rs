@@ -15,6 +15,7 @@ mod live;
 
 use bridging::BridgeProcess;
 use live::{robot, text, Daemon, ONE_DAEMON_AT_A_TIME};
+use mbot_runtime::clock::{monotonic_ns, sleep_until_ns, Deadlines};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -90,7 +91,7 @@ impl Drop for TwoHosts {
 /// `mbot` run inside network namespace `ns`.
 fn mbot_in(ns: &str) -> Command {
     let mut c = Command::new("ip");
-    c.args(["netns", "exec", ns, env!("CARGO_BIN_EXE_mbot")])
+    c.args(["netns", "exec", ns, common::MBOT])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .env("MBOT_LOG", "warn");
     c
@@ -104,7 +105,7 @@ struct BareTimer {
 }
 
 impl BareTimer {
-    fn start(period_ns: i64, core: usize) -> Self {
+    fn start(period_ns: u64, core: usize) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let thread = std::thread::spawn(move || {
@@ -117,20 +118,13 @@ impl BareTimer {
                 libc::CPU_SET(core, &mut set);
                 libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set);
             }
-            let now = || mbot_runtime::clock::monotonic_ns() as i64;
-            let mut deadline = now() + period_ns;
+            let mut deadlines = Deadlines::after(monotonic_ns(), period_ns);
             let mut missed = 0;
             while !flag.load(Ordering::Relaxed) {
-                mbot_runtime::clock::sleep_until_ns(deadline as u64);
+                sleep_until_ns(deadlines.next_ns());
                 // Counted as the executor counts: every deadline passed before it is
                 // ready for the next one.
-                deadline += period_ns;
-                let woke = now();
-                if woke >= deadline {
-                    let skipped = (woke - deadline) / period_ns + 1;
-                    missed += skipped as u64;
-                    deadline += skipped * period_ns;
-                }
+                missed += deadlines.advance(monotonic_ns());
             }
             missed
         });

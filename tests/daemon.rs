@@ -157,8 +157,7 @@ fn monitors_attach_read_telemetry_and_the_daemon_survives_kill_9() {
 
 #[test]
 fn a_schedule_with_a_typo_is_refused_with_file_line_and_key() {
-    let dir = std::env::temp_dir().join(format!("mbot-daemon-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = mbot_testkit::temp_dir("daemon-test");
     let bad: PathBuf = dir.join("typo.toml");
     let good = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/schedules/demo.toml"))
         .unwrap();

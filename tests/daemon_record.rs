@@ -2,16 +2,10 @@
 //! bounded queue on low-priority threads, in lockstep after each step.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 
 mod common;
 use common::{mbot, text};
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-daemon-rec-{}-{tag}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use mbot_testkit::temp_dir;
 
 /// Messages per channel topic.
 fn counts(file: &std::path::Path) -> BTreeMap<String, u64> {

@@ -3,12 +3,14 @@
 //! motion capture; the same on the arena turned off the seed grid's axes, against the seed
 //! method; and bad input.
 
+mod common;
 use mbot_actors::mapping::{course_map, Grid};
-use mbot_actors::odometry::wrap;
 use mbot_drivers::replay::{Message, ReplaySource};
+use mbot_runtime::geometry::wrap_angle;
+use mbot_testkit::temp_dir;
 use mbot_testkit::Picture;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn log() -> PathBuf {
@@ -27,10 +29,8 @@ fn localize(log: &Path, map: &Path, extra: &[&str]) -> Output {
         let n = RUNS.fetch_add(1, Ordering::Relaxed);
         temp_dir(&format!("pictures-{n}"))
     });
-    let mut command = Command::new(env!("CARGO_BIN_EXE_mbot"));
+    let mut command = common::mbot_command();
     command
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn")
         .args(["localize", "--json", "--log"])
         .arg(log)
         .arg("--map")
@@ -53,12 +53,6 @@ fn json(out: &Output) -> serde_json::Value {
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).unwrap()
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-localize-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 #[test]
@@ -183,7 +177,7 @@ fn on_the_arena_turned_off_the_grid_axes_ours_finds_the_robot_and_the_seed_grid_
     let truth = [
         c * t[0] - s * t[1] + shift[0],
         s * t[0] + c * t[1] + shift[1],
-        wrap(t[2] + theta),
+        wrap_angle(t[2] + theta),
     ];
     let mut ok = [0, 0];
     for (i, method) in ["free-space", "seed"].into_iter().enumerate() {
@@ -196,7 +190,7 @@ fn on_the_arena_turned_off_the_grid_axes_ours_finds_the_robot_and_the_seed_grid_
             let f = |k: &str| r[k].as_f64().unwrap();
             let e = (
                 (f("x") - truth[0]).hypot(f("y") - truth[1]),
-                wrap(f("theta") - truth[2]).abs(),
+                wrap_angle(f("theta") - truth[2]).abs(),
             );
             let success = r["converged"] == true && e.0 <= 0.10 && e.1 <= 0.10;
             println!(

@@ -1,17 +1,15 @@
 //! `mbot odometry` on a real log with motion-capture ground truth: the figures it reports.
 
 use mbot_testkit::Picture;
-use std::process::Command;
 
 mod common;
 
 #[test]
 fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_its_error() {
     let log = common::square_log();
-    let dir = std::env::temp_dir().join(format!("mbot-odo-pictures-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = mbot_testkit::temp_dir("odometry-pictures");
     let plot = dir.join("odometry.png");
-    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
+    let out = common::mbot_command()
         .args([
             "odometry",
             "--log",
@@ -89,12 +87,11 @@ fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_it
 #[test]
 fn a_truncated_log_is_refused_with_its_byte_offset_and_draws_nothing() {
     let bytes = std::fs::read(common::square_log()).unwrap();
-    let dir = std::env::temp_dir().join(format!("mbot-odo-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = mbot_testkit::temp_dir("odo-test");
     let cut = dir.join("cut.log");
     std::fs::write(&cut, &bytes[..100_000]).unwrap();
     let plot = dir.join("odometry.png");
-    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
+    let out = common::mbot_command()
         .args(["odometry", "--log", cut.to_str().unwrap(), "--plot"])
         .arg(&plot)
         .output()

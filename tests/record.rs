@@ -6,21 +6,16 @@
 use mcap::read::Options;
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Stdio};
 use std::time::Duration;
 
 mod common;
 use common::{mbot_command as mbot, signal, text, wait_exit, wait_until_listed};
+use mbot_testkit::temp_dir;
 
 fn robot(tag: &str) -> String {
     format!("r{}-{tag}", std::process::id())
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-record-{}-{tag}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// A daemon of the demo schedule on the simulator; stopped (SIGTERM) when dropped.

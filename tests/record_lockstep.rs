@@ -12,23 +12,18 @@ use mbot_record::{codec, McapWriter, Recorder};
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{ActorRegistry, RobotConfig, Schedule};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 mod common;
 use common::{mbot, text};
+use mbot_testkit::temp_dir;
 
 fn registry() -> ActorRegistry {
     let mut r = ActorRegistry::default();
     mbot_actors::register(&mut r);
     mbot_drivers::register(&mut r, DriverKind::Sim);
     r
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-rec-ls-{}-{tag}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// Runs `schedule` for `seconds` of simulated time with every topic recorded into `out`,

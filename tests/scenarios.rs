@@ -1,8 +1,8 @@
 //! The motion stack's scenarios on the simulator, run as the `mbot` command runs them.
 
+mod common;
 use mbot_testkit::Picture;
 use std::path::Path;
-use std::process::Command;
 
 /// The pictures' colours: blue ground truth, orange odometry, green the reference square.
 const TRUTH_RGB: [u8; 3] = [40, 80, 220];
@@ -10,12 +10,7 @@ const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
 const REFERENCE_RGB: [u8; 3] = [30, 160, 60];
 
 fn mbot_json(args: &[&str]) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn")
-        .args(args)
-        .output()
-        .unwrap();
+    let out = common::mbot_command().args(args).output().unwrap();
     assert!(
         out.status.success(),
         "mbot {args:?}: {}",

@@ -1,26 +1,21 @@
 //! `mbot sim explore`: the whole stack maps a world it has never seen and comes home.
 
+mod common;
 mod worlds;
 
 use mbot_actors::mapping::map_server;
+use mbot_testkit::temp_dir;
 use mbot_testkit::Picture;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 use worlds::house;
 
 fn mbot(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+    common::mbot_command()
         .env("MBOT_LOG", "error")
         .args(args)
         .output()
         .unwrap()
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-explore-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn explore(world: &[&str], dir: &Path, extra: &[&str]) -> serde_json::Value {

@@ -1,11 +1,13 @@
 //! `mbot sim localize`: localization from unknown start poses on a given map.
 
+mod common;
 mod worlds;
 
 use mbot_actors::mapping::map_server;
+use mbot_testkit::temp_dir;
 use mbot_testkit::Picture;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The pictures' colours: blue truth, red estimate, grey the particles' mean, green a
@@ -15,17 +17,8 @@ const ESTIMATE_RGB: [u8; 3] = [220, 40, 40];
 const SEARCH_RGB: [u8; 3] = [150, 150, 150];
 const CONVERGED_RGB: [u8; 3] = [30, 160, 60];
 
-fn temp_dir() -> PathBuf {
-    static RUNS: AtomicUsize = AtomicUsize::new(0);
-    let n = RUNS.fetch_add(1, Ordering::Relaxed);
-    let dir = std::env::temp_dir().join(format!("mbot-localize-{}-{n}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 fn mbot_localize(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+    common::mbot_command()
         .env("MBOT_LOG", "error")
         .args(["sim", "localize", "--json"])
         .args(args)
@@ -48,7 +41,11 @@ fn localize_in(dir: &Path, args: &[&str]) -> serde_json::Value {
 }
 
 fn localize(args: &[&str]) -> serde_json::Value {
-    let dir = temp_dir();
+    static RUNS: AtomicUsize = AtomicUsize::new(0);
+    let dir = temp_dir(&format!(
+        "sim-localize-{}",
+        RUNS.fetch_add(1, Ordering::Relaxed)
+    ));
     let r = localize_in(&dir, args);
     std::fs::remove_dir_all(&dir).unwrap();
     r
@@ -103,7 +100,7 @@ fn f(r: &serde_json::Value, k: &str) -> f64 {
 
 #[test]
 fn every_trial_in_the_obstacles_world_localizes_within_10_cm_without_touching_a_wall() {
-    let dir = temp_dir();
+    let dir = temp_dir("sim-localize-obstacles");
     let r = localize_in(
         &dir,
         &["--world", "obstacles", "--trials", "8", "--seed", "4"],
@@ -146,7 +143,7 @@ fn a_picture_trial_beyond_the_trials_is_refused_before_any_runs() {
 
 #[test]
 fn a_kidnapped_robot_notices_and_localizes_again() {
-    let dir = temp_dir();
+    let dir = temp_dir("sim-localize-kidnap");
     let r = localize_in(
         &dir,
         &[
@@ -185,8 +182,7 @@ fn the_maze_is_localized_without_settling_on_a_look_alike_corridor() {
 
 #[test]
 fn a_house_it_has_never_seen_is_localized_in_every_trial() {
-    let dir = std::env::temp_dir().join(format!("mbot-localize-house-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = temp_dir("sim-localize-house");
     let yaml = dir.join("house.yaml");
     map_server::save(&worlds::house(11), &yaml).unwrap();
     let r = localize(&[

@@ -1,8 +1,8 @@
 //! `mbot sim slam`: a route driven on SLAM's pose through the obstacles world, SLAM scored
 //! against the simulator's ground truth.
 
+mod common;
 use mbot_testkit::Picture;
-use std::process::Command;
 
 /// The pictures' colours: blue truth, red SLAM, orange odometry alone.
 const TRUTH_RGB: [u8; 3] = [40, 80, 220];
@@ -10,9 +10,7 @@ const SLAM_RGB: [u8; 3] = [220, 40, 40];
 const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
 
 fn sim_slam(prefix: &std::path::Path, extra: &[&str]) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn")
+    let out = common::mbot_command()
         .args([
             "sim",
             "slam",
@@ -37,8 +35,7 @@ fn sim_slam(prefix: &std::path::Path, extra: &[&str]) -> serde_json::Value {
 
 #[test]
 fn slam_in_the_loop_tracks_the_obstacles_world_within_3_cm_and_3_hundredths_of_a_radian() {
-    let dir = std::env::temp_dir().join(format!("mbot-sim-slam-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = mbot_testkit::temp_dir("sim-slam");
     let prefix = dir.join("map");
     let r = sim_slam(&prefix, &[]);
     let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));

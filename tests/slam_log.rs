@@ -3,9 +3,10 @@
 
 mod common;
 
+use mbot_testkit::temp_dir;
 use mbot_testkit::Picture;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 /// The pictures' colours: blue truth, red our SLAM, purple the course's, orange odometry.
 const TRUTH_RGB: [u8; 3] = [40, 80, 220];
@@ -14,9 +15,7 @@ const COURSE_RGB: [u8; 3] = [140, 60, 190];
 const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
 
 fn slam(log: &Path, prefix: &Path, extra: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mbot"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("MBOT_LOG", "warn")
+    common::mbot_command()
         .args([
             "slam",
             "--log",
@@ -28,12 +27,6 @@ fn slam(log: &Path, prefix: &Path, extra: &[&str]) -> Output {
         .args(extra)
         .output()
         .unwrap()
-}
-
-fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-slam-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 #[test]

@@ -11,6 +11,7 @@
 use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter, SensorModel};
 use mbot_actors::mapping::Grid;
 use mbot_runtime::msg::LidarScan;
+use mbot_runtime::stats::percentile;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -61,10 +62,8 @@ fn cast(grid: &Grid, pose: [f64; 3]) -> Box<LidarScan> {
 fn quantiles(mut t: Vec<Duration>) -> (f64, f64) {
     t.sort();
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
-    (
-        ms(t[t.len() / 2]),
-        ms(t[(t.len() * 99 / 100).min(t.len() - 1)]),
-    )
+    let at = |q| percentile(&t, q).map_or(f64::NAN, ms);
+    (at(0.5), at(0.99))
 }
 
 fn bench_filter(n: usize, threads: usize, model: SensorModel, grid: &Grid, scan: &LidarScan) {

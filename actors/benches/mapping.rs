@@ -9,6 +9,7 @@
 
 use mbot_actors::mapping::{Mapper, MapperConfig, TimedPose};
 use mbot_runtime::msg::LidarScan;
+use mbot_runtime::stats::percentile;
 use std::f64::consts::TAU;
 use std::hint::black_box;
 use std::time::Instant;
@@ -69,8 +70,8 @@ fn room_scan(before: TimedPose, after: TimedPose, phase: f64) -> Box<LidarScan> 
 
 fn median_us(mut samples: Vec<f64>) -> (f64, f64, f64) {
     samples.sort_by(f64::total_cmp);
-    let at = |q: f64| samples[((samples.len() - 1) as f64 * q) as usize];
-    (at(0.5), at(0.9), samples[0])
+    let at = |q: f64| percentile(&samples, q).unwrap_or(f64::NAN);
+    (at(0.5), at(0.9), at(0.0))
 }
 
 fn main() {

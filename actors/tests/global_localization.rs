@@ -9,7 +9,7 @@ use mbot_actors::localization::{
     GlobalConfig, GlobalLocalizer, GlobalMethod, GlobalReport, GlobalState, Rng,
 };
 use mbot_actors::mapping::Grid;
-use mbot_actors::odometry::wrap;
+use mbot_runtime::geometry::wrap_angle;
 use mbot_testkit::{count_allocations, CountingAlloc};
 
 #[global_allocator]
@@ -71,7 +71,7 @@ fn true_poses(g: &Grid, count: usize, seed: u64) -> Vec<[f64; 3]> {
         let (x, y) = (-3.5 + 7.0 * rng.uniform(), -2.5 + 5.0 * rng.uniform());
         let (cx, cy) = g.cell_of(x, y);
         if g.get(cx, cy).is_some_and(|v| v < 0) && clearance(g, x, y) >= 0.3 {
-            out.push([x, y, wrap(std::f64::consts::TAU * rng.uniform())]);
+            out.push([x, y, wrap_angle(std::f64::consts::TAU * rng.uniform())]);
         }
     }
     out
@@ -80,7 +80,7 @@ fn true_poses(g: &Grid, count: usize, seed: u64) -> Vec<[f64; 3]> {
 fn errors(estimate: [f64; 3], truth: [f64; 3]) -> (f64, f64) {
     (
         (estimate[0] - truth[0]).hypot(estimate[1] - truth[1]),
-        wrap(estimate[2] - truth[2]).abs(),
+        wrap_angle(estimate[2] - truth[2]).abs(),
     )
 }
 

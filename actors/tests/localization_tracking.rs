@@ -8,7 +8,7 @@ use mbot_actors::localization::{
     Beams, FilterConfig, LikelihoodField, ParticleFilter, Rng, SensorConfig, SensorModel,
 };
 use mbot_actors::mapping::Grid;
-use mbot_actors::odometry::wrap;
+use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 
 /// An 8 m x 6 m walled room with four boxes, on a 200 x 200 grid of 5 cm centred on (0, 0).
@@ -90,7 +90,7 @@ fn moving_scan(g: &Grid, start: [f64; 3], v: f64, rate: f64, span_s: f64) -> Box
                 start[1] + v * t * start[2].sin(),
             )
         };
-        let a = wrap((i as f64).to_radians());
+        let a = wrap_angle((i as f64).to_radians());
         scan.range_m[i] = ray(g, x, y, th + a, 12.0).unwrap_or(0.0) as f32;
         scan.angle_rad[i] = a as f32;
         scan.time_offset_ns[i] = (t * 1e9) as u32;
@@ -183,7 +183,7 @@ fn track(model: SensorModel, particles: usize, seed: u64) -> (f64, f64, f64) {
         truth = [
             truth[0] + ds * mid.cos(),
             truth[1] + ds * mid.sin(),
-            wrap(truth[2] + dtheta),
+            wrap_angle(truth[2] + dtheta),
         ];
         // Odometry: 3 % long, turns 4 % short, a drift of 0.02 rad/s, and noise.
         let ds_odo = 1.03 * ds + 0.001 * rng.normal();
@@ -193,7 +193,7 @@ fn track(model: SensorModel, particles: usize, seed: u64) -> (f64, f64, f64) {
         odo = [
             odo[0] + ds_odo * mid.cos(),
             odo[1] + ds_odo * mid.sin(),
-            wrap(odo[2] + dt_odo),
+            wrap_angle(odo[2] + dt_odo),
         ];
         pf.predict(before, odo);
         let report = pf.update(&scan(&g, truth, &mut rng), &field);
@@ -202,7 +202,7 @@ fn track(model: SensorModel, particles: usize, seed: u64) -> (f64, f64, f64) {
         let est = pf.estimate();
         let exy = (est[0] - truth[0]).hypot(est[1] - truth[1]);
         max_xy = max_xy.max(exy);
-        max_theta = max_theta.max(wrap(est[2] - truth[2]).abs());
+        max_theta = max_theta.max(wrap_angle(est[2] - truth[2]).abs());
         sq += exy * exy;
     }
     (max_xy, max_theta, (sq / steps.len() as f64).sqrt())

@@ -3,14 +3,8 @@
 
 use mbot_actors::mapping::{course_map, map_server, pgm, wire, Grid, MapFileError};
 use mbot_runtime::msg::{OccupancyGrid, MAX_GRID_CELLS};
+use mbot_testkit::temp_dir;
 use std::path::PathBuf;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-mapping-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn data_dir() -> PathBuf {
     mbot_testkit::data_dir()

@@ -11,16 +11,10 @@ use common::free_port;
 use mbot_bridge::{commands, Bridge, BridgeOptions, Remote};
 use mbot_record::codec;
 use mbot_runtime::config::{BridgeAuthConfig, BridgeConfig, BridgeTlsConfig};
-use std::path::{Path, PathBuf};
+use mbot_testkit::temp_dir;
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-security-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn openssl(dir: &Path, args: &[&str]) {
     let out = Command::new("openssl")

@@ -368,7 +368,7 @@ fn a_turning_robot_takes_a_skewed_scan() {
         } else {
             0.0
         };
-        let turn = mbot_drivers::sim::wrap_angle(p1[2] - p0[2]);
+        let turn = mbot_runtime::geometry::wrap_angle(p1[2] - p0[2]);
         [
             p0[0] + a * (p1[0] - p0[0]),
             p0[1] + a * (p1[1] - p0[1]),

@@ -91,9 +91,7 @@ fn rays_from_the_arena_centre_reach_the_inner_wall_faces() {
 }
 
 fn scratch(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-sim-worlds-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    mbot_testkit::temp_dir(&format!("sim-worlds-{tag}"))
 }
 
 #[test]

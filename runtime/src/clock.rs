@@ -83,6 +83,46 @@ impl SimClock {
     }
 }
 
+/// Absolute deadlines every `period_ns`, with the one rule for a miss that the executors,
+/// the bare timer of `bench deadlines` and the tests all count by: once a deadline is
+/// served, every later deadline already passed is skipped and counted as missed, so a
+/// stall never turns into a burst of catch-up ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Deadlines {
+    next_ns: u64,
+    period_ns: u64,
+}
+
+impl Deadlines {
+    /// The first deadline one period after `now_ns`.
+    pub fn after(now_ns: u64, period_ns: u64) -> Self {
+        let period_ns = period_ns.max(1);
+        Self {
+            next_ns: now_ns.saturating_add(period_ns),
+            period_ns,
+        }
+    }
+
+    /// The deadline to sleep to.
+    pub fn next_ns(&self) -> u64 {
+        self.next_ns
+    }
+
+    /// Moves past the deadline just served, at `now_ns` (when its work ended). Returns how
+    /// many deadlines `now_ns` had already passed: those are skipped.
+    pub fn advance(&mut self, now_ns: u64) -> u64 {
+        self.next_ns = self.next_ns.saturating_add(self.period_ns);
+        if now_ns < self.next_ns {
+            return 0;
+        }
+        let missed = (now_ns - self.next_ns) / self.period_ns + 1;
+        self.next_ns = self
+            .next_ns
+            .saturating_add(missed.saturating_mul(self.period_ns));
+        missed
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -105,5 +145,21 @@ mod tests {
         let before = monotonic_ns();
         sleep_until_ns(before - 1_000_000);
         assert!(monotonic_ns() - before < 1_000_000_000);
+    }
+
+    #[test]
+    fn deadlines_skip_those_a_late_run_passed() {
+        let mut d = Deadlines::after(1_000, 100);
+        assert_eq!(d.next_ns(), 1_100);
+        // On time: the next deadline is one period on.
+        assert_eq!(d.advance(1_150), 0);
+        assert_eq!(d.next_ns(), 1_200);
+        // Ending exactly on the next deadline misses it.
+        assert_eq!(d.advance(1_300), 1);
+        assert_eq!(d.next_ns(), 1_400);
+        // Ending 2.5 periods after the deadline served skips the two it passed (1500 and
+        // 1600) and keeps the phase.
+        assert_eq!(d.advance(1_650), 2);
+        assert_eq!(d.next_ns(), 1_700);
     }
 }

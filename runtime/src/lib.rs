@@ -14,6 +14,7 @@
 //!   [`executor::lockstep`] in simulated time, deterministically.
 //! - [`schedule`] and [`config`]: the TOML files that say what runs where and what the robot
 //!   is; bad files are rejected with the file, line and key.
+//! - [`geometry`]: the one angle wrap, shortest turn and change of frame every crate uses.
 //! - [`clock`], [`rt`], [`safety`], [`shutdown`], [`discovery`], [`wakeup`]: time, real-time
 //!   thread settings, the motor-safety hook, clean stops, finding running daemons, and
 //!   sleeping until any of several topics receives.
@@ -27,6 +28,7 @@ pub mod clock;
 pub mod config;
 pub mod discovery;
 pub mod executor;
+pub mod geometry;
 pub mod msg;
 pub mod rt;
 pub mod safety;

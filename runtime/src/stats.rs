@@ -1,4 +1,9 @@
-//! Timing statistics of an executor, recorded without allocating.
+//! Timing statistics of an executor, recorded without allocating, and the one percentile
+//! rule every benchmark and scenario report uses.
+//!
+//! The executor's histograms answer percentiles to 1% within fixed memory; [`percentile`]
+//! answers them exactly over a sorted set of samples, for benchmarks and reports that keep
+//! every sample anyway.
 
 use crate::msg::{write_name, ExecutorStats, TriggerKind};
 use hdrhistogram::Histogram;
@@ -90,6 +95,18 @@ impl ExecutorTimer {
     }
 }
 
+/// The nearest-rank percentile `q` (0..=1) of `sorted` (ascending): the smallest sample
+/// with at least a fraction `q` of the samples at or below it. No interpolation, so it is
+/// always a measured value; `None` for an empty set. The median of an even count is the
+/// lower middle sample.
+pub fn percentile<T: Copy>(sorted: &[T], q: f64) -> Option<T> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let rank = (q * sorted.len() as f64).ceil() as usize;
+    Some(sorted[rank.clamp(1, sorted.len()) - 1])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -127,5 +144,20 @@ mod tests {
         assert_eq!(out.late_p99_ns, 0);
         assert_eq!(out.total_ticks, 100);
         assert_eq!(out.late_max_total_ns, 100_000);
+    }
+
+    #[test]
+    fn nearest_rank_percentiles_are_measured_values() {
+        let v: Vec<u64> = (1..=1000).collect();
+        let at = |q| percentile(&v, q).unwrap();
+        assert_eq!(
+            (at(0.0), at(0.5), at(0.99), at(0.999), at(1.0)),
+            (1, 500, 990, 999, 1000)
+        );
+        let ten = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0];
+        assert_eq!(percentile(&ten, 0.5), Some(5.0));
+        assert_eq!(percentile(&ten, 0.95), Some(10.0));
+        assert_eq!(percentile(&[7u64], 0.99), Some(7));
+        assert_eq!(percentile::<f64>(&[], 0.5), None);
     }
 }

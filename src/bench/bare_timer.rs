@@ -4,7 +4,8 @@
 //! descheduled for tens of milliseconds at a time this is what tells the two apart.
 
 use anyhow::{Context, Result};
-use mbot_runtime::clock::{monotonic_ns, sleep_until_ns};
+use mbot_runtime::clock::{monotonic_ns, sleep_until_ns, Deadlines};
+use mbot_runtime::stats::percentile;
 use std::path::Path;
 
 /// What the bare timer saw, in the executor's terms.
@@ -34,17 +35,13 @@ pub fn measure(
             let mut late_ns: Vec<u64> = Vec::with_capacity(expected);
             let mut missed = 0;
             let end_ns = monotonic_ns() + (seconds * 1e9) as u64;
-            let mut deadline = monotonic_ns() + period_ns;
-            while deadline < end_ns && late_ns.len() < expected {
+            let mut deadlines = Deadlines::after(monotonic_ns(), period_ns);
+            while deadlines.next_ns() < end_ns && late_ns.len() < expected {
+                let deadline = deadlines.next_ns();
                 sleep_until_ns(deadline);
                 let woke = monotonic_ns();
                 late_ns.push(woke.saturating_sub(deadline));
-                deadline += period_ns;
-                if woke >= deadline {
-                    let skipped = (woke - deadline) / period_ns + 1;
-                    missed += skipped;
-                    deadline += skipped * period_ns;
-                }
+                missed += deadlines.advance(woke);
             }
             summarize(late_ns, missed, granted.fifo)
         })
@@ -74,12 +71,7 @@ pub fn timing_of(schedule: &Path, executor: &str) -> Result<(u64, Option<i32>, O
 
 fn summarize(mut late_ns: Vec<u64>, missed: u64, fifo: bool) -> BareTimerRun {
     late_ns.sort_unstable();
-    let at = |q: f64| {
-        late_ns
-            .get(((late_ns.len() as f64 * q) as usize).min(late_ns.len().saturating_sub(1)))
-            .copied()
-            .unwrap_or(0)
-    };
+    let at = |q: f64| percentile(&late_ns, q).unwrap_or(0);
     BareTimerRun {
         ticks: late_ns.len() as u64,
         missed,
@@ -99,10 +91,7 @@ mod tests {
         let late: Vec<u64> = (1..=100).collect();
         let r = summarize(late, 3, true);
         assert_eq!((r.ticks, r.missed), (100, 3));
-        assert_eq!(
-            (r.late_p50_ns, r.late_p99_ns, r.late_max_ns),
-            (51, 100, 100)
-        );
+        assert_eq!((r.late_p50_ns, r.late_p99_ns, r.late_max_ns), (50, 99, 100));
         let empty = summarize(Vec::new(), 0, false);
         assert_eq!((empty.ticks, empty.late_max_ns), (0, 0));
     }

@@ -16,6 +16,7 @@ use mbot_runtime::bus::{Bus, Transport};
 use mbot_runtime::clock::{monotonic_ns, sleep_until_ns};
 use mbot_runtime::config::BridgeConfig;
 use mbot_runtime::msg::{LidarScan, Pose2D};
+use mbot_runtime::stats::percentile;
 use mbot_runtime::topics;
 use serde_json::json;
 use std::io::{BufRead, BufReader};
@@ -218,12 +219,12 @@ fn round(args: &BridgeBenchArgs, index: usize) -> Result<Round> {
 
 fn median_f(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    percentile(&v, 0.5).unwrap_or(f64::NAN)
 }
 
 fn median_u(mut v: Vec<u64>) -> u64 {
     v.sort_unstable();
-    v[v.len() / 2]
+    percentile(&v, 0.5).unwrap_or(0)
 }
 
 pub fn run(args: &BridgeBenchArgs) -> Result<()> {

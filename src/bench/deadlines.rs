@@ -155,7 +155,7 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
 
 fn median(mut v: Vec<u64>) -> u64 {
     v.sort_unstable();
-    v.get(v.len() / 2).copied().unwrap_or(0)
+    mbot_runtime::stats::percentile(&v, 0.5).unwrap_or(0)
 }
 
 pub fn run(args: &DeadlinesArgs) -> Result<()> {

@@ -9,6 +9,7 @@ use mbot_actors::mapping::course_map;
 use mbot_drivers::replay::{fill_scan, resolve_log_path, Message, ReplaySource};
 use mbot_runtime::clock::monotonic_ns;
 use mbot_runtime::msg::LidarScan;
+use mbot_runtime::stats::percentile;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -52,10 +53,6 @@ fn scans_with_odometry(source: &ReplaySource) -> Vec<(Box<LidarScan>, [f64; 3])>
     out
 }
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-}
-
 pub fn run(args: &PfArgs) -> anyhow::Result<()> {
     let log = resolve_log_path(&args.log);
     let source = ReplaySource::open(&log).with_context(|| format!("reading {}", log.display()))?;
@@ -95,8 +92,8 @@ pub fn run(args: &PfArgs) -> anyhow::Result<()> {
             n,
             beams_used,
             mean,
-            percentile(&times_ms, 0.99),
-            percentile(&times_ms, 0.5),
+            percentile(&times_ms, 0.99).unwrap_or(f64::NAN),
+            percentile(&times_ms, 0.5).unwrap_or(f64::NAN),
         ));
     }
     if args.json {

@@ -1,5 +1,7 @@
 //! Percentiles of a set of samples, exact (the sets are small enough to sort).
 
+use mbot_runtime::stats::percentile;
+
 /// Percentiles of one pooled set of nanosecond samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Summary {
@@ -16,22 +18,12 @@ impl Summary {
         values_ns.sort_unstable();
         Self {
             samples: values_ns.len(),
-            p50_ns: nearest_rank(values_ns, 0.5),
-            p99_ns: nearest_rank(values_ns, 0.99),
-            p999_ns: nearest_rank(values_ns, 0.999),
+            p50_ns: percentile(values_ns, 0.5).unwrap_or(0),
+            p99_ns: percentile(values_ns, 0.99).unwrap_or(0),
+            p999_ns: percentile(values_ns, 0.999).unwrap_or(0),
             max_ns: values_ns.last().copied().unwrap_or(0),
         }
     }
-}
-
-/// The nearest-rank percentile `q` (0..=1) of `sorted`: the smallest value with at least
-/// `q` of the samples at or below it. No interpolation, so it is always a measured value.
-fn nearest_rank(sorted: &[u64], q: f64) -> u64 {
-    if sorted.is_empty() {
-        return 0;
-    }
-    let rank = (q * sorted.len() as f64).ceil() as usize;
-    sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
 /// `a / b`, or `None` when `b` is zero (no samples).

@@ -13,15 +13,16 @@
 use super::localize_pictures::LocalizationTrack;
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
-use mbot_actors::evaluation::{relative_to, Trajectory};
+use mbot_actors::evaluation::Trajectory;
 use mbot_actors::localization::{
     GlobalConfig, GlobalError, GlobalLocalizer, GlobalMethod, GlobalReport,
 };
 use mbot_actors::mapping::{course_map, map_server, Grid};
-use mbot_actors::odometry::wrap;
 use mbot_drivers::replay::{
     fill_scan_timed, resolve_log_path, scan_period_and_span_ns, Message, ReplaySource,
 };
+use mbot_runtime::geometry::relative_to;
+use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -176,7 +177,7 @@ fn error_at(truth: &Trajectory, t_s: f64, estimate: [f64; 3]) -> Option<(f64, f6
     let p = truth.at(t_s)?;
     Some((
         (estimate[0] - p[0]).hypot(estimate[1] - p[1]),
-        wrap(estimate[2] - p[2]).abs(),
+        wrap_angle(estimate[2] - p[2]).abs(),
     ))
 }
 

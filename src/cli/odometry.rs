@@ -133,7 +133,7 @@ fn fitted_wheelbase(
     let turned: f64 = reference
         .poses
         .windows(2)
-        .map(|w| mbot_actors::odometry::wrap(w[1][2] - w[0][2]))
+        .map(|w| mbot_runtime::geometry::wrap_angle(w[1][2] - w[0][2]))
         .sum();
     (turned.abs() > 0.5).then(|| ticks as f64 * meters_per_tick / turned)
 }

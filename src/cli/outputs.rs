@@ -7,7 +7,6 @@ use mbot_runtime::bus::Bus;
 use mbot_runtime::msg::{RuntimeEvent, RuntimeEventKind, Twist};
 use mbot_runtime::{topics, Subscriber};
 use mbot_viz::plot::{Mark, Panel, Series, TimePlot};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 /// Blue for the ground truth, red for an estimate, orange for odometry alone, purple for
@@ -187,24 +186,6 @@ pub fn save_error_plot(
     let (w, h) = ERROR_PICTURE_PX;
     mbot_viz::plot::save(&plot, w, h, path)?;
     Ok(())
-}
-
-/// A bar over `len` steps on stderr, drawn only when stderr is a terminal: piped output,
-/// tests and --json readers see none of it.
-pub fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
-    let target = if std::io::stderr().is_terminal() {
-        indicatif::ProgressDrawTarget::stderr()
-    } else {
-        indicatif::ProgressDrawTarget::hidden()
-    };
-    let bar = indicatif::ProgressBar::with_draw_target(Some(len), target);
-    let style = indicatif::ProgressStyle::with_template(
-        "{msg} [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})",
-    )
-    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
-    bar.set_style(style.progress_chars("=> "));
-    bar.set_message(what.to_string());
-    bar
 }
 
 #[cfg(test)]

@@ -3,7 +3,8 @@
 use super::scenario::Scenario;
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
-use mbot_actors::evaluation::{distance_to_polyline, errors_over_time, relative_to, Trajectory};
+use mbot_actors::evaluation::{distance_to_polyline, errors_over_time, Trajectory};
+use mbot_runtime::geometry::relative_to;
 use mbot_runtime::msg::{Path as PathMsg, MAX_PATH_POSES};
 use mbot_runtime::topics;
 use serde_json::json;

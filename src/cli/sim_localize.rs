@@ -127,7 +127,7 @@ fn method_name(method: MethodArg) -> &'static str {
 fn pose_error(estimate: [f64; 3], truth: [f64; 3]) -> (f64, f64) {
     (
         (estimate[0] - truth[0]).hypot(estimate[1] - truth[1]),
-        mbot_actors::odometry::wrap(estimate[2] - truth[2]).abs(),
+        mbot_runtime::geometry::wrap_angle(estimate[2] - truth[2]).abs(),
     )
 }
 
@@ -353,7 +353,7 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
     }
     let mut results = Vec::new();
     let mut track = LocalizationTrack::default();
-    let progress = super::outputs::progress_bar((methods.len() * plans.len()) as u64, "trials");
+    let progress = super::progress::bar("trials", (methods.len() * plans.len()) as u64, "trials");
     let mut trace = args.trace.as_ref().map(|_| {
         String::from("trial,t_s,state,particles,spread_m,spread_rad,mean_log_likelihood,relocalizations,x_m,y_m,theta_rad,wall_crossing_fraction,mean_x_m,mean_y_m,mean_theta_rad\n")
     });

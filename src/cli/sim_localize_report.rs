@@ -1,5 +1,7 @@
 //! What `mbot sim localize` reports: each trial's outcome, and the figures over all trials.
 
+use mbot_runtime::stats::percentile;
+
 /// One trial's outcome.
 #[derive(Debug, Clone, Default)]
 pub struct Trial {
@@ -35,15 +37,6 @@ pub fn trial_line(i: usize, start: [f64; 3], t: &Trial, kidnap: bool) -> String 
     )
 }
 
-fn percentile(mut v: Vec<f64>, q: f64) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let i = ((v.len() - 1) as f64 * q).round() as usize;
-    Some(v[i])
-}
-
 /// The figures over all trials of one method.
 pub struct Summary {
     pub success_rate: f64,
@@ -58,17 +51,19 @@ pub struct Summary {
 
 pub fn summarize(trials: &[Trial], kidnap: bool) -> Summary {
     let n = trials.len().max(1) as f64;
-    let times: Vec<f64> = trials.iter().filter_map(|t| t.converged_s).collect();
-    let errors: Vec<f64> = trials
+    let mut times: Vec<f64> = trials.iter().filter_map(|t| t.converged_s).collect();
+    let mut errors: Vec<f64> = trials
         .iter()
         .filter(|t| t.converged_s.is_some())
         .map(|t| t.final_error_m)
         .collect();
+    times.sort_by(f64::total_cmp);
+    errors.sort_by(f64::total_cmp);
     Summary {
         success_rate: times.len() as f64 / n,
-        median_converge_s: percentile(times.clone(), 0.5),
-        p95_converge_s: percentile(times, 0.95),
-        median_error_m: percentile(errors, 0.5),
+        median_converge_s: percentile(&times, 0.5),
+        p95_converge_s: percentile(&times, 0.95),
+        median_error_m: percentile(&errors, 0.5),
         wrong_convergences: trials.iter().map(|t| t.wrong_convergences).sum(),
         collisions: trials.iter().map(|t| t.collisions).sum(),
         ambiguous_trials: trials.iter().filter(|t| t.ended_ambiguous).count(),

@@ -123,6 +123,17 @@ pub fn data_file(relative: &str) -> std::path::PathBuf {
     path
 }
 
+/// A fresh, empty folder for one test's files: `mbot-TAG-PID` under the system's temporary
+/// folder, emptied first if a killed run left it behind. Tags must differ between the
+/// tests of one test binary, which run in parallel.
+pub fn temp_dir(tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("mbot-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir)
+        .unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
+    dir
+}
+
 /// A loopback TCP port nothing listens on now (the kernel's choice, released at once), for
 /// a test's own server.
 pub fn free_port() -> u16 {

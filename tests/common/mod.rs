@@ -7,9 +7,12 @@ use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Output};
 use std::time::{Duration, Instant};
 
+/// The `mbot` binary under test.
+pub const MBOT: &str = env!("CARGO_BIN_EXE_mbot");
+
 /// The `mbot` binary, run from the project folder with its log kept to warnings.
 pub fn mbot_command() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_mbot"));
+    let mut c = Command::new(MBOT);
     c.current_dir(env!("CARGO_MANIFEST_DIR"))
         .env("MBOT_LOG", "warn");
     c
@@ -59,23 +62,9 @@ pub fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
 
-/// The shared data folder: `$MBOT_DATA`, default `../shared/data`, relative to the project.
-/// The tests that read recorded data fail without it rather than pass having tested nothing.
+/// The shared data folder (`$MBOT_DATA`, default `../shared/data`).
 pub fn data_dir() -> PathBuf {
-    let dir = std::env::var_os("MBOT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("../shared/data"));
-    let dir = if dir.is_absolute() {
-        dir
-    } else {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir)
-    };
-    assert!(
-        dir.join("lcm/logs").is_dir(),
-        "no recorded data at {}: set MBOT_DATA to the shared data folder",
-        dir.display()
-    );
-    dir
+    mbot_testkit::data_dir()
 }
 
 /// The staff's square log, the one the SLAM and odometry figures are measured on.

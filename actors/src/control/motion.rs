@@ -2,6 +2,7 @@
 //! waypoint, then STRAIGHT with the control law of eqs. 8-12 and a trapezoidal speed ramp.
 
 use mbot_runtime::config::MotionConfig;
+use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::MAX_PATH_POSES;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -20,12 +21,6 @@ pub struct MotionController {
     next: usize,
     state: MotionState,
     speed_mps: f64,
-}
-
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    let t = (a + core::f64::consts::PI).rem_euclid(2.0 * core::f64::consts::PI);
-    t - core::f64::consts::PI
 }
 
 impl MotionController {

@@ -6,7 +6,7 @@
 //! planar frame, so the offset that best matches the estimate's yaw rate to the truth's is the
 //! clock offset, whatever the frames' relative pose.
 
-use crate::odometry::wrap;
+use mbot_runtime::geometry::wrap_angle;
 
 /// Timed poses, in time order.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -58,7 +58,7 @@ impl Trajectory {
         Some([
             a[0] + f * (b[0] - a[0]),
             a[1] + f * (b[1] - a[1]),
-            wrap(a[2] + f * wrap(b[2] - a[2])),
+            wrap_angle(a[2] + f * wrap_angle(b[2] - a[2])),
         ])
     }
 
@@ -83,7 +83,7 @@ impl Trajectory {
             .map(|i| {
                 let t = from + i as f64 * step_s;
                 let (a, b) = (self.at(t - step_s)?, self.at(t + step_s)?);
-                Some(wrap(b[2] - a[2]) / (2.0 * step_s))
+                Some(wrap_angle(b[2] - a[2]) / (2.0 * step_s))
             })
             .collect()
     }
@@ -99,7 +99,7 @@ impl Trajectory {
     /// This trajectory moved rigidly so its pose at `t_s` becomes `target`.
     pub fn aligned_to(&self, t_s: f64, target: [f64; 3]) -> Option<Trajectory> {
         let at = self.at(t_s)?;
-        let dtheta = wrap(target[2] - at[2]);
+        let dtheta = wrap_angle(target[2] - at[2]);
         let (c, s) = (dtheta.cos(), dtheta.sin());
         let poses = self
             .poses
@@ -109,7 +109,7 @@ impl Trajectory {
                 [
                     target[0] + c * dx - s * dy,
                     target[1] + s * dx + c * dy,
-                    wrap(p[2] + dtheta),
+                    wrap_angle(p[2] + dtheta),
                 ]
             })
             .collect();
@@ -245,7 +245,7 @@ fn matched_errors<'a>(
                 return None;
             }
             let q = truth.at(t)?;
-            Some((t, [p[0] - q[0], p[1] - q[1], wrap(p[2] - q[2])]))
+            Some((t, [p[0] - q[0], p[1] - q[1], wrap_angle(p[2] - q[2])]))
         })
 }
 
@@ -271,14 +271,6 @@ pub fn distance_to_polyline(p: [f64; 2], vertices: &[[f64; 2]]) -> f64 {
     }
 }
 
-/// Expresses world poses in the frame of `origin` (so a run that started at `origin` starts
-/// at zero).
-pub fn relative_to(origin: [f64; 3], p: [f64; 3]) -> [f64; 3] {
-    let (dx, dy) = (p[0] - origin[0], p[1] - origin[1]);
-    let (c, s) = (origin[2].cos(), origin[2].sin());
-    [c * dx + s * dy, -s * dx + c * dy, wrap(p[2] - origin[2])]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -290,7 +282,7 @@ mod tests {
             let s = i as f64 / rate_hz;
             // Speed varies, so the yaw rate has features to align on.
             let a = speed * s + 0.3 * (0.7 * s).sin();
-            t.push(s, [a.sin(), 1.0 - a.cos(), wrap(a)]);
+            t.push(s, [a.sin(), 1.0 - a.cos(), wrap_angle(a)]);
         }
         t
     }
@@ -301,14 +293,6 @@ mod tests {
         assert!((distance_to_polyline([0.5, 0.1], &square) - 0.1).abs() < 1e-12);
         assert!((distance_to_polyline([0.5, 0.5], &square) - 0.5).abs() < 1e-12);
         assert!((distance_to_polyline([1.3, 1.4], &square) - 0.5).abs() < 1e-12);
-    }
-
-    #[test]
-    fn relative_poses_start_at_zero() {
-        let origin = [2.0, 1.0, core::f64::consts::FRAC_PI_2];
-        assert_eq!(relative_to(origin, origin), [0.0, 0.0, 0.0]);
-        let ahead = relative_to(origin, [2.0, 2.0, core::f64::consts::FRAC_PI_2]);
-        assert!((ahead[0] - 1.0).abs() < 1e-12 && ahead[1].abs() < 1e-12);
     }
 
     #[test]

@@ -20,7 +20,7 @@
 //! numbers), so rot1 is taken as zero and the whole heading change goes to rot2.
 
 use super::rng::Rng;
-use crate::odometry::wrap;
+use mbot_runtime::geometry::wrap_angle;
 use serde::Deserialize;
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -75,20 +75,20 @@ impl Motion {
     /// The motion from odometry pose `before` to `after` ([x, y, theta]).
     pub fn between(before: [f64; 3], after: [f64; 3]) -> Self {
         let (dx, dy) = (after[0] - before[0], after[1] - before[1]);
-        let dtheta = wrap(after[2] - before[2]);
+        let dtheta = wrap_angle(after[2] - before[2]);
         let mut trans = dx.hypot(dy);
         let mut rot1 = 0.0;
         if trans >= TURN_IN_PLACE_M {
-            rot1 = wrap(dy.atan2(dx) - before[2]);
+            rot1 = wrap_angle(dy.atan2(dx) - before[2]);
             if rot1.abs() > FRAC_PI_2 {
-                rot1 = wrap(rot1 + PI);
+                rot1 = wrap_angle(rot1 + PI);
                 trans = -trans;
             }
         }
         Self {
             rot1_rad: rot1,
             trans_m: trans,
-            rot2_rad: wrap(dtheta - rot1),
+            rot2_rad: wrap_angle(dtheta - rot1),
         }
     }
 
@@ -120,7 +120,7 @@ pub fn sample_motion(pose: [f64; 3], m: &Motion, std: &[f64; 3], rng: &mut Rng) 
     [
         pose[0] + trans * c,
         pose[1] + trans * s,
-        wrap(pose[2] + rot1 + rot2),
+        wrap_angle(pose[2] + rot1 + rot2),
     ]
 }
 

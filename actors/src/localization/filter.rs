@@ -158,7 +158,7 @@ impl ParticleFilter {
             *p = [
                 pose[0] + spread[0] * self.rng.normal(),
                 pose[1] + spread[1] * self.rng.normal(),
-                crate::odometry::wrap(pose[2] + spread[2] * self.rng.normal()),
+                mbot_runtime::geometry::wrap_angle(pose[2] + spread[2] * self.rng.normal()),
             ];
         }
         self.set_uniform();
@@ -298,7 +298,7 @@ impl ParticleFilter {
         for i in keep..m {
             let p = pose(i, &mut self.rng);
             self.particles
-                .push([p[0], p[1], crate::odometry::wrap(p[2])]);
+                .push([p[0], p[1], mbot_runtime::geometry::wrap_angle(p[2])]);
         }
         self.log_w.resize(m, 0.0);
         self.w.resize(m, 0.0);

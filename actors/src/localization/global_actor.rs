@@ -5,9 +5,9 @@
 
 use super::{GlobalConfig, GlobalLocalizer, GlobalState};
 use crate::command::CommandInbox;
-use crate::evaluation::relative_to;
 use crate::odometry::OdometryHistory;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::geometry::relative_to;
 use mbot_runtime::msg::{
     CommandKind, LidarScan, LocalizationState, LocalizationStatus, Particles, Pose2D,
 };

@@ -2,9 +2,9 @@
 
 use super::raytrace::{Cells, End};
 use super::Grid;
+use mbot_runtime::geometry::shortest_arc;
 use mbot_runtime::msg::{LidarScan, Pose2D, MAX_SCAN_BEAMS};
 use serde::Deserialize;
-use std::f64::consts::{PI, TAU};
 
 /// A pose with the time it held at.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -24,11 +24,6 @@ impl From<Pose2D> for TimedPose {
             theta_rad: p.theta_rad,
         }
     }
-}
-
-/// The signed turn from `from` to `to` the short way round, in [-pi, pi).
-pub fn shortest_arc(from_rad: f64, to_rad: f64) -> f64 {
-    (to_rad - from_rad + PI).rem_euclid(TAU) - PI
 }
 
 impl TimedPose {
@@ -364,6 +359,7 @@ impl Mapper {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::TAU;
 
     #[test]
     fn the_short_arc_crosses_pi_when_that_is_shorter() {

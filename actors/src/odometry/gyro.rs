@@ -1,7 +1,7 @@
 //! Heading from the gyro: the seed's gyrodometry (Algorithm 1) and a gyro-first heading with
 //! its bias learnt whenever the wheels stand still.
 
-use super::wrap;
+use mbot_runtime::geometry::wrap_angle;
 use serde::Deserialize;
 
 /// Where the odometry's heading changes come from.
@@ -106,7 +106,7 @@ impl GyroBias {
         match &mut self.window {
             None => self.window = Some((t_s, 0.0, t_s, yaw_rad)),
             Some((start, change, last_t, last_yaw)) => {
-                *change += wrap(yaw_rad - *last_yaw);
+                *change += wrap_angle(yaw_rad - *last_yaw);
                 *last_t = t_s;
                 *last_yaw = yaw_rad;
                 if t_s - *start >= self.max_window_s {
@@ -164,7 +164,7 @@ impl HeadingFusion {
             return dtheta_odo;
         };
         let dt = t_s - t0;
-        let dtheta_gyro = wrap(yaw - yaw0) - self.bias.bias_radps() * dt;
+        let dtheta_gyro = wrap_angle(yaw - yaw0) - self.bias.bias_radps() * dt;
         match self.mode {
             Heading::Wheels => dtheta_odo,
             Heading::Gyrodometry => self.gyrodometry.choose(dtheta_odo, dtheta_gyro, dt),

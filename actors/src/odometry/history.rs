@@ -1,7 +1,7 @@
 //! Recent odometry, and carrying a pose estimate forward by the odometry since it was made.
 
-use super::wrap;
 use crate::mapping::TimedPose;
+use mbot_runtime::geometry::wrap_angle;
 
 /// `pose` moved by the odometry's change from `from` to `to`, expressed in the robot frame.
 pub fn compose_delta(pose: [f64; 3], from: [f64; 3], to: [f64; 3]) -> [f64; 3] {
@@ -12,7 +12,7 @@ pub fn compose_delta(pose: [f64; 3], from: [f64; 3], to: [f64; 3]) -> [f64; 3] {
     [
         pose[0] + pc * fx - ps * fy,
         pose[1] + ps * fx + pc * fy,
-        wrap(pose[2] + wrap(to[2] - from[2])),
+        wrap_angle(pose[2] + wrap_angle(to[2] - from[2])),
     ]
 }
 

@@ -61,9 +61,7 @@ impl Odometry {
     }
 }
 
-pub fn wrap(a: f64) -> f64 {
-    (a + core::f64::consts::PI).rem_euclid(2.0 * core::f64::consts::PI) - core::f64::consts::PI
-}
+pub use mbot_runtime::geometry::wrap_angle as wrap;
 
 #[cfg(test)]
 mod tests {

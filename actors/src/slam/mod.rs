@@ -131,7 +131,7 @@ impl Slam {
             None => self.start,
             Some(last) => {
                 self.filter.predict(last, odo_start);
-                let motion = crate::evaluation::relative_to(odo_start, odo_end);
+                let motion = mbot_runtime::geometry::relative_to(odo_start, odo_end);
                 let report = self.filter.update_moving(scan, &self.field, motion);
                 beams_used = report.beams_used;
                 resampled = self.filter.resample_if_needed();

@@ -2,7 +2,7 @@
 
 use mbot_actors::localization::Rng;
 use mbot_actors::mapping::Grid;
-use mbot_actors::odometry::wrap;
+use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 
 /// Range along a ray into the first occupied cell (Amanatides-Woo traversal, plus 1 mm so
@@ -43,7 +43,7 @@ pub fn scan(g: &Grid, pose: [f64; 3], rng: &mut Rng) -> Box<LidarScan> {
     let mut scan = LidarScan::boxed_empty();
     scan.beam_count = 360;
     for i in 0..360 {
-        let a = wrap((i as f64).to_radians());
+        let a = wrap_angle((i as f64).to_radians());
         let r = ray(g, pose[0], pose[1], pose[2] + a, 12.0);
         let dropped = rng.uniform() < 0.05;
         scan.range_m[i] = match r {

@@ -279,7 +279,7 @@ impl Mpu9250 {
         }
         let dt_s = now_ns.saturating_sub(self.last_ns) as f64 * 1e-9;
         let mean_rate = 0.5 * f64::from(self.last_rate_z_radps + gyro_radps[2]);
-        self.yaw_rad = crate::sim::wrap_angle(self.yaw_rad + mean_rate * dt_s);
+        self.yaw_rad = mbot_runtime::geometry::wrap_angle(self.yaw_rad + mean_rate * dt_s);
         self.last_ns = now_ns;
         self.last_rate_z_radps = gyro_radps[2];
         Ok(ImuReading {

@@ -36,7 +36,7 @@ impl Gyro {
             None => 0.0,
         };
         self.rate_radps = true_rate_radps + self.bias_radps + noise;
-        self.yaw_rad = super::wrap_angle(self.yaw_rad + self.rate_radps * dt_s);
+        self.yaw_rad = mbot_runtime::geometry::wrap_angle(self.yaw_rad + self.rate_radps * dt_s);
     }
 }
 

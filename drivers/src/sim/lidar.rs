@@ -81,7 +81,7 @@ impl LidarModel {
     ) {
         let start = *self.revolution_start_ns.get_or_insert(t0);
         let mut start = start;
-        let turn = super::wrap_angle(pose1[2] - pose0[2]);
+        let turn = mbot_runtime::geometry::wrap_angle(pose1[2] - pose0[2]);
         loop {
             let t = start + u64::from(self.offsets_ns[self.next_beam]);
             if t > t1 {

@@ -51,6 +51,7 @@ pub use world::{World, WorldError};
 use crate::hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
 use imu::{Bumps, Gyro};
 use lidar::LidarModel;
+use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::RobotConfig;
 use physics::Drive;
@@ -296,20 +297,6 @@ impl SimRobot {
     }
 }
 
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    use core::f64::consts::PI;
-    if a > -PI && a <= PI {
-        return a;
-    }
-    let t = (a + PI).rem_euclid(2.0 * PI);
-    if t == 0.0 {
-        PI
-    } else {
-        t - PI
-    }
-}
-
 impl MotorPwm for SimRobot {
     fn set_duty(&mut self, left: f32, right: f32) -> Result<(), DriverError> {
         self.duty = [
@@ -425,18 +412,6 @@ mod tests {
         r.resume();
         r.advance_to(2_000_000_000).unwrap();
         assert!(r.pose()[0] > 0.1);
-    }
-
-    #[test]
-    fn wrap_angle_stays_in_range() {
-        for a in [-10.0, -3.2, -core::f64::consts::PI, 0.0, 3.2, 10.0] {
-            let w = wrap_angle(a);
-            assert!(
-                w > -core::f64::consts::PI && w <= core::f64::consts::PI,
-                "{a} -> {w}"
-            );
-            assert!(((a - w) / (2.0 * core::f64::consts::PI)).fract().abs() < 1e-9);
-        }
     }
 
     #[test]

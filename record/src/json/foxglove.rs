@@ -64,17 +64,6 @@ fn pose(x: f64, y: f64, theta: f64) -> Value {
     })
 }
 
-/// The angle wrapped to (-pi, pi].
-fn wrap(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    let w = a - TAU * ((a + PI) / TAU).floor();
-    if w <= -PI {
-        w + TAU
-    } else {
-        w
-    }
-}
-
 /// First and last beam angle, the last unwrapped along the sweep: our angles are wrapped to
 /// (-pi, pi], and a full turn from 0 would otherwise end just below 0, as if the scan had
 /// swept nothing.
@@ -84,7 +73,7 @@ pub fn sweep(angles: &[f32]) -> (f64, f64) {
     };
     let start = f64::from(first);
     let end = angles.windows(2).fold(start, |end, w| {
-        end + wrap(f64::from(w[1]) - f64::from(w[0]))
+        end + mbot_runtime::geometry::wrap_angle(f64::from(w[1]) - f64::from(w[0]))
     });
     (start, end)
 }

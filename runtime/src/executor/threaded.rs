@@ -3,7 +3,7 @@
 use super::{Executor, ExecutorError, RunContext, RunOutcome};
 use crate::actor::ActorRegistry;
 use crate::bus::{AnySubscriber, Bus, Listener, Transport};
-use crate::clock::{monotonic_ns, sleep_until_ns, Clock};
+use crate::clock::{monotonic_ns, sleep_until_ns, Clock, Deadlines};
 use crate::config::RobotConfig;
 use crate::msg::ExecutorStats;
 use crate::rt;
@@ -224,8 +224,9 @@ fn executor_thread(
 
 /// Sleeps to absolute deadlines; a run that overruns skips the deadlines it missed.
 fn run_fixed_rate(exec: &mut Executor, period_ns: u64, stop: &StopToken) -> RunOutcome {
-    let mut deadline = monotonic_ns() + period_ns;
+    let mut deadlines = Deadlines::after(monotonic_ns(), period_ns);
     while !stop.is_stopped() {
+        let deadline = deadlines.next_ns();
         sleep_until_ns(deadline);
         let woke = monotonic_ns();
         let outcome = exec.run(deadline, woke.saturating_sub(deadline));
@@ -234,11 +235,9 @@ fn run_fixed_rate(exec: &mut Executor, period_ns: u64, stop: &StopToken) -> RunO
         if outcome != RunOutcome::Continue {
             return outcome;
         }
-        deadline += period_ns;
-        if end >= deadline {
-            let missed = (end - deadline) / period_ns + 1;
+        let missed = deadlines.advance(end);
+        if missed > 0 {
             exec.record_missed(missed);
-            deadline += missed * period_ns;
         }
     }
     RunOutcome::Continue

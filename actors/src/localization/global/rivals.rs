@@ -24,7 +24,8 @@
 use super::super::crossing::wall_crossings;
 use super::super::field::{Beams, LikelihoodField};
 use super::config::AmbiguityConfig;
-use crate::odometry::{compose_delta, wrap};
+use crate::odometry::compose_delta;
+use mbot_runtime::geometry::wrap_angle;
 use std::f64::consts::{PI, TAU};
 
 /// One other place that fits.
@@ -62,7 +63,7 @@ pub(super) struct Judge {
 impl Judge {
     fn distinct(&self, a: [f64; 3], b: [f64; 3]) -> bool {
         (a[0] - b[0]).hypot(a[1] - b[1]) >= self.config.min_separation_m
-            || wrap(a[2] - b[2]).abs() >= self.config.min_separation_rad
+            || wrap_angle(a[2] - b[2]).abs() >= self.config.min_separation_rad
     }
 
     fn crosses_walls(&self, field: &LikelihoodField, pose: [f64; 3], beams: &Beams) -> bool {
@@ -103,7 +104,7 @@ pub fn refine(
                 [0.0, 0.0, sr],
                 [0.0, 0.0, -sr],
             ] {
-                let p = [pose[0] + d[0], pose[1] + d[1], wrap(pose[2] + d[2])];
+                let p = [pose[0] + d[0], pose[1] + d[1], wrap_angle(pose[2] + d[2])];
                 let s = field.scan_log_likelihood_smooth(&p, beams);
                 if s > best {
                     (best, pose, moved) = (s, p, true);
@@ -177,7 +178,7 @@ impl Rivals {
             let near = (p[0] - cluster[0]).hypot(p[1] - cluster[1]) < c.min_separation_m;
             for h in 0..c.headings {
                 let theta = -PI + (h as f64 + 0.5) * step;
-                if near && wrap(theta - cluster[2]).abs() < c.min_separation_rad {
+                if near && wrap_angle(theta - cluster[2]).abs() < c.min_separation_rad {
                     continue;
                 }
                 let s = field.scan_log_likelihood(&[p[0], p[1], theta], &self.coarse) as f32;
