@@ -14,8 +14,28 @@
 //!
 //! [`Picture`] reads a PNG that a command wrote back into pixels, so a test can check its
 //! size and what it shows.
+//!
+//! [`Harness`] runs an actor as a function of time and inputs: built by its registry
+//! factory with parameters from TOML text, fed hand-built messages, ticked on a clock the
+//! test moves, its outputs read back. A process-local bus and a simulated clock are all it
+//! needs, because they are all an actor ever sees of the runtime: its ports are the
+//! daemon's own iceoryx2 ports, only kept inside the process (and named per harness, so
+//! parallel tests never meet), and its time is whatever its clock says, so a test that owns
+//! the clock owns every timeout and rate, exactly and repeatably. See [`harness`].
+//!
+//! ```text
+//! let mut h = Harness::builder("odometry", mbot_actors::odometry::build)
+//!     .params("heading = \"wheels\"")
+//!     .start()?;
+//! h.watch(topics::ODOMETRY)?;
+//! h.publish(topics::ENCODERS, &EncoderTicks { left_delta: 100, right_delta: 100, ..ticks })?;
+//! h.tick()?;
+//! let pose = h.latest(topics::ODOMETRY)?.expect("a pose");
+//! ```
 
+pub mod harness;
 mod picture;
+pub use harness::{Harness, HarnessBuilder, HarnessError};
 pub use picture::Picture;
 
 use std::alloc::{GlobalAlloc, Layout, System};
