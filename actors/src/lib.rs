@@ -26,6 +26,8 @@ pub mod odometry;
 pub mod planning;
 pub mod safety;
 pub mod slam;
+#[cfg(test)]
+mod test_scenes;
 pub mod wander;
 
 use mbot_runtime::ActorRegistry;

@@ -17,5 +17,13 @@ pub mod velocity;
 pub mod wheel;
 
 mod actors;
+#[cfg(test)]
+mod motion_control_tests;
+#[cfg(test)]
+mod sweep_tests;
+#[cfg(test)]
+mod velocity_control_tests;
+#[cfg(test)]
+mod wheel_control_tests;
 
 pub use actors::{build_motion_control, build_velocity_control, build_wheel_control};

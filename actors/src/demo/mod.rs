@@ -85,6 +85,8 @@ impl Actor for TwistPatternActor {
 }
 
 #[cfg(test)]
+mod actor_tests;
+#[cfg(test)]
 mod tests {
     use super::*;
 

@@ -2,6 +2,8 @@
 //! gyrodometry (Algorithm 1).
 
 mod actor;
+#[cfg(test)]
+mod actor_tests;
 mod gyro;
 mod history;
 

@@ -18,6 +18,8 @@ pub mod astar;
 pub mod cost;
 mod landmarks;
 pub mod line;
+#[cfg(test)]
+mod line_actor_tests;
 mod open;
 pub mod queries;
 mod search;

@@ -67,6 +67,8 @@ impl Actor for Geofence {
 }
 
 #[cfg(test)]
+mod actor_tests;
+#[cfg(test)]
 mod tests {
     use super::*;
 
