@@ -8,6 +8,8 @@
 //!   goal (the planner, on its own executor, plans to it) and its state on `exploration`.
 
 mod actor;
+#[cfg(test)]
+mod actor_tests;
 pub mod explorer;
 pub mod frontier;
 

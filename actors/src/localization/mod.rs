@@ -47,6 +47,8 @@ pub mod field;
 pub mod filter;
 pub mod global;
 mod global_actor;
+#[cfg(test)]
+mod global_actor_tests;
 pub mod resample;
 pub mod rng;
 

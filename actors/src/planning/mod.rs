@@ -15,6 +15,8 @@
 
 mod actor;
 pub mod astar;
+#[cfg(test)]
+mod astar_actor_tests;
 pub mod cost;
 mod landmarks;
 pub mod line;

@@ -10,6 +10,8 @@
 //! distance transform.
 
 mod actor;
+#[cfg(test)]
+mod actor_tests;
 
 pub use actor::build;
 

@@ -12,6 +12,8 @@
 //! comes round: in a corridor the clear headings are a window of a few degrees that a blind
 //! spin, checked only at its end or five times a second, would turn straight past.
 mod actor;
+#[cfg(test)]
+mod actor_tests;
 
 pub use actor::build;
 
