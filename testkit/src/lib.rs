@@ -28,7 +28,8 @@
 //!     .params("heading = \"wheels\"")
 //!     .start()?;
 //! h.watch(topics::ODOMETRY)?;
-//! h.publish(topics::ENCODERS, &EncoderTicks { left_delta: 100, right_delta: 100, ..ticks })?;
+//! let ticks = EncoderTicks { left_delta: 100, right_delta: 100, ..Default::default() };
+//! h.publish(topics::ENCODERS, &ticks)?;
 //! h.tick()?;
 //! let pose = h.latest(topics::ODOMETRY)?.expect("a pose");
 //! ```
