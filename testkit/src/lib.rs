@@ -17,11 +17,12 @@
 //!
 //! [`Harness`] runs an actor as a function of time and inputs: built by its registry
 //! factory with parameters from TOML text, fed hand-built messages, ticked on a clock the
-//! test moves, its outputs read back. A process-local bus and a simulated clock are all it
-//! needs, because they are all an actor ever sees of the runtime: its ports are the
-//! daemon's own iceoryx2 ports, only kept inside the process (and named per harness, so
-//! parallel tests never meet), and its time is whatever its clock says, so a test that owns
-//! the clock owns every timeout and rate, exactly and repeatably. See [`harness`].
+//! test moves, its outputs read back. A process-local bus and a simulated clock suffice,
+//! because past what it is built with (parameters, robot config, seed) an actor meets the
+//! runtime only through its ports and its clock: the ports are the daemon's own iceoryx2
+//! ports, only kept inside the process (and named per harness, so parallel tests never
+//! meet), and its time is whatever its clock says, so a test that owns the clock owns
+//! every timeout and rate, exactly and repeatably. See [`harness`].
 //!
 //! ```text
 //! let mut h = Harness::builder("odometry", mbot_actors::odometry::build)

@@ -289,3 +289,61 @@ fn reading_a_topic_not_watched_is_an_error_not_silence() {
         Err(HarnessError::NotWatched("wheel_speeds"))
     ));
 }
+
+/// Counts its ticks into a counter the executor's actors share; the kind `report` publishes
+/// the count it sees instead.
+struct Counter {
+    shared: std::rc::Rc<std::cell::Cell<u32>>,
+    report: Option<Publisher<WheelSpeeds>>,
+}
+
+fn build_counter(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+    let shared = ctx.resources.get_or_try_insert("count", || {
+        Ok::<_, ActorError>(std::rc::Rc::new(std::cell::Cell::new(0)))
+    })?;
+    let report = match ctx.actor {
+        "report" => Some(ctx.bus.publisher(topics::WHEEL_SPEEDS)?),
+        _ => None,
+    };
+    Ok(Box::new(Counter { shared, report }))
+}
+
+impl Actor for Counter {
+    fn name(&self) -> &str {
+        if self.report.is_some() {
+            "report"
+        } else {
+            "count"
+        }
+    }
+
+    fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
+        match &self.report {
+            None => self.shared.set(self.shared.get() + 1),
+            Some(out) => out.publish(&WheelSpeeds {
+                stamp_ns: ctx.scheduled_ns,
+                left_mps: self.shared.get() as f32,
+                right_mps: 0.0,
+            })?,
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn actors_of_one_executor_tick_in_order_and_share_its_resources() {
+    let mut h = Harness::builder("count", build_counter)
+        .actor("report", build_counter)
+        .start()
+        .unwrap();
+    h.watch(topics::WHEEL_SPEEDS).unwrap();
+    h.ticks(2).unwrap();
+    let seen: Vec<f32> = h
+        .received(topics::WHEEL_SPEEDS)
+        .unwrap()
+        .iter()
+        .map(|s| s.left_mps)
+        .collect();
+    // `report` runs after `count` in the same tick, on the same counter.
+    assert_eq!(seen, [1.0, 2.0]);
+}
