@@ -15,9 +15,13 @@
 
 mod actor;
 pub mod astar;
+#[cfg(test)]
+mod astar_actor_tests;
 pub mod cost;
 mod landmarks;
 pub mod line;
+#[cfg(test)]
+mod line_actor_tests;
 mod open;
 pub mod queries;
 mod search;
