@@ -78,11 +78,14 @@ impl<H: Hardware> Actor for DriverRead<H> {
     fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
         let now = ctx.now_ns();
         let mut hw = self.hw.borrow_mut();
-        hw.advance_to(now).map_err(hw_err)?;
-        if let Some(p) = self.teleports.latest()? {
-            // Refused (real hardware, or not free): the robot stays, and `true_pose` says
-            // so; nothing on this loop logs.
-            let _ = hw.teleport([p.x_m, p.y_m, p.theta_rad]);
+        let teleport = self.teleports.latest()?;
+        if let Some(sim) = hw.simulator() {
+            sim.advance_to(now).map_err(hw_err)?;
+            if let Some(p) = teleport {
+                // Refused (not free): the robot stays, and `true_pose` says so; nothing on
+                // this loop logs.
+                let _ = sim.teleport([p.x_m, p.y_m, p.theta_rad]);
+            }
         }
         let (left, right) = hw.read_ticks().map_err(hw_err)?;
         let (pl, pr, pt) = self.last.unwrap_or((left, right, now));
@@ -114,7 +117,10 @@ impl<H: Hardware> Actor for DriverRead<H> {
         if let Some(e) = scan_error {
             return Err(hw_err(e));
         }
-        let collisions = hw.collisions();
+        let Some(sim) = hw.simulator() else {
+            return Ok(());
+        };
+        let ([x, y, theta], collisions) = (sim.ground_truth(), sim.collisions());
         if collisions > self.collisions {
             self.collisions = collisions;
             self.events.publish_with(|e| {
@@ -126,15 +132,13 @@ impl<H: Hardware> Actor for DriverRead<H> {
                 write_name(&mut e.detail, "the robot touched the world");
             })?;
         }
-        if let Some([x, y, theta]) = hw.ground_truth() {
-            self.truth.publish(&Pose2D {
-                stamp_ns: now,
-                x_m: x,
-                y_m: y,
-                theta_rad: theta,
-                utime_ref_ns: now,
-            })?;
-        }
+        self.truth.publish(&Pose2D {
+            stamp_ns: now,
+            x_m: x,
+            y_m: y,
+            theta_rad: theta,
+            utime_ref_ns: now,
+        })?;
         Ok(())
     }
 }

@@ -2,21 +2,23 @@
 
 use mbot_runtime::msg::LidarScan;
 
-/// A hardware failure, saying which device.
+/// A hardware failure: which device, and why. The reason is the platform driver's own
+/// message, naming the file or bus where there is one; no platform type leaks through, so
+/// the runtime and the actors handle every platform's failures alike.
 #[derive(Debug, thiserror::Error)]
-pub enum DriverError {
-    #[error("{device}: {reason}")]
-    Device {
-        device: &'static str,
-        reason: String,
-    },
-    /// A BeagleBone Blue device; the source names its file and what went wrong.
-    #[error("{device}: {source}")]
-    Bbb {
-        device: &'static str,
-        #[source]
-        source: crate::bbb::BbbError,
-    },
+#[error("{device}: {reason}")]
+pub struct DriverError {
+    pub device: &'static str,
+    pub reason: String,
+}
+
+impl DriverError {
+    pub fn new(device: &'static str, reason: impl std::fmt::Display) -> Self {
+        Self {
+            device,
+            reason: reason.to_string(),
+        }
+    }
 }
 
 /// Two motors driven by PWM duty in [-1, 1].
@@ -45,7 +47,7 @@ pub trait Lidar {
     fn read_scan(&mut self, out: &mut LidarScan) -> Result<bool, DriverError>;
 }
 
-/// One platform: all four devices, plus what a simulator adds.
+/// One platform: the four devices and the motor stopper.
 pub trait Hardware: MotorPwm + Encoders + Imu + Lidar + 'static {
     /// Makes the hardware for a robot config, the driver's settings (the schedule's
     /// `[params.driver_read]` table, e.g. the simulator's world) and a seed.
@@ -57,34 +59,29 @@ pub trait Hardware: MotorPwm + Encoders + Imu + Lidar + 'static {
     where
         Self: Sized;
 
-    /// Brings a simulated world to time `now_ns`; real hardware has nothing to do.
-    fn advance_to(&mut self, _now_ns: u64) -> Result<(), DriverError> {
-        Ok(())
-    }
-
-    /// The true pose, where the platform knows it (a simulator does).
-    fn ground_truth(&self) -> Option<[f64; 3]> {
-        None
-    }
-
-    /// How many times the robot has touched the world so far (a simulator knows; real
-    /// hardware without bumpers says 0).
-    fn collisions(&self) -> u64 {
-        0
-    }
-
     /// Lets the motors move again after the safety hook was released.
     fn resume(&mut self) {}
 
-    /// Puts the robot somewhere else (a kidnapping, for localization tests); only a
-    /// simulator can.
-    fn teleport(&mut self, _pose: [f64; 3]) -> Result<(), DriverError> {
-        Err(DriverError::Device {
-            device: "platform",
-            reason: "only a simulated robot can be moved by a command".into(),
-        })
-    }
-
     /// A handle that zeroes the motors from any thread (the motor-safety hook).
     fn emergency_stopper(&self) -> Box<dyn Fn() + Send + Sync>;
+
+    /// The simulator's controls, on a platform that is one; real hardware has none.
+    fn simulator(&mut self) -> Option<&mut dyn SimControl> {
+        None
+    }
+}
+
+/// What only a simulated robot has: its own time, the truth, and a hand from outside.
+pub trait SimControl {
+    /// Brings the simulated world to time `now_ns`.
+    fn advance_to(&mut self, now_ns: u64) -> Result<(), DriverError>;
+
+    /// The true pose.
+    fn ground_truth(&self) -> [f64; 3];
+
+    /// How many times the robot has touched the world so far.
+    fn collisions(&self) -> u64;
+
+    /// Puts the robot somewhere else (a kidnapping, for localization tests).
+    fn teleport(&mut self, pose: [f64; 3]) -> Result<(), DriverError>;
 }

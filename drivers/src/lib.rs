@@ -21,7 +21,9 @@ pub mod replay;
 pub mod selftest;
 pub mod sim;
 
-pub use hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
+pub use hardware::{
+    DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm, SimControl,
+};
 
 use mbot_runtime::ActorRegistry;
 

@@ -278,9 +278,17 @@ impl<'a, H: Hardware> SelfTest<'a, H> {
         Ok(segment)
     }
 
+    /// A simulated robot runs on the test's clock; a real one moves by itself.
+    fn advance_to(&mut self, now_ns: u64) -> Result<(), DriverError> {
+        match self.hw.simulator() {
+            Some(sim) => sim.advance_to(now_ns),
+            None => Ok(()),
+        }
+    }
+
     fn hold(&mut self, duty: (f32, f32), ns: u64, tick_ns: u64) -> Result<Segment, SelfTestError> {
         let start_ns = self.clock.now_ns();
-        self.hw.advance_to(start_ns)?;
+        self.advance_to(start_ns)?;
         let first = self.hw.read_ticks()?;
         let mut gyro_yaw_rad = 0.0;
         let mut last_ns = start_ns;
@@ -291,7 +299,7 @@ impl<'a, H: Hardware> SelfTest<'a, H> {
             self.hw.set_duty(duty.0, duty.1)?;
             self.clock.sleep_ns(tick_ns);
             let now_ns = self.clock.now_ns();
-            self.hw.advance_to(now_ns)?;
+            self.advance_to(now_ns)?;
             let imu = self.hw.read_imu()?;
             gyro_yaw_rad += f64::from(imu.gyro_radps[2]) * (now_ns - last_ns) as f64 * 1e-9;
             last_ns = now_ns;

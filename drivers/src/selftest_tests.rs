@@ -1,6 +1,6 @@
 use super::*;
 use crate::bbb::SteppedClock;
-use crate::hardware::{Encoders, Imu, ImuReading, Lidar, MotorPwm};
+use crate::hardware::{Encoders, Imu, ImuReading, Lidar, MotorPwm, SimControl};
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::RobotConfig;
 use std::cell::Cell;
@@ -78,6 +78,17 @@ impl Hardware for Rig {
         unreachable!("built by the tests")
     }
 
+    fn emergency_stopper(&self) -> Box<dyn Fn() + Send + Sync> {
+        Box::new(|| {})
+    }
+
+    fn simulator(&mut self) -> Option<&mut dyn SimControl> {
+        Some(self)
+    }
+}
+
+/// The rig's wheels turn with the test's clock.
+impl SimControl for Rig {
     fn advance_to(&mut self, now_ns: u64) -> Result<(), DriverError> {
         let dt = (now_ns - self.last_ns) as f64 * 1e-9;
         let rates = self.rates();
@@ -88,8 +99,16 @@ impl Hardware for Rig {
         Ok(())
     }
 
-    fn emergency_stopper(&self) -> Box<dyn Fn() + Send + Sync> {
-        Box::new(|| {})
+    fn ground_truth(&self) -> [f64; 3] {
+        [0.0; 3]
+    }
+
+    fn collisions(&self) -> u64 {
+        0
+    }
+
+    fn teleport(&mut self, _pose: [f64; 3]) -> Result<(), DriverError> {
+        Err(DriverError::new("rig", "the rig stands on its blocks"))
     }
 }
 

@@ -52,10 +52,7 @@ fn open(r: &Rig) -> Result<BbbRobot, mbot_drivers::DriverError> {
     let imu = &r.config.imu;
     let imu = buses
         .open(&imu.bus, imu.address, imu.force)
-        .map_err(|source| mbot_drivers::DriverError::Bbb {
-            device: "imu",
-            source,
-        })?;
+        .map_err(|e| mbot_drivers::DriverError::new("imu", e))?;
     let devices = BbbDevices {
         imu,
         lidar: None,

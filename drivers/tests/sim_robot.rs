@@ -3,7 +3,7 @@
 //! pose and skewed scans while turning, and determinism.
 
 use mbot_drivers::sim::{steady_speed, SimConfig, SimRobot};
-use mbot_drivers::{Encoders, Hardware, Imu, Lidar, MotorPwm};
+use mbot_drivers::{Encoders, Hardware, Imu, Lidar, MotorPwm, SimControl};
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::RobotConfig;
 
@@ -411,7 +411,7 @@ fn the_same_seed_gives_the_same_run_bit_for_bit() {
             r.advance_to(tick * 20 * MS).unwrap();
             let (tl, tr) = r.read_ticks().unwrap();
             let imu = r.read_imu().unwrap();
-            let p = r.ground_truth().unwrap();
+            let p = r.ground_truth();
             state.extend([tl as u64, tr as u64, u64::from(imu.gyro_radps[2].to_bits())]);
             state.extend(p.map(f64::to_bits));
             if r.read_scan(&mut scan).unwrap() {

@@ -224,7 +224,7 @@ fn load_data(data: &Path, name: &str) -> Option<World> {
 #[test]
 fn a_simulator_scans_a_course_map() {
     use mbot_drivers::sim::{SimConfig, SimRobot};
-    use mbot_drivers::{Hardware, Lidar};
+    use mbot_drivers::{Lidar, SimControl};
     let path = mbot_testkit::data_file("lcm/maps/convex_10mx10m_5cm.map");
     let grid = course_map::parse(&std::fs::read(&path).unwrap()).unwrap();
     // Start at the centroid of the free (mapped, log-odds < 0) cells.

@@ -229,10 +229,7 @@ impl EqepEncoders {
 
 impl Encoders for EqepEncoders {
     fn read_ticks(&mut self) -> Result<(i64, i64), DriverError> {
-        let wrap = |source| DriverError::Bbb {
-            device: "encoders",
-            source,
-        };
+        let wrap = |e| DriverError::new("encoders", e);
         Ok((
             self.left.read().map_err(wrap)?,
             self.right.read().map_err(wrap)?,

@@ -8,13 +8,15 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum BbbError {
     /// A system call on a device file failed.
-    #[error("{}: {action}: {source}", path.display())]
+    ///
+    /// The system's error is part of the message and not also a `source`: printed with its
+    /// chain, the cause would otherwise show twice.
+    #[error("{}: {action}: {error}", path.display())]
     Io {
         path: PathBuf,
         /// What the driver was doing, e.g. "cannot write '40000' to it".
         action: String,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A device answered something the driver cannot use (a wrong id, a bad value read, a
     /// missing reply).
@@ -26,11 +28,11 @@ pub enum BbbError {
 }
 
 impl BbbError {
-    pub fn io(path: &Path, action: impl Into<String>, source: std::io::Error) -> Self {
+    pub fn io(path: &Path, action: impl Into<String>, error: std::io::Error) -> Self {
         Self::Io {
             path: path.to_path_buf(),
             action: action.into(),
-            source,
+            error,
         }
     }
 

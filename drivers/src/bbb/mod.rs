@@ -98,7 +98,7 @@ impl BbbDevices {
 }
 
 fn bbb(device: &'static str) -> impl Fn(BbbError) -> DriverError {
-    move |source| DriverError::Bbb { device, source }
+    move |e| DriverError::new(device, e)
 }
 
 /// The MBot on a BeagleBone Blue.
@@ -120,10 +120,9 @@ impl BbbRobot {
         devices: BbbDevices,
         lines: &mut dyn LineOpener,
     ) -> Result<Self, DriverError> {
-        config.validate().map_err(|e| DriverError::Bbb {
-            device: "config",
-            source: BbbError::Config(e),
-        })?;
+        config
+            .validate()
+            .map_err(|e| DriverError::new("config", BbbError::Config(e)))?;
         let clock = devices.clock;
         let layout = Layout::detect(root);
         let motors = MotorDriver::open(&config.motors, root, lines, clock.as_ref())
@@ -194,19 +193,16 @@ impl Lidar for BbbRobot {
 
 impl Hardware for BbbRobot {
     fn open(robot: &RobotConfig, settings: &toml::Table, _seed: u64) -> Result<Self, DriverError> {
-        let config = BbbConfig::from_robot(robot).map_err(|e| DriverError::Device {
-            device: "config",
-            reason: e.to_string(),
-        })?;
+        let config = BbbConfig::from_robot(robot).map_err(|e| DriverError::new("config", e))?;
         let Some(config) = &config else {
-            return Err(DriverError::Device {
-                device: "bbb",
-                reason: format!(
+            return Err(DriverError::new(
+                "bbb",
+                format!(
                     "robot config '{}' has no [bbb] section: the BeagleBone Blue driver takes its \
                      device paths from there (see configs/robots/mbot-bbb.toml)",
                     robot.name
                 ),
-            });
+            ));
         };
         if !settings.is_empty() {
             let keys: Vec<&str> = settings.keys().map(String::as_str).collect();

@@ -178,8 +178,8 @@ impl PwmChannel {
         let current = loop {
             match Self::current(&period_path, &duty_path) {
                 Ok(current) => break current,
-                Err(BbbError::Io { source, .. })
-                    if source.kind() == std::io::ErrorKind::PermissionDenied
+                Err(BbbError::Io { error, .. })
+                    if error.kind() == std::io::ErrorKind::PermissionDenied
                         && clock.now_ns() < deadline =>
                 {
                     clock.sleep_ns(EXPORT_POLL_NS);
@@ -196,8 +196,8 @@ impl PwmChannel {
             loop {
                 match sysfs::write_u64(path, value) {
                     Ok(()) => break,
-                    Err(BbbError::Io { source, .. })
-                        if source.kind() == std::io::ErrorKind::PermissionDenied
+                    Err(BbbError::Io { error, .. })
+                        if error.kind() == std::io::ErrorKind::PermissionDenied
                             && clock.now_ns() < deadline =>
                     {
                         clock.sleep_ns(EXPORT_POLL_NS);

@@ -48,7 +48,9 @@ pub use config::{
 pub use physics::steady_speed;
 pub use world::{World, WorldError};
 
-use crate::hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
+use crate::hardware::{
+    DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm, SimControl,
+};
 use imu::{Bumps, Gyro};
 use lidar::LidarModel;
 use mbot_runtime::geometry::wrap_angle;
@@ -337,14 +339,26 @@ impl Lidar for SimRobot {
 
 impl Hardware for SimRobot {
     fn open(robot: &RobotConfig, settings: &toml::Table, seed: u64) -> Result<Self, DriverError> {
-        let err = |e: &dyn std::fmt::Display| DriverError::Device {
-            device: "simulator",
-            reason: e.to_string(),
-        };
+        let err = |e: &dyn std::fmt::Display| DriverError::new("simulator", e);
         let config = SimConfig::from_settings(settings).map_err(|e| err(&e))?;
         Self::new(robot, config, seed).map_err(|e| err(&e))
     }
 
+    fn resume(&mut self) {
+        self.halted.store(false, Ordering::SeqCst);
+    }
+
+    fn emergency_stopper(&self) -> Box<dyn Fn() + Send + Sync> {
+        let halted = self.halted.clone();
+        Box::new(move || halted.store(true, Ordering::SeqCst))
+    }
+
+    fn simulator(&mut self) -> Option<&mut dyn SimControl> {
+        Some(self)
+    }
+}
+
+impl SimControl for SimRobot {
     fn advance_to(&mut self, now_ns: u64) -> Result<(), DriverError> {
         if self.start_ns.is_none() {
             self.start_ns = Some(now_ns);
@@ -359,16 +373,12 @@ impl Hardware for SimRobot {
         Ok(())
     }
 
+    fn ground_truth(&self) -> [f64; 3] {
+        self.pose
+    }
+
     fn collisions(&self) -> u64 {
         SimRobot::collisions(self)
-    }
-
-    fn ground_truth(&self) -> Option<[f64; 3]> {
-        Some(self.pose)
-    }
-
-    fn resume(&mut self) {
-        self.halted.store(false, Ordering::SeqCst);
     }
 
     fn teleport(&mut self, pose: [f64; 3]) -> Result<(), DriverError> {
@@ -376,19 +386,14 @@ impl Hardware for SimRobot {
         if !pose.iter().all(|v| v.is_finite())
             || self.world.disc_overlaps(x, y, self.config.robot_radius_m)
         {
-            return Err(DriverError::Device {
-                device: "simulator",
-                reason: format!("cannot put the robot at ({x}, {y}): not free"),
-            });
+            return Err(DriverError::new(
+                "simulator",
+                format!("cannot put the robot at ({x}, {y}): not free"),
+            ));
         }
         self.pose = [x, y, wrap_angle(theta)];
         self.contact = false;
         Ok(())
-    }
-
-    fn emergency_stopper(&self) -> Box<dyn Fn() + Send + Sync> {
-        let halted = self.halted.clone();
-        Box::new(move || halted.store(true, Ordering::SeqCst))
     }
 }
 

@@ -226,10 +226,10 @@ impl<O: ChipOpener> LineOpener for CdevLines<O> {
         initial_high: bool,
     ) -> Result<Box<dyn OutputLine>, BbbError> {
         let chip = self.chips.open_chip(&line.chip).map_err(|e| match e {
-            BbbError::Io { path, source, .. } => BbbError::Io {
+            BbbError::Io { path, error, .. } => BbbError::Io {
                 path,
                 action: format!("cannot open the GPIO chip (for line {}, {role})", line.line),
-                source,
+                error,
             },
             other => other,
         })?;
