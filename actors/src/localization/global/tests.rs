@@ -2,7 +2,11 @@
 
 use super::super::field::Beams;
 use super::free_space::hilbert_index;
+use super::rivals::{Judge, Verdict};
 use super::*;
+use crate::odometry::wrap;
+use mbot_runtime::msg::LidarScan;
+use std::f64::consts::PI;
 
 /// A 3 m x 2 m room with a box off-centre, free inside, unknown outside, 5 cm cells.
 fn room(width_m: f64) -> Grid {
