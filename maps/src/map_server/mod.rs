@@ -7,15 +7,19 @@
 //! free and unknown. The origin is the world position of the image's lower-left corner,
 //! written at full precision.
 //!
-//! [`load`] reads such a pair (P5 or P2, any maxval). The YAML is parsed by hand: one
-//! `key: value` per line, `#` comments, quoted or bare scalars, the origin as `[x, y, yaw]`
-//! or a block list. Keys: `image` (relative to the YAML), `resolution`, `origin` (required);
+//! [`load`] reads such a pair (P5 or P2, any maxval). The YAML is parsed by hand
+//! (`yaml.rs`): one `key: value` per line, `#` comments, quoted or bare scalars, the origin
+//! as `[x, y, yaw]` or a block list. Keys: `image` (relative to the YAML), `resolution`, `origin` (required);
 //! `negate` (0), `occupied_thresh` (0.65), `free_thresh` (0.196), `mode` (trinary, scale or
 //! raw; default trinary). Unknown keys and a rotated origin are refused. A pixel `p` (scaled
 //! to 0..=255) has occupancy `(255 - p) / 255`, or `p / 255` when negated (raw mode: `p`
 //! percent, unknown above 100); above `occupied_thresh` the cell gets log-odds
 //! [`LOADED_OCCUPIED`], below `free_thresh` [`LOADED_FREE`], otherwise 0. An image holds three
 //! shades, so the log-odds' magnitudes do not survive the trip: their signs do.
+
+mod yaml;
+
+pub use yaml::parse_yaml;
 
 use crate::files::{self, MapFileError};
 use crate::pgm::{self, Pgm};
@@ -56,210 +60,6 @@ pub struct YamlError {
     pub key: Option<String>,
     pub message: String,
 }
-
-const KEYS: [&str; 7] = [
-    "image",
-    "resolution",
-    "origin",
-    "negate",
-    "occupied_thresh",
-    "free_thresh",
-    "mode",
-];
-
-fn err(line: Option<usize>, key: &str, message: String) -> YamlError {
-    YamlError {
-        line,
-        key: (!key.is_empty()).then(|| key.to_string()),
-        message,
-    }
-}
-
-fn unquote(s: &str) -> &str {
-    let s = s.trim();
-    for q in ['"', '\''] {
-        if let Some(inner) = s.strip_prefix(q).and_then(|r| r.strip_suffix(q)) {
-            return inner;
-        }
-    }
-    s
-}
-
-/// The line without its `#` comment (a `#` at the start or after a blank, outside quotes).
-fn strip_comment(line: &str) -> &str {
-    let mut quote = None;
-    let mut prev_blank = true;
-    for (i, ch) in line.char_indices() {
-        match quote {
-            Some(q) if ch == q => quote = None,
-            Some(_) => {}
-            None if ch == '"' || ch == '\'' => quote = Some(ch),
-            None if ch == '#' && prev_blank => return &line[..i],
-            None => {}
-        }
-        prev_blank = ch.is_whitespace();
-    }
-    line
-}
-
-/// A `key: value` line: key, value, line number, and the `- item` lines of a block list.
-type Entry<'a> = (&'a str, &'a str, usize, Vec<(&'a str, usize)>);
-
-/// Parses a map_server YAML file's text.
-pub fn parse_yaml(text: &str) -> Result<MapYaml, YamlError> {
-    let mut entries: Vec<Entry> = Vec::new();
-    for (raw, line_no) in text.lines().zip(1..) {
-        let body = strip_comment(raw).trim();
-        if body.is_empty() || body == "---" {
-            continue;
-        }
-        if let Some(item) = body.strip_prefix('-') {
-            match entries.last_mut() {
-                Some((_, "", _, items)) => items.push((item.trim(), line_no)),
-                _ => {
-                    return Err(err(
-                        Some(line_no),
-                        "",
-                        "a list item must follow a key with no value".into(),
-                    ))
-                }
-            }
-            continue;
-        }
-        let Some((key, value)) = body.split_once(':') else {
-            return Err(err(
-                Some(line_no),
-                "",
-                format!("expected 'key: value', found '{body}'"),
-            ));
-        };
-        let key = unquote(key);
-        if !KEYS.contains(&key) {
-            return Err(err(
-                Some(line_no),
-                key,
-                format!("unknown key (known: {})", KEYS.join(", ")),
-            ));
-        }
-        if entries.iter().any(|(k, ..)| *k == key) {
-            return Err(err(Some(line_no), key, "set twice".into()));
-        }
-        entries.push((key, value.trim(), line_no, Vec::new()));
-    }
-    let find = |key: &str| entries.iter().find(|(k, ..)| *k == key);
-    let required =
-        |key: &str| find(key).ok_or_else(|| err(None, key, "missing (map_server needs it)".into()));
-    let number = |key: &str, s: &str, line: usize| {
-        unquote(s)
-            .parse::<f64>()
-            .ok()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| err(Some(line), key, format!("expected a number, found '{s}'")))
-    };
-
-    let (_, image, line, _) = required("image")?;
-    let image = unquote(image).to_string();
-    if image.is_empty() {
-        return Err(err(Some(*line), "image", "must name an image file".into()));
-    }
-    let (_, v, line, _) = required("resolution")?;
-    let resolution_m = number("resolution", v, *line)?;
-    if resolution_m <= 0.0 {
-        return Err(err(Some(*line), "resolution", "must be positive".into()));
-    }
-    let (_, v, line, items) = required("origin")?;
-    let values: Vec<(&str, usize)> = if v.is_empty() {
-        items.clone()
-    } else {
-        let inner = v
-            .strip_prefix('[')
-            .and_then(|s| s.strip_suffix(']'))
-            .ok_or_else(|| {
-                err(
-                    Some(*line),
-                    "origin",
-                    format!("expected a list [x, y, yaw], found '{v}'"),
-                )
-            })?;
-        inner
-            .split(',')
-            .map(|s| (s.trim(), *line))
-            .filter(|(s, _)| !s.is_empty())
-            .collect()
-    };
-    if values.len() != 3 {
-        let found = values.len();
-        return Err(err(
-            Some(*line),
-            "origin",
-            format!("expected 3 values [x, y, yaw], found {found}"),
-        ));
-    }
-    let mut origin = [0.0; 3];
-    for (o, (s, l)) in origin.iter_mut().zip(&values) {
-        *o = number("origin", s, *l)?;
-    }
-    if origin[2] != 0.0 {
-        return Err(err(
-            Some(*line),
-            "origin",
-            format!("a rotated map (yaw {}) is not supported", origin[2]),
-        ));
-    }
-    let negate = match find("negate") {
-        None => false,
-        Some((_, v, line, _)) => match unquote(v) {
-            "0" | "false" | "False" => false,
-            "1" | "true" | "True" => true,
-            other => {
-                return Err(err(
-                    Some(*line),
-                    "negate",
-                    format!("expected 0 or 1, found '{other}'"),
-                ))
-            }
-        },
-    };
-    let thresh = |key: &str, default: f64| match find(key) {
-        None => Ok((default, None)),
-        Some((_, v, line, _)) => {
-            let t = number(key, v, *line)?;
-            if (0.0..=1.0).contains(&t) {
-                Ok((t, Some(*line)))
-            } else {
-                Err(err(Some(*line), key, format!("must be in [0, 1], got {t}")))
-            }
-        }
-    };
-    let (occupied_thresh, _) = thresh("occupied_thresh", 0.65)?;
-    let (free_thresh, free_line) = thresh("free_thresh", 0.196)?;
-    if free_thresh > occupied_thresh {
-        let message = format!("{free_thresh} is above occupied_thresh {occupied_thresh}");
-        return Err(err(free_line, "free_thresh", message));
-    }
-    let mode = match find("mode") {
-        None => Mode::Trinary,
-        Some((_, v, line, _)) => match unquote(v) {
-            "trinary" => Mode::Trinary,
-            "scale" => Mode::Scale,
-            "raw" => Mode::Raw,
-            other => {
-                let message = format!("expected trinary, scale or raw, found '{other}'");
-                return Err(err(Some(*line), "mode", message));
-            }
-        },
-    };
-    Ok(MapYaml {
-        image,
-        resolution_m,
-        origin,
-        negate,
-        occupied_thresh,
-        free_thresh,
-        mode,
-    })
-}
-
 impl MapYaml {
     /// The log-odds map_server's reading of a pixel gives.
     pub fn log_odds(&self, pixel: u16, maxval: u16) -> i8 {
