@@ -54,8 +54,9 @@ impl Listener {
     }
 
     /// The file descriptor that becomes readable when notified, for waiting on many
-    /// listeners at once ([`crate::wakeup::Wakeup`]); `None` for [`Transport::Local`], whose
-    /// events live in the process's memory.
+    /// listeners at once ([`crate::wakeup::Wakeup`]); `None` for
+    /// [`Transport::Local`](super::Transport::Local), whose events live in the process's
+    /// memory.
     pub fn raw_fd(&self) -> Option<i32> {
         match &self.inner {
             // SAFETY: the descriptor is only read (registered with epoll) while this
