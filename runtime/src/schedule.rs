@@ -1,17 +1,9 @@
 //! The schedule file (`schedules/*.toml`): which executors exist, what wakes each, its
 //! priority and core, and the order of its actors. One file says what runs where.
 //!
-//! ```toml
-//! name = "demo"
-//! [[executor]]
-//! name = "control"
-//! trigger = { fixed_rate = { rate_hz = 50.0 } }
-//! priority = 80
-//! core = 1
-//! actors = ["driver_read", "odometry", "driver_write"]
-//! [params.odometry]
-//! use_gyro = true
-//! ```
+// The example is a file the tests parse (the schedule here, the actors' parameters in
+// `actors/tests/schedule_example.rs`), so it keeps up with the parsers.
+#![doc = concat!("```toml\n", include_str!("schedule_example.toml"), "```")]
 
 use crate::actor::ActorRegistry;
 use crate::config::{find_key_line, load_toml, ConfigError};
@@ -263,10 +255,11 @@ mod tests {
     use super::*;
     use crate::actor::{Actor, ActorError, BuildContext};
 
+    fn never(_: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+        Err(ActorError::Failed("not built in this test".into()))
+    }
+
     fn registry() -> ActorRegistry {
-        fn never(_: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
-            Err(ActorError::Failed("not built in this test".into()))
-        }
         let mut r = ActorRegistry::default();
         r.register("a", never);
         r.register("b", never);
@@ -340,5 +333,19 @@ gain = 2.0
         let err = parse(&GOOD.replace("[params.a]", "[params.c]")).unwrap_err();
         assert_eq!(err.key(), Some("params.c"));
         assert_eq!(err.line(), Some(14));
+    }
+
+    #[test]
+    fn the_example_in_the_module_docs_parses() {
+        let mut r = ActorRegistry::default();
+        for kind in ["driver_read", "odometry", "driver_write"] {
+            r.register(kind, never);
+        }
+        let text = include_str!("schedule_example.toml");
+        let s = Schedule::parse(Path::new("demo.toml"), text, &r).unwrap();
+        let control = s.executor("control").unwrap();
+        assert_eq!((control.priority, control.core), (Some(80), Some(1)));
+        assert_eq!(control.actors, ["driver_read", "odometry", "driver_write"]);
+        assert!(!s.params_of("odometry").is_empty());
     }
 }
