@@ -7,6 +7,9 @@
 //!   (Algorithm 1).
 //! - [`control`]: the waypoint motion controller, the robot-frame velocity controller
 //!   (eq. 7) and the wheel controller (open loop, eq. 3, or closed loop with the wheel PID).
+//! - [`mapping`]: the log-odds occupancy grid the LIDAR writes, saved, sent and drawn.
+//! - [`localization`]: Monte-Carlo localization on a known map, start pose known or not.
+//! - [`slam`]: localization against the map built so far, then the scan into the map.
 //! - [`safety`]: a geofence that stops the motors when the robot leaves its area.
 //! - [`planning`]: the A* planner (and a straight-line one), run on demand.
 //! - [`exploration`]: frontier exploration that maps a world and comes home.
@@ -14,6 +17,7 @@
 //!   where it is.
 //! - [`demo`]: a velocity pattern that drives the demo schedule.
 //! - [`command`]: commands from another process, as the actors that take them read them.
+//! - [`evaluation`]: estimated trajectories against ground truth, clocks and frames aligned.
 
 pub mod command;
 pub mod control;

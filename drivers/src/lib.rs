@@ -5,9 +5,12 @@
 //! `driver_read` (publishes encoders, IMU, scans and ground truth) and `driver_write`
 //! (applies the latest PWM command, zeroed by the motor watchdog and the safety hook).
 //!
+//! - [`hardware`]: the traits every platform implements, and [`DriverError`].
+//! - [`actors`]: `driver_read` and `driver_write`, generic over the [`Hardware`].
 //! - [`sim`]: the built-in simulator, the default wherever no robot is attached.
 //! - [`bbb`]: the BeagleBone Blue (motors, encoders, IMU, RPLidar), configured by the robot
 //!   config's `[bbb]` section.
+//! - [`replay`]: the course's recorded LCM logs as a driver (the `replay` actor).
 //! - [`selftest`]: the first power-up's motion self-test (each motor against its encoder,
 //!   the gyro against the encoders' turn), on any [`Hardware`].
 //!
