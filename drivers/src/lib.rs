@@ -24,9 +24,7 @@ pub mod replay;
 pub mod selftest;
 pub mod sim;
 
-pub use hardware::{
-    DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm, SimControl,
-};
+pub use hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm, SimControl};
 
 use mbot_runtime::ActorRegistry;
 

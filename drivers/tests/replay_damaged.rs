@@ -5,7 +5,6 @@ mod course_logs;
 
 use course_logs::{log, CONVEX, SQUARE};
 use mbot_drivers::replay::{summarize, LogError, LogReader, ReplaySource};
-use std::path::PathBuf;
 
 /// Offset, end, channel and channel length of every event of a file.
 fn event_spans(bytes: &[u8]) -> Vec<(u64, u64, String, usize)> {
@@ -18,18 +17,12 @@ fn event_spans(bytes: &[u8]) -> Vec<(u64, u64, String, usize)> {
         .collect()
 }
 
-fn temp_dir() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mbot-replay-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn truncated_copies_fail_at_the_offset_of_the_cut_event() {
     let path = log(SQUARE);
     let bytes = std::fs::read(&path).unwrap();
     let spans = event_spans(&bytes);
-    let dir = temp_dir();
+    let dir = mbot_testkit::temp_dir("replay-damaged");
     // Cuts inside a header, a channel name and data, of small and large events.
     let slam_map = spans.iter().position(|s| s.2 == "SLAM_MAP").unwrap();
     let lidar = spans.iter().position(|s| s.2 == "LIDAR").unwrap();

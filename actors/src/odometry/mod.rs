@@ -1,6 +1,8 @@
 //! Wheel odometry (the seed's eqs. 4-6, heading taken at the arc's midpoint) and
 //! gyrodometry (Algorithm 1).
 
+use mbot_runtime::geometry::wrap_angle;
+
 mod actor;
 #[cfg(test)]
 mod actor_tests;
@@ -50,7 +52,7 @@ impl Odometry {
         let mid = self.theta_rad + 0.5 * dtheta;
         self.x_m += ds * mid.cos();
         self.y_m += ds * mid.sin();
-        self.theta_rad = wrap(self.theta_rad + dtheta);
+        self.theta_rad = wrap_angle(self.theta_rad + dtheta);
         dtheta
     }
 
@@ -62,8 +64,6 @@ impl Odometry {
         (0.5 * (sl + sr), (sr - sl) / self.wheelbase_m)
     }
 }
-
-pub use mbot_runtime::geometry::wrap_angle as wrap;
 
 #[cfg(test)]
 mod tests {

@@ -30,7 +30,7 @@ impl Ahead {
         let half_lane = config.robot_radius_m + config.side_margin_m;
         for (range, angle, _) in scan.beams() {
             let r = f64::from(range);
-            let a = crate::odometry::wrap(f64::from(angle) - heading_rad);
+            let a = mbot_runtime::geometry::wrap_angle(f64::from(angle) - heading_rad);
             if !(r.is_finite() && r >= config.min_range_m && a.is_finite()) {
                 continue;
             }

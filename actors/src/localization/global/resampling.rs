@@ -2,7 +2,7 @@
 //! when the match gets worse, and roughening while searching.
 
 use super::{GlobalLocalizer, GlobalState};
-use crate::odometry::wrap;
+use mbot_runtime::geometry::wrap_angle;
 use std::f64::consts::PI;
 
 /// Particles the KLD bound asks for, for k occupied bins.
@@ -87,7 +87,7 @@ impl GlobalLocalizer {
         for p in self.filter.particles_mut() {
             p[0] += sxy * rng.normal();
             p[1] += sxy * rng.normal();
-            p[2] = wrap(p[2] + st * rng.normal());
+            p[2] = wrap_angle(p[2] + st * rng.normal());
         }
     }
 }

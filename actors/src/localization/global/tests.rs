@@ -4,7 +4,7 @@ use super::super::field::Beams;
 use super::free_space::hilbert_index;
 use super::rivals::{Judge, Verdict};
 use super::*;
-use crate::odometry::wrap;
+use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 use std::f64::consts::PI;
 
@@ -49,7 +49,7 @@ fn scan(g: &Grid, pose: [f64; 3]) -> Box<LidarScan> {
     let mut scan = LidarScan::boxed_empty();
     scan.beam_count = 180;
     for i in 0..180 {
-        let a = wrap(f64::from(i as u32 * 2).to_radians());
+        let a = wrap_angle(f64::from(i as u32 * 2).to_radians());
         let (s, c) = (pose[2] + a).sin_cos();
         let mut r = 0.0;
         let range = loop {
@@ -187,7 +187,7 @@ fn convergence_is_declared_once_the_spread_is_small_for_long_enough() {
     assert!(i >= 3, "converged after {i} scans");
     let e = (r.estimate[0] - truth[0]).hypot(r.estimate[1] - truth[1]);
     assert!(
-        e < 0.1 && wrap(r.estimate[2] - truth[2]).abs() < 0.1,
+        e < 0.1 && wrap_angle(r.estimate[2] - truth[2]).abs() < 0.1,
         "{r:?}"
     );
     // Tracking needs far fewer particles than searching.
@@ -263,11 +263,11 @@ fn the_hilbert_order_visits_every_cell_once_stepping_to_neighbours() {
 
 /// The pose a half turn about the bare room's centre (1.5, 1.0) makes of `p`.
 fn half_turn(p: [f64; 3]) -> [f64; 3] {
-    [3.0 - p[0], 2.0 - p[1], wrap(p[2] + PI)]
+    [3.0 - p[0], 2.0 - p[1], wrap_angle(p[2] + PI)]
 }
 
 fn near(a: [f64; 3], b: [f64; 3]) -> bool {
-    (a[0] - b[0]).hypot(a[1] - b[1]) < 0.1 && wrap(a[2] - b[2]).abs() < 0.1
+    (a[0] - b[0]).hypot(a[1] - b[1]) < 0.1 && wrap_angle(a[2] - b[2]).abs() < 0.1
 }
 
 #[test]
@@ -415,7 +415,7 @@ fn the_refined_pose_fits_at_least_as_well_as_the_one_the_scan_was_taken_from() {
     let (p, fit) = refine(&field, &beams, start, 0.05, 0.05, 5);
     // The field's best sits up to half a cell off the truth: its walls are cell centres.
     assert!(
-        (p[0] - truth[0]).hypot(p[1] - truth[1]) < 0.04 && wrap(p[2] - truth[2]).abs() < 0.02,
+        (p[0] - truth[0]).hypot(p[1] - truth[1]) < 0.04 && wrap_angle(p[2] - truth[2]).abs() < 0.02,
         "{p:?}"
     );
     let at_truth = field.scan_log_likelihood_smooth(&truth, &beams);
