@@ -19,7 +19,7 @@ fn every_shipped_schedule_loads_with_the_full_registry() {
     let mut registry = ActorRegistry::default();
     mbot_actors::register(&mut registry);
     mbot_drivers::register(&mut registry, DriverKind::Sim);
-    mbot_drivers::replay::register(&mut registry);
+    mbot_drivers::lcm_log::register(&mut registry);
     let schedules = files("schedules");
     assert!(schedules.len() >= 4, "{schedules:?}");
     for path in schedules {

@@ -5,7 +5,7 @@
 
 mod common;
 use mbot_actors::mapping::{course_map, Grid};
-use mbot_drivers::replay::{Message, ReplaySource};
+use mbot_drivers::lcm_log::{LogSource, Message};
 use mbot_runtime::geometry::wrap_angle;
 use mbot_testkit::temp_dir;
 use mbot_testkit::Picture;
@@ -124,7 +124,7 @@ fn the_pictures_show_the_map_the_truth_and_the_error_falling_to_convergence() {
 
 /// The log's TRUE_POSE, averaged (the robot stands still).
 fn standing_truth() -> [f64; 3] {
-    let source = ReplaySource::open(&log()).unwrap();
+    let source = LogSource::open(&log()).unwrap();
     let (mut n, mut x, mut y, mut s, mut c) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for m in source.iter() {
         if let ("TRUE_POSE", Message::Pose(p)) = (m.channel, m.message) {

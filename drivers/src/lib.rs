@@ -10,7 +10,7 @@
 //! - [`sim`]: the built-in simulator, the default wherever no robot is attached.
 //! - [`bbb`]: the BeagleBone Blue (motors, encoders, IMU, RPLidar), configured by the robot
 //!   config's `[bbb]` section.
-//! - [`replay`]: the course's recorded LCM logs as a driver (the `replay` actor).
+//! - [`lcm_log`]: the course's recorded LCM logs as a driver (the `lcm_log` actor).
 //! - [`selftest`]: the first power-up's motion self-test (each motor against its encoder,
 //!   the gyro against the encoders' turn), on any [`Hardware`].
 //!
@@ -20,7 +20,7 @@
 pub mod actors;
 pub mod bbb;
 pub mod hardware;
-pub mod replay;
+pub mod lcm_log;
 pub mod selftest;
 pub mod sim;
 

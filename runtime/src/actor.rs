@@ -127,11 +127,23 @@ pub type ActorFactory = fn(&mut BuildContext) -> Result<Box<dyn Actor>, ActorErr
 #[derive(Default, Clone)]
 pub struct ActorRegistry {
     factories: std::collections::BTreeMap<&'static str, ActorFactory>,
+    renamed: std::collections::BTreeMap<&'static str, &'static str>,
 }
 
 impl ActorRegistry {
     pub fn register(&mut self, kind: &'static str, factory: ActorFactory) {
         self.factories.insert(kind, factory);
+    }
+
+    /// Records that kind `old` is now called `new`: a schedule naming `old` is refused with
+    /// a pointer to `new`.
+    pub fn rename(&mut self, old: &'static str, new: &'static str) {
+        self.renamed.insert(old, new);
+    }
+
+    /// The kind that replaced a renamed one.
+    pub fn renamed_to(&self, old: &str) -> Option<&'static str> {
+        self.renamed.get(old).copied()
     }
 
     pub fn get(&self, kind: &str) -> Option<ActorFactory> {

@@ -183,6 +183,16 @@ impl Schedule {
                 ));
             }
             for actor in &exec.actors {
+                if let Some(new) = registry.renamed_to(actor) {
+                    return Err(at(
+                        line("actors"),
+                        &key("actors"),
+                        format!(
+                            "actor '{actor}' is now called '{new}': rename it here and in \
+                             its [params.{actor}] table"
+                        ),
+                    ));
+                }
                 if registry.get(actor).is_none() {
                     let known: Vec<_> = registry.kinds().collect();
                     return Err(at(

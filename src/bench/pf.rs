@@ -6,7 +6,7 @@ use anyhow::Context;
 use clap::Args;
 use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter};
 use mbot_actors::mapping::course_map;
-use mbot_drivers::replay::{fill_scan, resolve_log_path, Message, ReplaySource};
+use mbot_drivers::lcm_log::{fill_scan, resolve_log_path, LogSource, Message};
 use mbot_runtime::clock::monotonic_ns;
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::stats::percentile;
@@ -36,7 +36,7 @@ pub struct PfArgs {
 const COUNTS: [usize; 5] = [100, 300, 500, 1000, 10_000];
 
 /// Each scan with the log's odometry at it.
-fn scans_with_odometry(source: &ReplaySource) -> Vec<(Box<LidarScan>, [f64; 3])> {
+fn scans_with_odometry(source: &LogSource) -> Vec<(Box<LidarScan>, [f64; 3])> {
     let mut odometry = [0.0; 3];
     let mut out = Vec::new();
     for m in source.iter() {
@@ -55,7 +55,7 @@ fn scans_with_odometry(source: &ReplaySource) -> Vec<(Box<LidarScan>, [f64; 3])>
 
 pub fn run(args: &PfArgs) -> anyhow::Result<()> {
     let log = resolve_log_path(&args.log);
-    let source = ReplaySource::open(&log).with_context(|| format!("reading {}", log.display()))?;
+    let source = LogSource::open(&log).with_context(|| format!("reading {}", log.display()))?;
     let grid = course_map::load(&resolve_log_path(&args.map))?;
     let scans = scans_with_odometry(&source);
     anyhow::ensure!(scans.len() > 1, "{}: no LIDAR scans", log.display());

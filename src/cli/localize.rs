@@ -18,8 +18,8 @@ use mbot_actors::localization::{
     GlobalConfig, GlobalError, GlobalLocalizer, GlobalMethod, GlobalReport,
 };
 use mbot_actors::mapping::{course_map, map_server, Grid};
-use mbot_drivers::replay::{
-    fill_scan_timed, resolve_log_path, scan_period_and_span_ns, Message, ReplaySource,
+use mbot_drivers::lcm_log::{
+    fill_scan_timed, resolve_log_path, scan_period_and_span_ns, LogSource, Message,
 };
 use mbot_runtime::geometry::relative_to;
 use mbot_runtime::geometry::wrap_angle;
@@ -127,7 +127,7 @@ struct LogTracks {
     truth: Trajectory,
 }
 
-fn read_tracks(source: &ReplaySource, scan_times: &str) -> anyhow::Result<LogTracks> {
+fn read_tracks(source: &LogSource, scan_times: &str) -> anyhow::Result<LogTracks> {
     let spread_ns = match scan_times {
         "recorded" => None,
         "spread" | "auto" => match scan_period_and_span_ns(source) {
@@ -201,8 +201,7 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
     let map_path = resolve_log_path(map);
     let grid = load_map(&map_path)?;
     let path = resolve_log_path(log);
-    let source =
-        ReplaySource::open(&path).with_context(|| format!("reading {}", path.display()))?;
+    let source = LogSource::open(&path).with_context(|| format!("reading {}", path.display()))?;
     let tracks = read_tracks(&source, &args.scan_times)?;
     if tracks.scans.is_empty() {
         bail!("{}: no LIDAR scans to localize with", path.display());

@@ -7,7 +7,7 @@
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use mbot_drivers::replay::{summarize, LogSummary};
+use mbot_drivers::lcm_log::{summarize, LogSummary};
 use std::fmt::Write;
 use std::path::PathBuf;
 
@@ -114,8 +114,8 @@ pub fn summary_table(file: &str, bytes: usize, s: &LogSummary) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mbot_drivers::replay::reader::write_event;
-    use mbot_drivers::replay::MessageType;
+    use mbot_drivers::lcm_log::reader::write_event;
+    use mbot_drivers::lcm_log::MessageType;
 
     fn log() -> Vec<u8> {
         let mut log = Vec::new();

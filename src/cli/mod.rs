@@ -41,7 +41,7 @@ pub fn registry(driver: DriverKind) -> ActorRegistry {
     let mut registry = ActorRegistry::default();
     mbot_actors::register(&mut registry);
     mbot_drivers::register(&mut registry, driver);
-    mbot_drivers::replay::register(&mut registry);
+    mbot_drivers::lcm_log::register(&mut registry);
     mbot_record::register(&mut registry);
     registry
 }

@@ -8,7 +8,7 @@ use mbot_actors::evaluation::{
     compare, errors_over_time, estimate_clock_offset, ErrorStats, Trajectory,
 };
 use mbot_actors::odometry::{Heading, HeadingFusion, Odometry};
-use mbot_drivers::replay::{resolve_log_path, Message, ReplaySource};
+use mbot_drivers::lcm_log::{resolve_log_path, LogSource, Message};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -54,7 +54,7 @@ struct LogTracks {
     timesync: Vec<(f64, f64)>,
 }
 
-fn read_tracks(source: &ReplaySource) -> LogTracks {
+fn read_tracks(source: &LogSource) -> LogTracks {
     let mut t = LogTracks::default();
     for m in source.iter() {
         let own_s = m.message.utime() as f64 * 1e-6;
@@ -140,8 +140,7 @@ fn fitted_wheelbase(
 
 pub fn run(args: &OdometryArgs) -> anyhow::Result<()> {
     let path = resolve_log_path(&args.log);
-    let source =
-        ReplaySource::open(&path).with_context(|| format!("reading {}", path.display()))?;
+    let source = LogSource::open(&path).with_context(|| format!("reading {}", path.display()))?;
     let tracks = read_tracks(&source);
     if tracks.encoders.len() < 2 {
         bail!(

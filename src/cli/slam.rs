@@ -8,7 +8,7 @@ use mbot_actors::evaluation::{
     compare_within, errors_over_time, estimate_clock_offset, ErrorStats, Trajectory,
 };
 use mbot_actors::mapping::{wire, Grid};
-use mbot_drivers::replay::{resolve_log_path, Message, ReplaySource};
+use mbot_drivers::lcm_log::{resolve_log_path, LogSource, Message};
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, Schedule};
@@ -80,8 +80,7 @@ fn errors_on_truth_clock(
 
 pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
     let path = resolve_log_path(&args.log);
-    let source =
-        ReplaySource::open(&path).with_context(|| format!("reading {}", path.display()))?;
+    let source = LogSource::open(&path).with_context(|| format!("reading {}", path.display()))?;
     // Ground truth and the course's SLAM, on their own clocks, from the log itself.
     let (mut truth, mut course, mut odometry) = (
         Trajectory::default(),
@@ -111,10 +110,10 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
     let robot =
         mbot_runtime::RobotConfig::with_name(&format!("slam-{}-{}", std::process::id(), args.seed));
     let text = format!(
-        "name = \"slam-replay\"\n\
-         [[executor]]\nname = \"replay\"\ntrigger = {{ fixed_rate = {{ rate_hz = 200.0 }} }}\nactors = [\"replay\"]\n\
+        "name = \"slam-lcm-log\"\n\
+         [[executor]]\nname = \"lcm_log\"\ntrigger = {{ fixed_rate = {{ rate_hz = 200.0 }} }}\nactors = [\"lcm_log\"]\n\
          [[executor]]\nname = \"slam\"\ntrigger = {{ on_message = {{ topic = \"scan\" }} }}\nactors = [\"slam\"]\n\
-         [params.replay]\nlog = {}\nscan_times = {}\n\
+         [params.lcm_log]\nlog = {}\nscan_times = {}\n\
          [params.slam]\nstart_pose = [{}, {}, {}]\nmap_every_scans = 1\n\
          [params.slam.slam.filter]\nparticles = {}\n",
         toml::Value::String(path.display().to_string()),
@@ -303,7 +302,7 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
 
 /// Beams per scan the filter scores with its default selection (every beam with a range
 /// in [0.1, 12] m), averaged over the log's scans.
-fn mean_scored_beams(source: &ReplaySource) -> f64 {
+fn mean_scored_beams(source: &LogSource) -> f64 {
     let sensor = mbot_actors::localization::SensorConfig::default();
     let (mut beams, mut scans) = (0usize, 0usize);
     for m in source.iter() {

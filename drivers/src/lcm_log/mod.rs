@@ -1,7 +1,7 @@
-//! # Replay: the course's LCM logs as a driver
+//! # LCM logs: the course's recorded runs as a driver
 //!
 //! Recorded MBot logs (the University of Michigan ROB 550 course's LCM logs) read without
-//! the LCM library, and a `replay` actor that publishes them on the stack's topics at their
+//! the LCM library, and an `lcm_log` actor that publishes them on the stack's topics at their
 //! recorded times, so everything downstream of the driver runs on real data.
 //!
 //! ## Layers
@@ -23,22 +23,25 @@
 //!   allocates. [`decode_event`] picks the type from the channel name
 //!   ([`MessageType::for_channel`]), so a flipped fingerprint byte is a
 //!   [`LogError::Fingerprint`] with offset and channel rather than an unknown message.
-//! - [`source`]: [`ReplaySource`] holds a whole log in memory (the course's logs are a few
+//! - [`source`]: [`LogSource`] holds a whole log in memory (the course's logs are a few
 //!   MB), checks every event and every message of a known channel once when it is made,
 //!   and then yields messages in log order with their time since the log's first event
-//!   ([`ReplaySource::next_due`]), decoding lazily from the bytes.
+//!   ([`LogSource::next_due`]), decoding lazily from the bytes.
 //! - [`summary`]: [`summarize`] counts channels, types (by fingerprint), rates and times
 //!   for `mbot log info`.
-//! - [`actor`]: the `replay` actor (see below).
+//! - [`actor`]: the `lcm_log` actor (see below).
 //!
-//! ## The `replay` actor
+//! ## The `lcm_log` actor
+//!
+//! (It was called `replay`; that name now belongs to MCAP recordings alone, and a schedule
+//! that still names it is refused with a pointer here.)
 //!
 //! ```toml
 //! [[executor]]
-//! name = "replay"
+//! name = "lcm_log"
 //! trigger = { fixed_rate = { rate_hz = 100.0 } }
-//! actors = ["replay"]
-//! [params.replay]
+//! actors = ["lcm_log"]
+//! [params.lcm_log]
 //! log = "$MBOT_DATA/lcm/logs/sweep_drive_square_10mx10m_5cm.log"  # or any path
 //! ```
 //!
@@ -82,14 +85,15 @@ pub use actor::{
 };
 pub use error::{DecodeError, LogError};
 pub use reader::{Event, LogReader};
-pub use source::{ReplaySource, Replayed};
+pub use source::{LogSource, Replayed};
 pub use summary::{summarize, ChannelSummary, LogSummary};
 pub use types::{decode, decode_event, decode_event_as, Message, MessageType};
 pub use views::{GridView, LidarView, ParticlesView, PathView};
 
 use mbot_runtime::ActorRegistry;
 
-/// Registers the `replay` actor kind.
+/// Registers the `lcm_log` actor kind, and its old name `replay` as renamed.
 pub fn register(registry: &mut ActorRegistry) {
-    registry.register("replay", actor::build);
+    registry.register("lcm_log", actor::build);
+    registry.rename("replay", "lcm_log");
 }

@@ -1,9 +1,9 @@
-//! The `replay` actor's ticks allocate nothing of their own: after the log is read at build
+//! The `lcm_log` actor's ticks allocate nothing of their own: after the log is read at build
 //! time, replaying ten seconds of it (scans written in place, poses, encoders, IMU) only
 //! makes iceoryx2's one 48-byte handle per loaned sample, freed in the same tick (as in the
 //! workspace's `tests/no_alloc.rs`). Skips when the logs are absent.
 
-use mbot_drivers::replay;
+use mbot_drivers::lcm_log;
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{ActorRegistry, RobotConfig, Schedule};
@@ -19,17 +19,17 @@ fn square_log() -> PathBuf {
 
 #[test]
 #[cfg(target_pointer_width = "64")]
-fn replay_ticks_allocate_nothing_but_iceoryx2s_per_loan_handle() {
+fn lcm_log_ticks_allocate_nothing_but_iceoryx2s_per_loan_handle() {
     let path = square_log();
     let mut registry = ActorRegistry::default();
-    replay::register(&mut registry);
+    lcm_log::register(&mut registry);
     let text = format!(
-        "name = \"replay\"\n[[executor]]\nname = \"replay\"\n\
-         trigger = {{ fixed_rate = {{ rate_hz = 100.0 }} }}\nactors = [\"replay\"]\n\
-         [params.replay]\nlog = {}\n",
+        "name = \"lcm_log\"\n[[executor]]\nname = \"lcm_log\"\n\
+         trigger = {{ fixed_rate = {{ rate_hz = 100.0 }} }}\nactors = [\"lcm_log\"]\n\
+         [params.lcm_log]\nlog = {}\n",
         toml::Value::String(path.display().to_string())
     );
-    let schedule = Schedule::parse(Path::new("replay.toml"), &text, &registry).unwrap();
+    let schedule = Schedule::parse(Path::new("lcm_log.toml"), &text, &registry).unwrap();
     let robot = RobotConfig::with_name(&format!("ra{}-alloc", std::process::id()));
     let (_bus, mut lockstep) =
         Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 1).unwrap();

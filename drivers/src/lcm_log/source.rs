@@ -34,7 +34,7 @@ struct Entry {
 /// each decoded once when the source is made, so a corrupt log fails there and replaying
 /// cannot fail. Replaying decodes again from the bytes, lazily and without allocating.
 #[derive(Debug, Clone)]
-pub struct ReplaySource {
+pub struct LogSource {
     bytes: Vec<u8>,
     entries: Vec<Entry>,
     events: usize,
@@ -44,7 +44,7 @@ pub struct ReplaySource {
     next: usize,
 }
 
-impl ReplaySource {
+impl LogSource {
     /// Reads and checks a whole log file.
     pub fn open(path: &Path) -> Result<Self, LogError> {
         let bytes = std::fs::read(path).map_err(|e| LogError::Io {
@@ -192,7 +192,7 @@ mod tests {
         write_event(&mut log, 0, 1_000, "MBOT_TIMESYNC", &stamp(1));
         write_event(&mut log, 1, 1_500, "LCM_SELF_TEST", b"lcm self test");
         write_event(&mut log, 2, 3_000, "MBOT_TIMESYNC", &stamp(2));
-        let mut src = ReplaySource::from_bytes(log).unwrap();
+        let mut src = LogSource::from_bytes(log).unwrap();
         assert_eq!(
             (src.len(), src.events(), src.duration_ns()),
             (2, 3, 2_000_000)
@@ -213,7 +213,7 @@ mod tests {
         let mut bad = stamp(2);
         bad[0] ^= 0x01;
         write_event(&mut log, 1, 2_000, "MBOT_TIMESYNC", &bad);
-        let err = ReplaySource::from_bytes(log).unwrap_err();
+        let err = LogSource::from_bytes(log).unwrap_err();
         assert!(
             matches!(err, LogError::Fingerprint { offset: 57, .. }),
             "{err}"

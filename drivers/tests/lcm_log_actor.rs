@@ -1,10 +1,10 @@
-//! The `replay` actor on a course log (see `course_logs`): what it publishes in lockstep,
+//! The `lcm_log` actor on a course log (see `course_logs`): what it publishes in lockstep,
 //! and the parameters it refuses when it is built.
 
 mod course_logs;
 
 use course_logs::{log, SQUARE};
-use mbot_drivers::replay::{self, fill_scan_timed, scan_period_and_span_ns, Message, ReplaySource};
+use mbot_drivers::lcm_log::{self, fill_scan_timed, scan_period_and_span_ns, LogSource, Message};
 use mbot_runtime::bus::{Bus, Transport};
 use mbot_runtime::clock::{Clock, SimClock};
 use mbot_runtime::executor::lockstep::Lockstep;
@@ -15,23 +15,23 @@ use mbot_runtime::{topics, ActorRegistry, RobotConfig, Schedule};
 use std::path::Path;
 
 const REPLAY_SCHEDULE: &str = r#"
-name = "replay"
+name = "lcm_log"
 [[executor]]
-name = "replay"
+name = "lcm_log"
 trigger = { fixed_rate = { rate_hz = 1000.0 } }
-actors = ["replay"]
+actors = ["lcm_log"]
 "#;
 
 #[test]
-fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
+fn the_lcm_log_actor_publishes_the_logs_first_seconds_in_lockstep() {
     let path = log(SQUARE);
     let mut registry = ActorRegistry::default();
-    replay::register(&mut registry);
+    lcm_log::register(&mut registry);
     let text = format!(
-        "{REPLAY_SCHEDULE}[params.replay]\nlog = {}\n",
+        "{REPLAY_SCHEDULE}[params.lcm_log]\nlog = {}\n",
         toml::Value::String(path.display().to_string())
     );
-    let schedule = Schedule::parse(Path::new("replay.toml"), &text, &registry).unwrap();
+    let schedule = Schedule::parse(Path::new("lcm_log.toml"), &text, &registry).unwrap();
     let robot = RobotConfig::with_name(&format!("rp{}-lockstep", std::process::id()));
     let (bus, mut lockstep) =
         Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 1).unwrap();
@@ -74,7 +74,7 @@ fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
     let last_odometry = *odometry.latest().unwrap().unwrap();
     lockstep.stop();
 
-    let src = ReplaySource::open(&path).unwrap();
+    let src = LogSource::open(&path).unwrap();
     let in_span = |channel: &str| {
         src.iter()
             .filter(|m| m.channel == channel && m.offset_ns <= span_ns)
@@ -134,14 +134,14 @@ fn the_replay_actor_publishes_the_logs_first_seconds_in_lockstep() {
 #[test]
 fn a_bad_log_parameter_is_refused_when_the_actor_is_built() {
     let mut registry = ActorRegistry::default();
-    replay::register(&mut registry);
+    lcm_log::register(&mut registry);
     for (params, needle) in [
         ("log = \"/nonexistent/x.log\"", "/nonexistent/x.log"),
         ("log = \"a.log\"\nspeed = 2.0", "speed"),
         ("", "log"),
     ] {
-        let text = format!("{REPLAY_SCHEDULE}[params.replay]\n{params}\n");
-        let schedule = Schedule::parse(Path::new("replay.toml"), &text, &registry).unwrap();
+        let text = format!("{REPLAY_SCHEDULE}[params.lcm_log]\n{params}\n");
+        let schedule = Schedule::parse(Path::new("lcm_log.toml"), &text, &registry).unwrap();
         let robot = RobotConfig::with_name(&format!("rp{}-bad", std::process::id()));
         let run = RunContext {
             schedule: &schedule,
@@ -155,4 +155,22 @@ fn a_bad_log_parameter_is_refused_when_the_actor_is_built() {
         let err = Lockstep::start(&run, &bus).err().unwrap().to_string();
         assert!(err.contains(needle), "{err}");
     }
+}
+
+#[test]
+fn a_schedule_naming_the_old_replay_actor_is_refused_with_a_pointer_to_lcm_log() {
+    let mut registry = ActorRegistry::default();
+    lcm_log::register(&mut registry);
+    let text = "name = \"old\"\n[[executor]]\nname = \"replay\"\n\
+                trigger = { fixed_rate = { rate_hz = 100.0 } }\nactors = [\"replay\"]\n";
+    let err = Schedule::parse(Path::new("old.toml"), text, &registry).unwrap_err();
+    assert_eq!(
+        (err.line(), err.key()),
+        (Some(5), Some("executor[0].actors"))
+    );
+    assert!(
+        err.to_string()
+            .contains("actor 'replay' is now called 'lcm_log'"),
+        "{err}"
+    );
 }

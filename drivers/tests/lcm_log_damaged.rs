@@ -4,7 +4,7 @@
 mod course_logs;
 
 use course_logs::{log, CONVEX, SQUARE};
-use mbot_drivers::replay::{summarize, LogError, LogReader, ReplaySource};
+use mbot_drivers::lcm_log::{summarize, LogError, LogReader, LogSource};
 
 /// Offset, end, channel and channel length of every event of a file.
 fn event_spans(bytes: &[u8]) -> Vec<(u64, u64, String, usize)> {
@@ -43,7 +43,7 @@ fn truncated_copies_fail_at_the_offset_of_the_cut_event() {
             .unwrap();
         let file = dir.join(format!("cut-{cut}.log"));
         std::fs::write(&file, &bytes[..cut as usize]).unwrap();
-        let err = ReplaySource::open(&file).unwrap_err();
+        let err = LogSource::open(&file).unwrap_err();
         assert_eq!(err.offset(), offset, "cut at {cut}: {err}");
         let header_end = offset + 28;
         match &err {
@@ -91,7 +91,7 @@ fn a_flipped_fingerprint_byte_names_the_offset_and_channel() {
             .unwrap();
         let mut copy = bytes.clone();
         copy[e.data_offset() as usize + byte] ^= 0x10;
-        let err = ReplaySource::from_bytes(copy.clone()).unwrap_err();
+        let err = LogSource::from_bytes(copy.clone()).unwrap_err();
         match &err {
             LogError::Fingerprint {
                 offset,
@@ -124,7 +124,7 @@ fn a_corrupt_beam_count_is_refused_with_its_offset() {
         .unwrap();
     let (offset, at) = (e.offset, e.data_offset() + 16);
     bytes[at as usize..at as usize + 4].copy_from_slice(&(1i32 << 30).to_be_bytes());
-    let err = ReplaySource::from_bytes(bytes).unwrap_err();
+    let err = LogSource::from_bytes(bytes).unwrap_err();
     assert!(
         matches!(&err, LogError::Decode { offset: o, at: a, channel, .. }
             if *o == offset && *a == at && channel == "LIDAR"),
@@ -141,8 +141,8 @@ fn garbage_between_events_is_skipped_and_counted() {
     let mut copy = bytes[..at].to_vec();
     copy.extend([0xED, 0xA1, 0x00, 0x42, 0x13]);
     copy.extend(&bytes[at..]);
-    let src = ReplaySource::from_bytes(copy).unwrap();
-    let clean = ReplaySource::from_bytes(bytes).unwrap();
+    let src = LogSource::from_bytes(copy).unwrap();
+    let clean = LogSource::from_bytes(bytes).unwrap();
     assert_eq!((src.skipped_bytes(), src.events()), (5, clean.events()));
     assert_eq!(src.len(), clean.len());
 }

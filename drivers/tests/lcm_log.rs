@@ -1,12 +1,12 @@
-//! The replay module on the course's real logs (see `course_logs`; every test fails,
+//! The lcm_log module on the course's real logs (see `course_logs`; every test fails,
 //! naming the folder, when they are absent): exact counts and rates per channel, every
 //! fingerprint checked, and the LIDAR angle convention.
 
 mod course_logs;
 
 use course_logs::{log, logs_dir, CONVEX, SQUARE};
-use mbot_drivers::replay::{
-    self, ccw_angle, summarize, LogReader, Message, MessageType, ReplaySource,
+use mbot_drivers::lcm_log::{
+    self, ccw_angle, summarize, LogReader, LogSource, Message, MessageType,
 };
 
 struct Expected {
@@ -163,7 +163,7 @@ fn every_message_decodes_with_its_fingerprint_checked() {
                 continue;
             };
             assert_eq!(event.fingerprint(), Some(ty.fingerprint()));
-            let message = replay::decode_event_as(&event, ty).unwrap();
+            let message = lcm_log::decode_event_as(&event, ty).unwrap();
             checked += 1;
             // Touch every element of the variable-length messages.
             match message {
@@ -193,8 +193,8 @@ fn every_message_decodes_with_its_fingerprint_checked() {
         let unknown = want.channels.iter().filter(|c| c.1 == "unknown").count() as u64;
         assert_eq!(checked, want.events - unknown, "{}", want.file);
         assert_eq!(reader.position(), bytes.len());
-        // The replay source keeps exactly those messages.
-        let src = ReplaySource::from_bytes(bytes).unwrap();
+        // The log source keeps exactly those messages.
+        let src = LogSource::from_bytes(bytes).unwrap();
         assert_eq!(src.len() as u64, checked);
         assert_eq!(src.events() as u64, want.events);
     }
@@ -203,7 +203,7 @@ fn every_message_decodes_with_its_fingerprint_checked() {
 #[test]
 fn scans_have_about_208_beams_at_5_hz() {
     let path = log(SQUARE);
-    let src = ReplaySource::open(&path).unwrap();
+    let src = LogSource::open(&path).unwrap();
     let mut beams = Vec::new();
     for m in src.iter() {
         if let Message::Lidar(s) = m.message {
@@ -226,7 +226,7 @@ fn scans_have_about_208_beams_at_5_hz() {
 
 /// Fraction of beam ends (0.1-5 m) within one cell of an occupied cell of the course's final
 /// SLAM map, each scan projected from the next SLAM pose, at `heading + angle(theta)`.
-fn map_agreement(src: &ReplaySource, angle: impl Fn(f32) -> f32) -> f64 {
+fn map_agreement(src: &LogSource, angle: impl Fn(f32) -> f32) -> f64 {
     let grid = src
         .iter()
         .filter_map(|m| match m.message {
@@ -277,7 +277,7 @@ fn map_agreement(src: &ReplaySource, angle: impl Fn(f32) -> f32) -> f64 {
 #[test]
 fn lidar_thetas_are_clockwise_and_the_converted_angles_fit_the_courses_map() {
     let path = log(SQUARE);
-    let src = ReplaySource::open(&path).unwrap();
+    let src = LogSource::open(&path).unwrap();
     let converted = map_agreement(&src, ccw_angle);
     let as_recorded = map_agreement(&src, |th| th);
     println!("beam ends on the map: converted {converted:.3}, as recorded {as_recorded:.3}");

@@ -1,7 +1,7 @@
-//! The `replay` actor: publishes a log's messages on the stack's topics at their recorded
+//! The `lcm_log` actor: publishes a log's messages on the stack's topics at their recorded
 //! times, as a driver would publish live readings.
 
-use super::source::{ReplaySource, Replayed};
+use super::source::{LogSource, Replayed};
 use super::types::{MbotEncoder, MbotImu, Message, PoseXyt};
 use super::views::LidarView;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
@@ -10,7 +10,7 @@ use mbot_runtime::{topics, Publisher};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
-/// `[params.replay]`.
+/// `[params.lcm_log]`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Params {
@@ -25,7 +25,7 @@ struct Params {
     scan_times: ScanTimes,
 }
 
-/// `[params.replay] scan_times`.
+/// `[params.lcm_log] scan_times`.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ScanTimes {
@@ -37,7 +37,7 @@ pub enum ScanTimes {
 
 /// The median period between scans and the median span of their recorded beam times, by
 /// the scans' own clock; None without two scans.
-pub fn scan_period_and_span_ns(source: &ReplaySource) -> Option<(u64, u64)> {
+pub fn scan_period_and_span_ns(source: &LogSource) -> Option<(u64, u64)> {
     let (mut periods, mut spans, mut last) = (Vec::new(), Vec::new(), None);
     for m in source.iter() {
         if let Message::Lidar(view) = m.message {
@@ -188,7 +188,7 @@ impl Outputs {
 /// since the log's first event is at most the time since that tick, stamped with the first
 /// tick's time plus the message's log offset. After a restart it continues where it was.
 pub struct ReplayActor {
-    source: ReplaySource,
+    source: LogSource,
     out: Outputs,
     epoch_ns: Option<u64>,
     finished: bool,
@@ -207,11 +207,11 @@ impl ReplayActor {
     }
 }
 
-/// Makes the `replay` actor: reads and checks the whole log, opens the five publishers.
+/// Makes the `lcm_log` actor: reads and checks the whole log, opens the five publishers.
 pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let params: Params = ctx.params()?;
     let path = resolve_log_path(&params.log);
-    let source = ReplaySource::open(&path)
+    let source = LogSource::open(&path)
         .map_err(|e| ActorError::Hardware(format!("replay log {}: {e}", path.display())))?;
     if source.skipped_bytes() > 0 {
         tracing::warn!(
@@ -256,7 +256,7 @@ pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
 
 impl Actor for ReplayActor {
     fn name(&self) -> &str {
-        "replay"
+        "lcm_log"
     }
 
     fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
@@ -281,7 +281,7 @@ impl Actor for ReplayActor {
         }
         if !self.finished && self.source.remaining() == 0 {
             self.finished = true;
-            tracing::info!("replay: end of log");
+            tracing::info!("lcm_log: end of log");
         }
         Ok(())
     }

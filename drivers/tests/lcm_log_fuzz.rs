@@ -2,9 +2,9 @@
 //! small valid log built here. Nothing may panic, loop forever, or read past the end (every
 //! event and array it hands out lies inside the input).
 
-use mbot_drivers::replay::reader::write_event;
-use mbot_drivers::replay::{
-    decode, decode_event, fill_scan, summarize, LogReader, Message, MessageType, ReplaySource,
+use mbot_drivers::lcm_log::reader::write_event;
+use mbot_drivers::lcm_log::{
+    decode, decode_event, fill_scan, summarize, LogReader, LogSource, Message, MessageType,
 };
 use mbot_runtime::msg::LidarScan;
 use proptest::prelude::*;
@@ -181,7 +181,7 @@ fn exercise(bytes: &[u8]) {
     let summary = summarize(bytes);
     assert!(summary.skipped_bytes <= len);
     assert!(summary.channels.iter().map(|c| c.count).sum::<u64>() == summary.events);
-    if let Ok(mut src) = ReplaySource::from_bytes(bytes.to_vec()) {
+    if let Ok(mut src) = LogSource::from_bytes(bytes.to_vec()) {
         for m in src.iter() {
             touch(&m.message, &mut scan);
         }
@@ -196,7 +196,7 @@ fn exercise(bytes: &[u8]) {
 #[test]
 fn the_synthetic_log_is_valid_and_fully_decoded() {
     let log = synthetic_log();
-    let src = ReplaySource::from_bytes(log.clone()).unwrap();
+    let src = LogSource::from_bytes(log.clone()).unwrap();
     assert_eq!((src.events(), src.len(), src.skipped_bytes()), (14, 13, 0));
     let s = summarize(&log);
     assert_eq!(s.error, None);
