@@ -333,7 +333,7 @@ fn configs_deserialize_with_defaults_and_refuse_unknown_keys() {
     .unwrap_err();
     assert_eq!(
         e.to_string(),
-        "mapping config: key 'miss_log_odds': 200 is not in 0..=127"
+        "key 'miss_log_odds': 200 is not in 0..=127"
     );
 }
 

@@ -9,6 +9,7 @@ use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
 
+use mbot_runtime::config::{Invalid, Validate};
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -163,6 +164,15 @@ pub fn build_write<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>
     }
     fn default_watchdog() -> u64 {
         5
+    }
+    impl Validate for Params {
+        fn validate(&self) -> Result<(), Invalid> {
+            if self.watchdog_periods == 0 {
+                let message = "must be at least 1: with 0 the motors could never move";
+                return Err(Invalid::new("watchdog_periods", message));
+            }
+            Ok(())
+        }
     }
     let p: Params = ctx.params()?;
     Ok(Box::new(DriverWrite::<H> {

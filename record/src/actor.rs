@@ -7,6 +7,7 @@
 use crate::codec::Player;
 use crate::replay::{replay_topics, Playback, Recording, Replayed};
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::{Invalid, Validate};
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -22,6 +23,13 @@ struct Params {
     /// Replay what comes before damage in the file instead of refusing it.
     #[serde(default)]
     salvage: bool,
+}
+
+impl Validate for Params {
+    // The file and the topics are checked when the recording is opened, at build.
+    fn validate(&self) -> Result<(), Invalid> {
+        Ok(())
+    }
 }
 
 struct McapReplay {

@@ -2,7 +2,7 @@
 
 use crate::bus::{Bus, BusError};
 use crate::clock::Clock;
-use crate::config::RobotConfig;
+use crate::config::{locate_key, unknown_field, RobotConfig, Validate};
 use crate::safety::MotorSafety;
 use std::any::Any;
 use std::collections::HashMap;
@@ -88,6 +88,8 @@ pub struct BuildContext<'a> {
     pub robot: &'a RobotConfig,
     /// The actor's table from the schedule's `[params.<actor>]`, empty when absent.
     pub params: &'a toml::Table,
+    /// The schedule the actor is built from (its file and text name the lines of errors).
+    pub schedule: &'a crate::schedule::Schedule,
     pub actor: &'a str,
     pub executor: &'a str,
     /// The run's seed; derive an actor's own generator from it with [`BuildContext::seed_for`].
@@ -111,12 +113,29 @@ impl BuildContext<'_> {
         z ^ (z >> 31)
     }
 
-    /// Deserializes the actor's parameters, rejecting unknown keys.
-    pub fn params<P: serde::de::DeserializeOwned>(&self) -> Result<P, ActorError> {
-        P::deserialize(toml::Value::Table(self.params.clone())).map_err(|e| ActorError::Params {
-            actor: self.actor.to_string(),
-            reason: e.message().to_string(),
-        })
+    /// Deserializes the actor's parameters, rejecting unknown keys, and checks them. An
+    /// error names the schedule file, the line and the key where the text has them.
+    pub fn params<P: serde::de::DeserializeOwned + Validate>(&self) -> Result<P, ActorError> {
+        let refused = |key: Option<&str>, message: &str| {
+            let table = format!("params.{}", self.actor);
+            let line = locate_key(&self.schedule.text, &table, key.unwrap_or(""));
+            let at = match line {
+                Some(line) => format!("{}:{line}: ", self.schedule.source.display()),
+                None => format!("{}: ", self.schedule.source.display()),
+            };
+            let key = key.map(|k| format!("key '{k}': ")).unwrap_or_default();
+            ActorError::Params {
+                actor: self.actor.to_string(),
+                reason: format!("{at}{key}{message}"),
+            }
+        };
+        let p = P::deserialize(toml::Value::Table(self.params.clone())).map_err(|e| {
+            let key = unknown_field(e.message());
+            refused(key.as_deref(), e.message())
+        })?;
+        p.validate()
+            .map_err(|e| refused(Some(&e.key), &e.message))?;
+        Ok(p)
     }
 }
 

@@ -30,6 +30,10 @@ pub struct Schedule {
     pub params: BTreeMap<String, toml::Table>,
     #[serde(skip)]
     pub source: PathBuf,
+    /// The text it was read from, so that errors found later (an actor's parameters) can
+    /// still name their line.
+    #[serde(skip)]
+    pub text: std::sync::Arc<str>,
 }
 
 fn default_stats_period_s() -> f64 {
@@ -95,6 +99,7 @@ impl Schedule {
         let (mut schedule, text): (Schedule, String) = load_toml(path)?;
         schedule.source = path.to_path_buf();
         schedule.validate(&text, registry)?;
+        schedule.text = text.into();
         Ok(schedule)
     }
 
@@ -103,6 +108,7 @@ impl Schedule {
         let mut schedule: Schedule = crate::config::parse_toml(path, text)?;
         schedule.source = path.to_path_buf();
         schedule.validate(text, registry)?;
+        schedule.text = text.into();
         Ok(schedule)
     }
 

@@ -1,6 +1,7 @@
 //! The harness itself, on a toy actor whose outputs report what it was given.
 
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::msg::{EncoderTicks, Twist, WheelSpeeds};
 use mbot_runtime::safety::MotorSafety;
@@ -24,6 +25,12 @@ struct Toy {
 #[serde(deny_unknown_fields)]
 struct ToyParams {
     gain: f64,
+}
+
+impl Validate for ToyParams {
+    fn validate(&self) -> Result<(), Invalid> {
+        mbot_runtime::config::check::finite("gain", self.gain)
+    }
 }
 
 fn build_toy(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
@@ -203,6 +210,16 @@ fn a_robot_config_from_toml_reaches_the_actor() {
     assert!(matches!(&err, HarnessError::Robot(e) if e.key() == Some("geometry.wheelbase_m")));
 }
 
+/// A refusal without its `file.toml:line: ` part.
+fn without_location(refusal: &str) -> String {
+    let Some(at) = refusal.find(".toml") else {
+        return refusal.to_string();
+    };
+    let start = refusal[..at].rfind(' ').map_or(0, |i| i + 1);
+    let end = at + refusal[at..].find(": ").map_or(0, |i| i + 2);
+    format!("{}{}", &refusal[..start], &refusal[end..])
+}
+
 /// What a daemon says of the toy's parameters in a real schedule.
 fn schedule_refusal(params: &str) -> String {
     let text = format!(
@@ -233,7 +250,12 @@ fn unknown_and_missing_params_are_refused_as_a_schedule_refuses_them() {
         let Some(source @ ActorError::Params { .. }) = err.actor_error() else {
             panic!("{err}");
         };
-        assert_eq!(source.to_string(), schedule_refusal(params), "{params}");
+        // Each names its own file and line; what they say of the parameters is the same.
+        assert_eq!(
+            without_location(&source.to_string()),
+            without_location(&schedule_refusal(params)),
+            "{params}"
+        );
     }
     let err = Harness::builder("toy", build_toy)
         .params("gain = ")

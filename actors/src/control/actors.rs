@@ -7,6 +7,8 @@ use super::wheel::{WheelController, WheelMode};
 use crate::command::CommandInbox;
 use crate::odometry::{compose_delta, OdometryHistory};
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::check::positive;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::{CommandKind, MotorPwm, Path, Pose2D, TeleopTwist, Twist, WheelSpeeds};
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
@@ -24,6 +26,11 @@ fn no_params(ctx: &BuildContext) -> Result<(), ActorError> {
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
     struct Empty {}
+    impl Validate for Empty {
+        fn validate(&self) -> Result<(), Invalid> {
+            Ok(())
+        }
+    }
     ctx.params::<Empty>().map(|_| ())
 }
 
@@ -161,6 +168,11 @@ pub fn build_velocity_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, 
     fn default_timeout_s() -> f64 {
         0.5
     }
+    impl Validate for Params {
+        fn validate(&self) -> Result<(), Invalid> {
+            positive("command_timeout_s", self.command_timeout_s)
+        }
+    }
     let p: Params = ctx.params()?;
     let wheelbase_m = ctx.robot.geometry.wheelbase_m;
     Ok(Box::new(VelocityControl {
@@ -229,6 +241,11 @@ pub fn build_wheel_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, Act
     }
     fn closed() -> WheelMode {
         WheelMode::Closed
+    }
+    impl Validate for Params {
+        fn validate(&self) -> Result<(), Invalid> {
+            Ok(())
+        }
     }
     let p: Params = ctx.params()?;
     let r = ctx.robot;

@@ -4,6 +4,8 @@
 
 use super::calibration::sweep_duties;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::check::positive;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::MotorPwm;
 use mbot_runtime::{topics, Publisher};
 use serde::Deserialize;
@@ -66,6 +68,17 @@ struct Params {
     measure_s: f64,
 }
 
+impl Validate for Params {
+    fn validate(&self) -> Result<(), Invalid> {
+        if !(self.duty_step > 0.0 && self.duty_step <= 1.0) {
+            let message = format!("must be in (0, 1], got {}", self.duty_step);
+            return Err(Invalid::new("duty_step", message));
+        }
+        positive("settle_s", self.settle_s)?;
+        positive("measure_s", self.measure_s)
+    }
+}
+
 fn default_step() -> f64 {
     0.05
 }
@@ -76,16 +89,6 @@ fn default_window() -> f64 {
 
 pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
-    let bad = |reason: &str| ActorError::Params {
-        actor: ctx.actor.into(),
-        reason: reason.into(),
-    };
-    if !(p.duty_step > 0.0 && p.duty_step <= 1.0) {
-        return Err(bad("duty_step must be in (0, 1]"));
-    }
-    if !(p.settle_s > 0.0 && p.measure_s > 0.0) {
-        return Err(bad("settle_s and measure_s must be positive"));
-    }
     let plan = SweepPlan {
         duties: sweep_duties(p.duty_step),
         settle_s: p.settle_s,

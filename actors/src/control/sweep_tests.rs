@@ -46,7 +46,8 @@ fn a_duty_step_outside_zero_to_one_is_refused() {
             .err()
             .unwrap();
         assert!(
-            err.to_string().contains("duty_step must be in (0, 1]"),
+            err.to_string()
+                .contains("key 'duty_step': must be in (0, 1]"),
             "{err}"
         );
     }

@@ -1,6 +1,7 @@
 //! A repeating velocity pattern: what drives the demo schedule until real goals do.
 
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::Twist;
 use mbot_runtime::{topics, Publisher};
 use serde::Deserialize;
@@ -51,6 +52,14 @@ struct TwistPatternActor {
 #[serde(deny_unknown_fields)]
 struct Params {
     segments: Vec<[f64; 3]>,
+}
+
+impl Validate for Params {
+    fn validate(&self) -> Result<(), Invalid> {
+        TwistPattern::new(self.segments.clone())
+            .map(|_| ())
+            .map_err(|message| Invalid::new("segments", message))
+    }
 }
 
 pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {

@@ -7,6 +7,7 @@ use super::{GlobalConfig, GlobalLocalizer, GlobalState};
 use crate::command::CommandInbox;
 use crate::odometry::OdometryHistory;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::geometry::relative_to;
 use mbot_runtime::msg::{
     CommandKind, LidarScan, LocalizationState, LocalizationStatus, Particles, Pose2D,
@@ -22,6 +23,13 @@ struct Params {
     map: PathBuf,
     #[serde(default)]
     localizer: GlobalConfig,
+}
+
+impl Validate for Params {
+    // The localizer's settings are checked by GlobalLocalizer::new, against the map.
+    fn validate(&self) -> Result<(), Invalid> {
+        Ok(())
+    }
 }
 
 struct GlobalLocalizerActor {

@@ -2,6 +2,7 @@
 
 use super::raytrace::{Cells, End};
 use super::Grid;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::geometry::shortest_arc;
 use mbot_runtime::msg::{LidarScan, Pose2D, MAX_SCAN_BEAMS};
 use serde::Deserialize;
@@ -98,14 +99,6 @@ impl Default for MapperConfig {
     }
 }
 
-/// A mapper config value out of its range.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("mapping config: key '{key}': {message}")]
-pub struct ConfigError {
-    pub key: &'static str,
-    pub message: String,
-}
-
 /// Longest beam or clearing a config may ask for: keeps every ray's cell count bounded.
 pub const MAX_RANGE_LIMIT_M: f64 = 1000.0;
 /// A sensor farther than this many cells from the grid's origin casts nothing.
@@ -113,13 +106,13 @@ const MAX_POSITION_CELLS: f64 = (1u64 << 40) as f64;
 /// Longest ray traced, in cells: beams longer are skipped (only on absurdly fine grids).
 const MAX_RAY_CELLS: f64 = (1u64 << 20) as f64;
 
-impl MapperConfig {
-    pub fn validate(&self) -> Result<(), ConfigError> {
+impl Validate for MapperConfig {
+    fn validate(&self) -> Result<(), Invalid> {
         let check = |ok: bool, key: &'static str, message: String| {
             if ok {
                 Ok(())
             } else {
-                Err(ConfigError { key, message })
+                Err(Invalid::new(key, message))
             }
         };
         let in_limit = |v: f64| v.is_finite() && (0.0..=MAX_RANGE_LIMIT_M).contains(&v);
@@ -212,7 +205,7 @@ pub struct Mapper {
 }
 
 impl Mapper {
-    pub fn new(config: MapperConfig) -> Result<Self, ConfigError> {
+    pub fn new(config: MapperConfig) -> Result<Self, Invalid> {
         config.validate()?;
         Ok(Self {
             hit: config.hit_log_odds as i8,

@@ -2,6 +2,7 @@
 
 use super::{Heading, HeadingFusion, Odometry};
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::{EncoderTicks, ImuSample, Pose2D, WheelSpeeds};
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
@@ -27,6 +28,12 @@ struct Params {
     /// config's threshold) or `gyro` (bias-corrected gyro; the default).
     #[serde(default = "gyro")]
     heading: Heading,
+}
+
+impl Validate for Params {
+    fn validate(&self) -> Result<(), Invalid> {
+        Ok(())
+    }
 }
 
 fn yes() -> bool {

@@ -6,17 +6,18 @@
 //! [`Planner::set_map`] and reused, so a query allocates nothing and costs only what it
 //! expands; a query between two components of the free space fails without searching.
 
-use super::cost::{ConfigError, CostGrid, PlannerConfig};
+use super::cost::{CostGrid, PlannerConfig};
 use super::landmarks::Landmarks;
 use super::search::Search;
 use super::simplify::{cells_on_segment, Simplifier};
 use mbot_maps::Grid;
+use mbot_runtime::config::{Invalid, Validate};
 
 /// Why there is no plan.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
     #[error(transparent)]
-    Config(#[from] ConfigError),
+    Config(#[from] Invalid),
     #[error("no map yet")]
     NoMap,
     #[error("the start ({x_m}, {y_m}) is off the map")]
@@ -51,7 +52,7 @@ pub struct Planner {
 
 impl Planner {
     pub fn new(config: PlannerConfig) -> Result<Self, PlanError> {
-        config.check()?;
+        config.validate()?;
         Ok(Self {
             config,
             costs: CostGrid::empty(),

@@ -32,6 +32,8 @@
 use super::open::MAX_MOVE_UNITS;
 use super::search::LANDMARKS;
 use mbot_maps::{DistanceTransform, Grid};
+use mbot_runtime::config::check::{non_negative, positive};
+use mbot_runtime::config::{Invalid, Validate};
 use serde::Deserialize;
 
 /// The planner's settings (`[params.planner]` or a part of another actor's config).
@@ -79,32 +81,17 @@ impl Default for PlannerConfig {
     }
 }
 
-/// A planner setting that cannot work: which key, and why.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("planner: key '{key}': {reason}")]
-pub struct ConfigError {
-    pub key: &'static str,
-    pub reason: &'static str,
-}
-
-impl PlannerConfig {
-    pub fn check(&self) -> Result<(), ConfigError> {
-        let bad = |key, reason| Err(ConfigError { key, reason });
-        let finite_nonneg = |v: f64| v.is_finite() && v >= 0.0;
-        if !finite_nonneg(self.robot_radius_m) {
-            return bad("robot_radius_m", "must be a finite distance >= 0");
-        }
-        if !finite_nonneg(self.max_cost_distance_m) {
-            return bad("max_cost_distance_m", "must be a finite distance >= 0");
-        }
-        if !(self.cost_exponent.is_finite() && self.cost_exponent > 0.0) {
-            return bad("cost_exponent", "must be finite and > 0");
-        }
-        if !finite_nonneg(self.simplify_tolerance_m) {
-            return bad("simplify_tolerance_m", "must be a finite distance >= 0");
-        }
+impl Validate for PlannerConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        non_negative("robot_radius_m", self.robot_radius_m)?;
+        non_negative("max_cost_distance_m", self.max_cost_distance_m)?;
+        positive("cost_exponent", self.cost_exponent)?;
+        non_negative("simplify_tolerance_m", self.simplify_tolerance_m)?;
         if self.landmarks > LANDMARKS {
-            return bad("landmarks", "must be at most 8");
+            return Err(Invalid::new(
+                "landmarks",
+                format!("must be at most {LANDMARKS}, got {}", self.landmarks),
+            ));
         }
         Ok(())
     }

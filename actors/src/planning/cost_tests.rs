@@ -138,13 +138,13 @@ fn bad_settings_name_their_key() {
         cost_exponent: 0.0,
         ..PlannerConfig::default()
     };
-    assert_eq!(bad.check().unwrap_err().key, "cost_exponent");
+    assert_eq!(bad.validate().unwrap_err().key, "cost_exponent");
     let bad = PlannerConfig {
         robot_radius_m: f64::NAN,
         ..PlannerConfig::default()
     };
     assert!(bad
-        .check()
+        .validate()
         .unwrap_err()
         .to_string()
         .contains("robot_radius_m"));

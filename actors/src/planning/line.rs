@@ -3,6 +3,8 @@
 //! plan.
 
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::check::positive;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::{Path, Pose2D, MAX_PATH_POSES};
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
@@ -39,18 +41,18 @@ struct Params {
     spacing_m: f64,
 }
 
+impl Validate for Params {
+    fn validate(&self) -> Result<(), Invalid> {
+        positive("spacing_m", self.spacing_m)
+    }
+}
+
 fn default_spacing() -> f64 {
     0.25
 }
 
 pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
-    if !(p.spacing_m.is_finite() && p.spacing_m > 0.0) {
-        return Err(ActorError::Params {
-            actor: ctx.actor.into(),
-            reason: "spacing_m must be positive".into(),
-        });
-    }
     Ok(Box::new(LinePlanner {
         spacing_m: p.spacing_m,
         goals: ctx.bus.subscriber(topics::GOAL)?,

@@ -49,7 +49,8 @@ fn a_spacing_that_is_not_positive_is_refused() {
             .err()
             .unwrap();
         assert!(
-            err.to_string().contains("spacing_m must be positive"),
+            err.to_string()
+                .contains("key 'spacing_m': must be a positive number"),
             "{err}"
         );
     }

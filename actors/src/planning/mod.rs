@@ -29,5 +29,5 @@ pub mod simplify;
 
 pub use actor::build as build_astar;
 pub use astar::{PlanError, Planner};
-pub use cost::{ConfigError, CostGrid, PlannerConfig};
+pub use cost::{CostGrid, PlannerConfig};
 pub use line::{build, straight_line};

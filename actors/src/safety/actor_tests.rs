@@ -46,5 +46,9 @@ fn a_fence_without_area_is_refused() {
         .build()
         .err()
         .unwrap();
-    assert!(err.to_string().contains("min < max"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("key 'max_x_m': must be above its min (1), got 1"),
+        "{err}"
+    );
 }

@@ -1,6 +1,7 @@
 //! A geofence: when the robot leaves its allowed area, the motors are stopped.
 
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::Pose2D;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, Subscriber};
@@ -22,6 +23,21 @@ impl Fence {
     }
 }
 
+impl Validate for Fence {
+    fn validate(&self) -> Result<(), Invalid> {
+        for (key, min, max) in [
+            ("max_x_m", self.min_x_m, self.max_x_m),
+            ("max_y_m", self.min_y_m, self.max_y_m),
+        ] {
+            if min.is_nan() || max.is_nan() || min >= max {
+                let message = format!("must be above its min ({min}), got {max}");
+                return Err(Invalid::new(key, message));
+            }
+        }
+        Ok(())
+    }
+}
+
 struct Geofence {
     fence: Fence,
     poses: Subscriber<Pose2D>,
@@ -31,12 +47,6 @@ struct Geofence {
 
 pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let fence: Fence = ctx.params()?;
-    if !(fence.min_x_m < fence.max_x_m && fence.min_y_m < fence.max_y_m) {
-        return Err(ActorError::Params {
-            actor: ctx.actor.into(),
-            reason: "the fence needs min < max on both axes".into(),
-        });
-    }
     Ok(Box::new(Geofence {
         fence,
         poses: ctx.bus.subscriber(topics::POSE)?,

@@ -6,6 +6,8 @@ use super::{Slam, SlamConfig};
 use crate::mapping::wire;
 use crate::odometry::OdometryHistory;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::check::finite;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::{LidarScan, OccupancyGrid, Particles, Pose2D};
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
@@ -32,6 +34,18 @@ struct Params {
     map_every_scans: u64,
     #[serde(default)]
     slam: SlamConfig,
+}
+
+impl Validate for Params {
+    fn validate(&self) -> Result<(), Invalid> {
+        for (i, v) in self.start_pose.iter().enumerate() {
+            finite(&format!("start_pose[{i}]"), *v)?;
+        }
+        self.slam
+            .mapper
+            .validate()
+            .map_err(|e| e.within("slam.mapper"))
+    }
 }
 
 fn five() -> u64 {

@@ -16,11 +16,10 @@ struct WanderActor {
 
 pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let config: WanderConfig = ctx.params()?;
-    let wander =
-        Wander::new(config, ctx.seed_for("wander")).map_err(|reason| ActorError::Params {
-            actor: ctx.actor.into(),
-            reason,
-        })?;
+    let wander = Wander::new(config, ctx.seed_for("wander")).map_err(|e| ActorError::Params {
+        actor: ctx.actor.into(),
+        reason: e.to_string(),
+    })?;
     Ok(Box::new(WanderActor {
         wander,
         scans: ctx.bus.subscriber(topics::SCAN)?,

@@ -1,5 +1,7 @@
 //! The wanderer's settings (`[params.wander]`), all defaulted, checked before it starts.
 
+use mbot_runtime::config::check::{non_negative, positive};
+use mbot_runtime::config::{Invalid, Validate};
 use serde::Deserialize;
 
 /// `[params.wander]`. Every field has a default.
@@ -73,28 +75,40 @@ impl Default for WanderConfig {
     }
 }
 
-impl WanderConfig {
-    pub fn check(&self) -> Result<(), String> {
-        let range_ok = |r: [f64; 2]| r[0].is_finite() && r[0] >= 0.0 && r[1] >= r[0];
-        let positive = [
-            self.clearance_m,
-            self.cone_half_angle_rad,
-            self.lane_ahead_m,
-            self.turn_radps,
-            self.search_turn_radps,
-            self.search_gain_per_s,
-            self.steer_far_m,
-            self.scan_timeout_s,
-        ];
-        let ok = positive.iter().all(|&v| v > 0.0)
-            && self.speed_mps >= 0.0
-            && self.start_lane_ahead_m >= self.lane_ahead_m
-            && self.steer_window_rad >= 0.0
-            && self.steer_radps >= 0.0
-            && range_ok(self.spin_s)
-            && range_ok(self.drive_s);
-        if !ok {
-            return Err("wander: clearance_m, cone_half_angle_rad, lane_ahead_m, turn_radps, search_turn_radps, search_gain_per_s, steer_far_m and scan_timeout_s must be > 0, start_lane_ahead_m >= lane_ahead_m, speed_mps, steer_window_rad and steer_radps >= 0, spin_s and drive_s [min, max] with 0 <= min <= max".into());
+impl Validate for WanderConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        for (key, v) in [
+            ("clearance_m", self.clearance_m),
+            ("cone_half_angle_rad", self.cone_half_angle_rad),
+            ("lane_ahead_m", self.lane_ahead_m),
+            ("turn_radps", self.turn_radps),
+            ("search_turn_radps", self.search_turn_radps),
+            ("search_gain_per_s", self.search_gain_per_s),
+            ("steer_far_m", self.steer_far_m),
+            ("scan_timeout_s", self.scan_timeout_s),
+        ] {
+            positive(key, v)?;
+        }
+        for (key, v) in [
+            ("speed_mps", self.speed_mps),
+            ("steer_window_rad", self.steer_window_rad),
+            ("steer_radps", self.steer_radps),
+        ] {
+            non_negative(key, v)?;
+        }
+        if self.start_lane_ahead_m.is_nan() || self.start_lane_ahead_m < self.lane_ahead_m {
+            let message = format!(
+                "must be at least lane_ahead_m ({}), got {}",
+                self.lane_ahead_m, self.start_lane_ahead_m
+            );
+            return Err(Invalid::new("start_lane_ahead_m", message));
+        }
+        for (key, [min, max]) in [("spin_s", self.spin_s), ("drive_s", self.drive_s)] {
+            non_negative(key, min)?;
+            if !(max >= min && max.is_finite()) {
+                let message = format!("must be [min, max] with min <= max, got [{min}, {max}]");
+                return Err(Invalid::new(key, message));
+            }
         }
         Ok(())
     }

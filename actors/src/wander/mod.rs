@@ -18,6 +18,7 @@ mod actor_tests;
 pub use actor::build;
 
 use crate::localization::Rng;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::LidarScan;
 
 mod ahead;
@@ -63,8 +64,8 @@ pub struct Wander {
     steering: Option<(u64, f64)>,
 }
 impl Wander {
-    pub fn new(config: WanderConfig, seed: u64) -> Result<Self, String> {
-        config.check()?;
+    pub fn new(config: WanderConfig, seed: u64) -> Result<Self, Invalid> {
+        config.validate()?;
         Ok(Self {
             config,
             rng: Rng::new(seed),

@@ -5,6 +5,7 @@ use super::source::{LogSource, Replayed};
 use super::types::{MbotEncoder, MbotImu, Message, PoseXyt};
 use super::views::LidarView;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::{EncoderTicks, ImuSample, LidarScan, Pose2D, MAX_SCAN_BEAMS};
 use mbot_runtime::{topics, Publisher};
 use serde::Deserialize;
@@ -23,6 +24,13 @@ struct Params {
     /// logs, whose driver stamped a whole rotation of the Sweep at once when it ended.
     #[serde(default)]
     scan_times: ScanTimes,
+}
+
+impl Validate for Params {
+    // The log itself is checked when it is read, at build.
+    fn validate(&self) -> Result<(), Invalid> {
+        Ok(())
+    }
 }
 
 /// `[params.lcm_log] scan_times`.

@@ -4,9 +4,11 @@
 //! key, so a typo stops the daemon before anything starts.
 
 mod bridge;
+pub mod check;
 mod robot;
 
 pub use bridge::{check_endpoint, BridgeAuthConfig, BridgeConfig, BridgeInvalid, BridgeTlsConfig};
+pub use check::{Invalid, Validate};
 pub use robot::{
     ConfigSource, GeometryConfig, MotionConfig, MotorCalibration, OdometryConfig, RobotConfig,
     VelocityConfig, WheelCalibration, WheelPidConfig,
@@ -97,7 +99,8 @@ pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
     (line, column)
 }
 
-fn unknown_field(message: &str) -> Option<String> {
+/// The key a serde "unknown field" message names.
+pub fn unknown_field(message: &str) -> Option<String> {
     let rest = message.strip_prefix("unknown field `")?;
     Some(rest[..rest.find('`')?].to_string())
 }
@@ -107,6 +110,19 @@ fn key_on_line(text: &str, line: usize) -> Option<String> {
     let (key, _) = l.split_once('=')?;
     let key = key.trim();
     (!key.is_empty() && !key.starts_with('#')).then(|| key.to_string())
+}
+
+/// The line where `key` (dotted within `[table]`: `filter.particles`) is set, or where the
+/// table starts; `None` when the text has no such table (a value set in code).
+pub fn locate_key(text: &str, table: &str, key: &str) -> Option<usize> {
+    let (table, key) = match key.rsplit_once('.') {
+        Some((inner, leaf)) => (format!("{table}.{inner}"), leaf),
+        None => (table.to_string(), key),
+    };
+    let header = format!("[{table}]");
+    text.lines()
+        .any(|l| l.trim() == header)
+        .then(|| find_key_line(text, &table, key))
 }
 
 /// The 1-based line where `key` is set inside table `[table]` (or at top level when `table` is

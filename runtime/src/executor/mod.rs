@@ -123,6 +123,7 @@ impl Executor {
                 bus,
                 robot: run.robot,
                 params: &params,
+                schedule: run.schedule,
                 actor: kind,
                 executor: &spec.name,
                 seed: run.seed,

@@ -131,6 +131,7 @@ impl HarnessBuilder {
                 bus: &bus,
                 robot: &robot,
                 params: &params,
+                schedule: &schedule,
                 actor: spec.kind,
                 executor: EXECUTOR,
                 seed: self.seed,

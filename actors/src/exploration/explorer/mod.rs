@@ -12,6 +12,8 @@ mod tests;
 use super::frontier::Frontiers;
 use crate::planning::{Planner, PlannerConfig};
 use mbot_maps::Grid;
+use mbot_runtime::config::check::{non_negative, positive};
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::ExplorationState;
 use serde::Deserialize;
 
@@ -39,6 +41,26 @@ pub struct ExplorerConfig {
     pub replan_period_s: f64,
     /// The cost model the target choice uses: the planner's, with the same robot radius.
     pub planner: PlannerConfig,
+}
+
+impl Validate for ExplorerConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        for (key, v) in [
+            ("arrive_m", self.arrive_m),
+            ("home_arrive_m", self.home_arrive_m),
+            ("replan_period_s", self.replan_period_s),
+        ] {
+            positive(key, v)?;
+        }
+        for (key, v) in [
+            ("timeout_s_per_m", self.timeout_s_per_m),
+            ("timeout_base_s", self.timeout_base_s),
+            ("give_up_radius_m", self.give_up_radius_m),
+        ] {
+            non_negative(key, v)?;
+        }
+        self.planner.validate().map_err(|e| e.within("planner"))
+    }
 }
 
 impl Default for ExplorerConfig {
