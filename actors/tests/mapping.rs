@@ -331,10 +331,7 @@ fn configs_deserialize_with_defaults_and_refuse_unknown_keys() {
         ..d
     })
     .unwrap_err();
-    assert_eq!(
-        e.to_string(),
-        "key 'miss_log_odds': 200 is not in 0..=127"
-    );
+    assert_eq!(e.to_string(), "key 'miss_log_odds': 200 is not in 0..=127");
 }
 
 fn any_f32() -> impl proptest::strategy::Strategy<Value = f32> {

@@ -8,6 +8,7 @@
 
 use crate::error::BridgeError;
 use mbot_runtime::config::BridgeConfig;
+use mbot_runtime::config::Validate;
 use serde_json::{json, Value};
 use zenoh::{Config, Session, Wait};
 

@@ -6,6 +6,7 @@
 //! from a laptop means naming an address to listen on; letting commands in means naming
 //! each command. TLS and user/password authentication are Zenoh's own, set up from here.
 
+use super::{Invalid, Validate};
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -79,17 +80,10 @@ pub struct BridgeAuthConfig {
     pub dictionary_file: Option<PathBuf>,
 }
 
-/// A value of the `[bridge]` section that cannot be used.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct BridgeInvalid {
-    pub key: &'static str,
-    pub message: String,
-}
-
-impl BridgeConfig {
+impl Validate for BridgeConfig {
     /// Checks what Zenoh would only refuse later, or not at all.
-    pub fn validate(&self) -> Result<(), BridgeInvalid> {
-        let bad = |key, message: String| Err(BridgeInvalid { key, message });
+    fn validate(&self) -> Result<(), Invalid> {
+        let bad = |key, message: String| Err(Invalid::new(key, message));
         for (key, list) in [("listen", &self.listen), ("connect", &self.connect)] {
             for endpoint in list {
                 if let Err(message) = check_endpoint(endpoint) {

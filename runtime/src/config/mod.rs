@@ -7,7 +7,7 @@ mod bridge;
 pub mod check;
 mod robot;
 
-pub use bridge::{check_endpoint, BridgeAuthConfig, BridgeConfig, BridgeInvalid, BridgeTlsConfig};
+pub use bridge::{check_endpoint, BridgeAuthConfig, BridgeConfig, BridgeTlsConfig};
 pub use check::{Invalid, Validate};
 pub use robot::{
     ConfigSource, GeometryConfig, MotionConfig, MotorCalibration, OdometryConfig, RobotConfig,

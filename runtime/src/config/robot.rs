@@ -1,7 +1,10 @@
 //! The robot config (`configs/robots/*.toml`): geometry, motor calibration and gains.
 //! Every default is the seed report's value (wheelbase, Tables I-III).
 
-use super::{find_key_line, load_toml, parse_toml, BridgeConfig, ConfigError};
+use super::check::{finite, non_negative, positive};
+use super::{
+    find_key_line, load_toml, locate_key, parse_toml, BridgeConfig, ConfigError, Invalid, Validate,
+};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -280,119 +283,123 @@ impl RobotConfig {
     }
 
     fn validate(&self, path: &Path, text: &str) -> Result<(), ConfigError> {
-        let invalid = |table: &str, key: &str, message: String| ConfigError::Invalid {
-            path: path.to_path_buf(),
-            line: find_key_line(text, table, key),
-            key: if table.is_empty() {
-                key.to_string()
+        let located = |table: &str, e: Invalid| {
+            let (key, line) = if table.is_empty() {
+                (e.key.clone(), find_key_line(text, "", &e.key))
             } else {
-                format!("{table}.{key}")
-            },
-            message,
+                let line = locate_key(text, table, &e.key).unwrap_or(1);
+                (format!("{table}.{}", e.key), line)
+            };
+            ConfigError::Invalid {
+                path: path.to_path_buf(),
+                line,
+                key,
+                message: e.message,
+            }
         };
         if let Err(e) = crate::bus::validate_name(&self.name) {
-            return Err(invalid("", "name", e.to_string()));
+            return Err(located("", Invalid::new("name", e.to_string())));
         }
-        let g = &self.geometry;
-        for (key, v) in [
-            ("wheelbase_m", g.wheelbase_m),
-            ("wheel_diameter_m", g.wheel_diameter_m),
-            ("gear_ratio", g.gear_ratio),
-            ("encoder_counts_per_rev", g.encoder_counts_per_rev),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(
-                    "geometry",
-                    key,
-                    format!("must be a positive number, got {v}"),
-                ));
-            }
-        }
-        let p = &self.wheel_pid;
-        for (key, v) in [
-            ("measured_filter_tau_s", p.measured_filter_tau_s),
-            ("output_filter_tau_s", p.output_filter_tau_s),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                let message = format!("must be 0 or more seconds, got {v}");
-                return Err(invalid("wheel_pid", key, message));
-            }
-        }
-        if !(p.integrator_limit.is_finite() && p.integrator_limit >= 0.0) {
-            return Err(invalid(
-                "wheel_pid",
-                "integrator_limit",
-                "must not be negative".into(),
-            ));
-        }
-        let m = &self.motion;
-        for (key, v) in [
-            ("max_speed_mps", m.max_speed_mps),
-            ("max_turn_radps", m.max_turn_radps),
-            ("teleop_timeout_s", m.teleop_timeout_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                let message = format!("must be a positive number, got {v}");
-                return Err(invalid("motion", key, message));
-            }
-        }
-        if let Err(e) = self.bridge.validate() {
-            return Err(invalid("bridge", e.key, e.message));
+        let sections: [(&str, &dyn Validate); 7] = [
+            ("geometry", &self.geometry),
+            ("motors", &self.motors),
+            ("wheel_pid", &self.wheel_pid),
+            ("velocity", &self.velocity),
+            ("odometry", &self.odometry),
+            ("motion", &self.motion),
+            ("bridge", &self.bridge),
+        ];
+        for (table, section) in sections {
+            section.validate().map_err(|e| located(table, e))?;
         }
         Ok(())
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn defaults_are_the_seed_reports() {
-        let c: RobotConfig = toml::from_str("name = \"m\"").unwrap();
-        assert_eq!(c.geometry.wheelbase_m, 0.1584);
-        assert_eq!(c.wheel_pid.kp, 2.0);
-        assert_eq!(c.velocity.turn_kp, 0.7);
-        assert_eq!(c.odometry.gyro_threshold_radps, 0.105);
-        assert!((c.motors.left.duty_for(0.5) - (1.02867 * 0.5 + 0.09117)).abs() < 1e-12);
-        assert!((c.motors.left.duty_for(-0.5) + (1.02867 * 0.5 + 0.09117)).abs() < 1e-12);
-        assert_eq!(c.motors.right.duty_for(0.0), 0.0);
-        // 0.084 m wheel, 78:1, 20 counts: about 0.169 mm per count.
-        assert!((c.geometry.meters_per_tick() - 1.6918e-4).abs() < 1e-7);
-    }
-
-    #[test]
-    fn bad_values_name_file_line_and_key() {
-        let dir = std::env::temp_dir().join(format!("mbot-robot-test-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("bad.toml");
-        std::fs::write(&path, "name = \"m\"\n[geometry]\nwheelbase_m = -1.0\n").unwrap();
-        let err = RobotConfig::load(&path).unwrap_err();
-        assert_eq!(err.key(), Some("geometry.wheelbase_m"));
-        assert_eq!(err.line(), Some(3));
-        std::fs::write(&path, "name = \"m\"\n[geometry]\nwheel_base_m = 0.15\n").unwrap();
-        let err = RobotConfig::load(&path).unwrap_err();
-        assert_eq!(err.key(), Some("wheel_base_m"));
-        assert_eq!(err.line(), Some(3));
-        std::fs::write(&path, "name = \"m\"\n[motion]\nteleop_timeout_s = 0.0\n").unwrap();
-        let err = RobotConfig::load(&path).unwrap_err();
-        assert_eq!(err.key(), Some("motion.teleop_timeout_s"));
-        assert_eq!(err.line(), Some(3));
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn a_platform_section_is_kept_as_written_with_its_source() {
-        let path = Path::new("robot.toml");
-        let text = "name = \"m\"\n[bbb.imu]\ndlpf = 20\n";
-        let c = RobotConfig::parse(path, text).unwrap();
-        assert_eq!(
-            c.bbb.as_ref().unwrap()["imu"]["dlpf"].as_integer(),
-            Some(20)
-        );
-        let source = c.source.as_ref().unwrap();
-        assert_eq!((source.path.as_path(), &*source.text), (path, text));
-        let c = RobotConfig::parse(path, "name = \"m\"").unwrap();
-        assert_eq!(c.bbb, None);
+impl Validate for GeometryConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        positive("wheelbase_m", self.wheelbase_m)?;
+        positive("wheel_diameter_m", self.wheel_diameter_m)?;
+        positive("gear_ratio", self.gear_ratio)?;
+        positive("encoder_counts_per_rev", self.encoder_counts_per_rev)
     }
 }
+
+impl Validate for WheelCalibration {
+    fn validate(&self) -> Result<(), Invalid> {
+        // A slope of 0 or less would turn more speed into less duty: the wheel loop would
+        // run away. Intercepts are the deadband, of either sign.
+        positive("slope_fwd", self.slope_fwd)?;
+        positive("slope_rev", self.slope_rev)?;
+        finite("intercept_fwd", self.intercept_fwd)?;
+        finite("intercept_rev", self.intercept_rev)
+    }
+}
+
+impl Validate for MotorCalibration {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.left.validate().map_err(|e| e.within("left"))?;
+        self.right.validate().map_err(|e| e.within("right"))
+    }
+}
+
+impl Validate for WheelPidConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        for (key, v) in [
+            ("kp", self.kp),
+            ("ki", self.ki),
+            ("kd", self.kd),
+            ("integrator_limit", self.integrator_limit),
+            ("measured_filter_tau_s", self.measured_filter_tau_s),
+            ("output_filter_tau_s", self.output_filter_tau_s),
+        ] {
+            non_negative(key, v)?;
+        }
+        Ok(())
+    }
+}
+
+impl Validate for VelocityConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        non_negative("turn_kp", self.turn_kp)?;
+        non_negative("fwd_kp", self.fwd_kp)?;
+        non_negative("fwd_filter_tau_s", self.fwd_filter_tau_s)
+    }
+}
+
+impl Validate for MotionConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        for (key, v) in [
+            ("max_speed_mps", self.max_speed_mps),
+            ("max_turn_radps", self.max_turn_radps),
+            ("k_w", self.k_w),
+            ("saturation_distance_m", self.saturation_distance_m),
+            ("max_accel_mps2", self.max_accel_mps2),
+            ("arrive_radius_m", self.arrive_radius_m),
+            ("final_arrive_radius_m", self.final_arrive_radius_m),
+            ("turn_tolerance_rad", self.turn_tolerance_rad),
+            ("teleop_timeout_s", self.teleop_timeout_s),
+        ] {
+            positive(key, v)?;
+        }
+        non_negative("min_speed_mps", self.min_speed_mps)?;
+        if self.min_speed_mps > self.max_speed_mps {
+            let message = format!(
+                "must not exceed max_speed_mps ({}), got {}",
+                self.max_speed_mps, self.min_speed_mps
+            );
+            return Err(Invalid::new("min_speed_mps", message));
+        }
+        Ok(())
+    }
+}
+
+impl Validate for OdometryConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        non_negative("gyro_threshold_radps", self.gyro_threshold_radps)
+    }
+}
+
+#[cfg(test)]
+#[path = "robot_tests.rs"]
+mod tests;
