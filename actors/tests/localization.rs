@@ -3,10 +3,9 @@
 //! resampling, the circular mean, the config, and determinism.
 
 use mbot_actors::localization::resample::{circular_mean, systematic_resample};
-use mbot_actors::localization::{
-    ConfigError, FilterConfig, LikelihoodField, ParticleFilter, SensorConfig,
-};
+use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter, SensorConfig};
 use mbot_actors::mapping::Grid;
+use mbot_runtime::config::Invalid;
 use mbot_runtime::msg::LidarScan;
 use proptest::prelude::*;
 use serde::Deserialize;
@@ -189,7 +188,7 @@ fn resampling_keeps_the_count_and_makes_weights_uniform() {
     assert_eq!((pf.particles().len(), pf.weights().len()), (300, 300));
     assert_eq!(
         pf.set_particle_count(501),
-        Err(ConfigError("particle count must be in 1..=max_particles"))
+        Err(Invalid::new("particles", "must be in 1..=500, got 501"))
     );
 }
 

@@ -70,9 +70,8 @@ pub fn run(args: &PfArgs) -> anyhow::Result<()> {
             particles: n,
             ..FilterConfig::default()
         };
-        let field =
-            LikelihoodField::from_grid(&config.sensor, &grid).map_err(|e| anyhow::anyhow!(e.0))?;
-        let mut filter = ParticleFilter::new(config, 1).map_err(|e| anyhow::anyhow!(e.0))?;
+        let field = LikelihoodField::from_grid(&config.sensor, &grid)?;
+        let mut filter = ParticleFilter::new(config, 1)?;
         let mut times_ms = Vec::with_capacity(scans.len() * args.repeats);
         let mut beams_used = 0;
         for _ in 0..args.repeats.max(1) {

@@ -21,6 +21,7 @@ use mbot_actors::mapping::{course_map, map_server, Grid};
 use mbot_drivers::lcm_log::{
     fill_scan_timed, resolve_log_path, scan_period_and_span_ns, LogSource, Message,
 };
+use mbot_runtime::config::Validate;
 use mbot_runtime::geometry::relative_to;
 use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
@@ -100,7 +101,7 @@ fn load_config(args: &LocalizeArgs) -> anyhow::Result<GlobalConfig> {
             let config: GlobalConfig =
                 toml::from_str(&text).with_context(|| format!("{}", path.display()))?;
             config
-                .check()
+                .validate()
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
             config
         }

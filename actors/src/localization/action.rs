@@ -20,6 +20,8 @@
 //! numbers), so rot1 is taken as zero and the whole heading change goes to rot2.
 
 use super::rng::Rng;
+use mbot_runtime::config::check::non_negative;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::geometry::wrap_angle;
 use serde::Deserialize;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -52,13 +54,12 @@ impl Default for ActionConfig {
     }
 }
 
-impl ActionConfig {
-    pub(crate) fn check(&self) -> Result<(), &'static str> {
-        let ok = |v: f64| v.is_finite() && v >= 0.0;
-        if !(ok(self.k1) && ok(self.k2) && ok(self.min_rot_std_rad) && ok(self.min_trans_std_m)) {
-            return Err("action: k1, k2 and the noise floors must be finite and >= 0");
-        }
-        Ok(())
+impl Validate for ActionConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        non_negative("k1", self.k1)?;
+        non_negative("k2", self.k2)?;
+        non_negative("min_rot_std_rad", self.min_rot_std_rad)?;
+        non_negative("min_trans_std_m", self.min_trans_std_m)
     }
 }
 

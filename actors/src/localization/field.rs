@@ -24,9 +24,10 @@
 //! everything from a grid without allocating unless the grid's size changed; call it at a
 //! bounded rate as the map grows (the localization bench prints its cost).
 
-use super::ConfigError;
 use crate::mapping::Grid;
 use mbot_maps::DistanceTransform;
+use mbot_runtime::config::check::{non_negative, positive};
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
 use serde::Deserialize;
 
@@ -81,25 +82,34 @@ impl Default for SensorConfig {
     }
 }
 
-impl SensorConfig {
-    pub(crate) fn check(&self) -> Result<(), ConfigError> {
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        let ok = pos(self.sigma_m)
-            && pos(self.z_rand)
-            && self.z_hit.is_finite()
-            && self.z_hit >= 0.0
-            && pos(self.max_distance_m)
-            && self.beam_stride >= 1
-            && self.max_beams >= 1
-            && self.min_range_m.is_finite()
-            && self.min_range_m >= 0.0
-            && self.max_range_m.is_finite()
-            && self.max_range_m > self.min_range_m
-            && pos(self.log_likelihood_scale);
-        ok.then_some(()).ok_or(ConfigError(
-            "sensor: sigma_m, z_rand, max_distance_m, log_likelihood_scale must be > 0, \
-             z_hit >= 0, beam_stride and max_beams >= 1, 0 <= min_range_m < max_range_m",
-        ))
+impl Validate for SensorConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        for (key, v) in [
+            ("sigma_m", self.sigma_m),
+            ("z_rand", self.z_rand),
+            ("max_distance_m", self.max_distance_m),
+            ("log_likelihood_scale", self.log_likelihood_scale),
+        ] {
+            positive(key, v)?;
+        }
+        non_negative("z_hit", self.z_hit)?;
+        non_negative("min_range_m", self.min_range_m)?;
+        for (key, n) in [
+            ("beam_stride", self.beam_stride),
+            ("max_beams", self.max_beams),
+        ] {
+            if n == 0 {
+                return Err(Invalid::new(key, "must be at least 1"));
+            }
+        }
+        if !(self.max_range_m.is_finite() && self.max_range_m > self.min_range_m) {
+            let message = format!(
+                "must be finite and above min_range_m ({}), got {}",
+                self.min_range_m, self.max_range_m
+            );
+            return Err(Invalid::new("max_range_m", message));
+        }
+        Ok(())
     }
 }
 
@@ -239,8 +249,8 @@ pub struct LikelihoodField {
 
 impl LikelihoodField {
     /// An empty field (every end point off the map) until [`Self::update_from`].
-    pub fn new(config: &SensorConfig) -> Result<Self, ConfigError> {
-        config.check()?;
+    pub fn new(config: &SensorConfig) -> Result<Self, Invalid> {
+        config.validate()?;
         let far = Self::beam_log_lik(config, config.max_distance_m, false);
         Ok(Self {
             config: *config,
@@ -257,7 +267,7 @@ impl LikelihoodField {
     }
 
     /// A field computed from `grid`.
-    pub fn from_grid(config: &SensorConfig, grid: &Grid) -> Result<Self, ConfigError> {
+    pub fn from_grid(config: &SensorConfig, grid: &Grid) -> Result<Self, Invalid> {
         let mut field = Self::new(config)?;
         field.update_from(grid);
         Ok(field)

@@ -7,7 +7,8 @@ use super::resample::{
     circular_mean, effective_sample_size, normalize_log_weights, systematic_resample,
 };
 use super::rng::Rng;
-use super::ConfigError;
+use mbot_runtime::config::check::within;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::{LidarScan, Particle, Particles, MAX_PARTICLES};
 use serde::Deserialize;
 
@@ -50,19 +51,29 @@ impl FilterConfig {
     pub fn capacity(&self) -> usize {
         self.max_particles.unwrap_or(self.particles)
     }
+}
 
-    pub fn check(&self) -> Result<(), ConfigError> {
+impl Validate for FilterConfig {
+    fn validate(&self) -> Result<(), Invalid> {
         if self.particles == 0 || self.capacity() < self.particles {
-            return Err(ConfigError("particles must be >= 1 and <= max_particles"));
+            let message = format!(
+                "must be at least 1 and at most max_particles ({}), got {}",
+                self.capacity(),
+                self.particles
+            );
+            return Err(Invalid::new("particles", message));
         }
-        if !(0.0..=1.0).contains(&self.resample_ess_fraction) {
-            return Err(ConfigError("resample_ess_fraction must be in [0, 1]"));
-        }
+        within(
+            "resample_ess_fraction",
+            self.resample_ess_fraction,
+            0.0,
+            1.0,
+        )?;
         if self.threads == 0 {
-            return Err(ConfigError("threads must be >= 1"));
+            return Err(Invalid::new("threads", "must be at least 1"));
         }
-        self.action.check().map_err(ConfigError)?;
-        self.sensor.check()
+        self.action.validate().map_err(|e| e.within("action"))?;
+        self.sensor.validate().map_err(|e| e.within("sensor"))
     }
 }
 
@@ -123,8 +134,8 @@ pub struct ParticleFilter {
 impl ParticleFilter {
     /// A filter with every buffer allocated; all particles at the origin until
     /// [`Self::init_at`].
-    pub fn new(config: FilterConfig, seed: u64) -> Result<Self, ConfigError> {
-        config.check()?;
+    pub fn new(config: FilterConfig, seed: u64) -> Result<Self, Invalid> {
+        config.validate()?;
         let (n, cap) = (config.particles, config.capacity());
         let buf = |fill: [f64; 3]| {
             let mut v = Vec::with_capacity(cap);
@@ -275,9 +286,12 @@ impl ParticleFilter {
     }
 
     /// Changes the particle count (1..=capacity) by resampling to it now.
-    pub fn set_particle_count(&mut self, m: usize) -> Result<(), ConfigError> {
+    pub fn set_particle_count(&mut self, m: usize) -> Result<(), Invalid> {
         if m == 0 || m > self.config.capacity() {
-            return Err(ConfigError("particle count must be in 1..=max_particles"));
+            return Err(Invalid::new(
+                "particles",
+                format!("must be in 1..={}, got {m}", self.capacity()),
+            ));
         }
         self.resample_to(m);
         Ok(())

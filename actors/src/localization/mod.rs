@@ -60,8 +60,3 @@ pub use global::{
 };
 pub use global_actor::build as build_global;
 pub use rng::Rng;
-
-/// A localization config that cannot work, with what is wrong.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("localization config: {0}")]
-pub struct ConfigError(pub &'static str);

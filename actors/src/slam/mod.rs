@@ -15,9 +15,7 @@ mod actor_tests;
 
 pub use actor::build;
 
-use crate::localization::{
-    ConfigError as FilterConfigError, FilterConfig, LikelihoodField, ParticleFilter,
-};
+use crate::localization::{FilterConfig, LikelihoodField, ParticleFilter};
 use crate::mapping::{Grid, Mapper, MapperConfig, TimedPose};
 use crate::odometry::compose_delta;
 use mbot_runtime::msg::LidarScan;
@@ -54,9 +52,9 @@ pub enum SlamError {
     Mapper(String),
 }
 
-impl From<FilterConfigError> for SlamError {
-    fn from(e: FilterConfigError) -> Self {
-        SlamError::Filter(e.0.to_string())
+impl From<mbot_runtime::config::Invalid> for SlamError {
+    fn from(e: mbot_runtime::config::Invalid) -> Self {
+        SlamError::Filter(e.to_string())
     }
 }
 

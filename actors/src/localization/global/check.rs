@@ -2,18 +2,13 @@
 //! before one does, so a bad value is named at start-up rather than misbehaving later.
 
 use super::config::GlobalConfig;
-use crate::localization::ConfigError;
+use mbot_runtime::config::{Invalid, Validate};
 
 /// A global localization that cannot start, naming what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GlobalError {
-    #[error("global localization config: key '{key}': {reason}")]
-    Config {
-        key: &'static str,
-        reason: &'static str,
-    },
     #[error("global localization config: {0}")]
-    Filter(#[from] ConfigError),
+    Config(#[from] Invalid),
     #[error(
         "the map has no free cell at least {clearance_m} m from an occupied one: nowhere to \
          look for the robot"
@@ -21,12 +16,8 @@ pub enum GlobalError {
     NoFreeSpace { clearance_m: f64 },
 }
 
-fn bad(key: &'static str, reason: &'static str) -> GlobalError {
-    GlobalError::Config { key, reason }
-}
-
-impl GlobalConfig {
-    pub fn check(&self) -> Result<(), GlobalError> {
+impl Validate for GlobalConfig {
+    fn validate(&self) -> Result<(), Invalid> {
         let pos = |v: f64| v.is_finite() && v > 0.0;
         let unit = |v: f64| (0.0..=1.0).contains(&v);
         let a = &self.ambiguity;
@@ -180,7 +171,7 @@ impl GlobalConfig {
         ];
         for (ok, key, reason) in checks {
             if !ok {
-                return Err(bad(key, reason));
+                return Err(Invalid::new(key, reason));
             }
         }
         Ok(())

@@ -99,6 +99,7 @@ use super::filter::ParticleFilter;
 use super::rng::Rng;
 use crate::mapping::Grid;
 use free_space::{seed_pose, FreeSpace, StratifiedPoses};
+use mbot_runtime::config::Validate;
 use rivals::Rivals;
 
 /// Where the localizer is.
@@ -172,7 +173,7 @@ pub struct GlobalLocalizer {
 impl GlobalLocalizer {
     /// A localizer on `grid` with its initial particles placed; the whole run follows `seed`.
     pub fn new(config: GlobalConfig, grid: &Grid, seed: u64) -> Result<Self, GlobalError> {
-        config.check()?;
+        config.validate()?;
         let field = LikelihoodField::from_grid(&config.sensor, grid)?;
         let free = FreeSpace::new(grid, &field, config.min_clearance_m);
         if free.cells.is_empty() {
