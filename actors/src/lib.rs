@@ -17,12 +17,10 @@
 //!   where it is.
 //! - [`demo`]: a velocity pattern that drives the demo schedule.
 //! - [`command`]: commands from another process, as the actors that take them read them.
-//! - [`evaluation`]: estimated trajectories against ground truth, clocks and frames aligned.
 
 pub mod command;
 pub mod control;
 pub mod demo;
-pub mod evaluation;
 pub mod exploration;
 pub mod localization;
 pub mod mapping;

@@ -4,13 +4,13 @@
 //! simulator the sweep runs in lockstep; on the robot (`--driver bbb`,
 //! [`super::calibrate_board`]) in real time, after the motion self-test passed.
 
-use super::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
 use mbot_actors::control::calibration::{fit_wheel, SweepPoint, WheelFit};
 use mbot_actors::control::sweep::SweepPlan;
 use mbot_runtime::config::WheelCalibration;
 use mbot_runtime::topics;
+use mbot_scenarios::harness::Scenario;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 

@@ -15,35 +15,23 @@ pub mod hw_motion;
 pub mod install;
 pub mod live;
 pub mod localize;
-pub mod localize_pictures;
 pub mod log;
 pub mod monitor;
 pub mod odometry;
-pub mod outputs;
-pub mod progress;
 pub mod record;
 pub mod replay;
-pub mod scenario;
 pub mod sim;
-pub mod sim_explore;
-pub mod sim_localize;
-pub mod sim_localize_report;
-pub mod sim_slam;
 pub mod slam;
 pub mod top;
 
 use anyhow::{bail, Context};
-use mbot_drivers::DriverKind;
-use mbot_runtime::ActorRegistry;
+pub use mbot_scenarios::{progress, registry};
 
-/// Every actor kind a schedule may name, with the driver actors of `driver`.
-pub fn registry(driver: DriverKind) -> ActorRegistry {
-    let mut registry = ActorRegistry::default();
-    mbot_actors::register(&mut registry);
-    mbot_drivers::register(&mut registry, driver);
-    mbot_drivers::lcm_log::register(&mut registry);
-    mbot_record::register(&mut registry);
-    registry
+/// Prints a report as one JSON object, its keys in order (as `serde_json::json!` printed
+/// them before the reports were types).
+pub fn print_json(report: &impl serde::Serialize) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_value(report)?);
+    Ok(())
 }
 
 /// The robot a monitor attaches to: the one named, or the only one with a running daemon.

@@ -1,4 +1,4 @@
-//! What `mbot sim localize` reports: each trial's outcome, and the figures over all trials.
+//! What the localization trials report: each trial's outcome, and the figures over all trials.
 
 use mbot_runtime::stats::percentile;
 
@@ -38,6 +38,7 @@ pub fn trial_line(i: usize, start: [f64; 3], t: &Trial, kidnap: bool) -> String 
 }
 
 /// The figures over all trials of one method.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
     pub success_rate: f64,
     pub median_converge_s: Option<f64>,
@@ -69,5 +70,56 @@ pub fn summarize(trials: &[Trial], kidnap: bool) -> Summary {
         ambiguous_trials: trials.iter().filter(|t| t.ended_ambiguous).count(),
         recovery_rate: kidnap
             .then(|| trials.iter().filter(|t| t.recovered_s.is_some()).count() as f64 / n),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trial(converged_s: Option<f64>, final_error_m: f64) -> Trial {
+        Trial {
+            converged_s,
+            final_error_m,
+            ..Trial::default()
+        }
+    }
+
+    #[test]
+    fn figures_count_converged_trials_only_with_nearest_rank_percentiles() {
+        let mut trials = vec![
+            trial(Some(3.0), 0.02),
+            trial(Some(1.0), 0.04),
+            trial(None, 5.0),
+            trial(Some(2.0), 0.01),
+        ];
+        trials[2].wrong_convergences = 2;
+        trials[1].collisions = 1;
+        trials[0].ended_ambiguous = true;
+        trials[1].recovered_s = Some(4.0);
+        let s = summarize(&trials, true);
+        assert_eq!(s.success_rate, 0.75);
+        assert_eq!(s.median_converge_s, Some(2.0));
+        assert_eq!(s.p95_converge_s, Some(3.0));
+        assert_eq!(s.median_error_m, Some(0.02));
+        assert_eq!(
+            (s.wrong_convergences, s.collisions, s.ambiguous_trials),
+            (2, 1, 1)
+        );
+        assert_eq!(s.recovery_rate, Some(0.25));
+        assert_eq!(summarize(&trials, false).recovery_rate, None);
+        let none = summarize(&[], false);
+        assert_eq!((none.success_rate, none.median_converge_s), (0.0, None));
+    }
+
+    #[test]
+    fn a_trial_line_says_what_happened() {
+        let t = trial(Some(2.3), 0.0312);
+        let line = trial_line(3, [1.0, -2.0, 0.5], &t, true);
+        assert_eq!(
+            line,
+            "trial 3: start (1.00, -2.00, 0.50): converged 2.3 s, error 0.031 m, wrong 0, \
+             collisions 0, recovered -"
+        );
     }
 }

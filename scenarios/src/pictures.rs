@@ -1,11 +1,8 @@
-//! What the scenario commands share: watching a run for collisions and for the robot
-//! coming to rest, writing a map with paths drawn on it and the error over time, and a
-//! progress bar for runs of many trials.
+//! The pictures every scenario writes: a map with paths drawn on it, and the error over
+//! time. The colours are public so that the tests look for the ones drawn.
 
+use crate::error::{Result, ScenarioError};
 use mbot_actors::mapping::{map_server, picture, Grid};
-use mbot_runtime::bus::Bus;
-use mbot_runtime::msg::{RuntimeEvent, RuntimeEventKind, Twist};
-use mbot_runtime::{topics, Subscriber};
 use mbot_viz::plot::{Mark, Panel, Series, TimePlot};
 use std::path::{Path, PathBuf};
 
@@ -25,53 +22,13 @@ pub const KIDNAPPED_RGB: [u8; 3] = [0, 0, 0];
 /// The size of the error-over-time pictures.
 pub const ERROR_PICTURE_PX: (usize, usize) = (900, 600);
 
-/// Counts collisions on `events` and tells when the robot has been still for a second
-/// (50 control ticks) after it first moved.
-pub struct RunWatch {
-    events: Subscriber<RuntimeEvent>,
-    commands: Subscriber<Twist>,
-    pub collisions: u64,
-    moved: bool,
-    still_ticks: u32,
-}
-
-impl RunWatch {
-    pub fn new(bus: &Bus) -> anyhow::Result<Self> {
-        Ok(Self {
-            events: bus.subscriber(topics::EVENTS)?,
-            commands: bus.subscriber(topics::CMD_VEL)?,
-            collisions: 0,
-            moved: false,
-            still_ticks: 0,
-        })
-    }
-
-    /// Reads what arrived; true once the robot has rested a second after driving.
-    pub fn poll(&mut self) -> anyhow::Result<bool> {
-        while let Some(e) = self.events.receive()? {
-            self.collisions +=
-                u64::from(RuntimeEventKind::from_wire(e.kind) == Some(RuntimeEventKind::Collision));
-        }
-        if let Some(c) = self.commands.latest()? {
-            let idle = c.v_mps == 0.0 && c.w_radps == 0.0;
-            self.moved |= !idle;
-            self.still_ticks = if idle && self.moved {
-                self.still_ticks + 1
-            } else {
-                0
-            };
-        }
-        Ok(self.still_ticks >= 50)
-    }
-}
-
 /// Writes `grid` as PREFIX.yaml + PREFIX.pgm and a picture PREFIX.png with `paths` (points,
 /// colour) drawn on it; returns the YAML's and the picture's paths.
 pub fn save_map(
     grid: &Grid,
     prefix: &Path,
     paths: &[(&[[f64; 2]], [u8; 3])],
-) -> anyhow::Result<(PathBuf, PathBuf)> {
+) -> Result<(PathBuf, PathBuf)> {
     let yaml = prefix.with_extension("yaml");
     map_server::save(grid, &yaml)?;
     let png = prefix.with_extension("png");
@@ -80,11 +37,7 @@ pub fn save_map(
 }
 
 /// Writes a picture of `grid`, 3 pixels a cell, with `paths` (points, colour) drawn on it.
-pub fn save_map_picture(
-    grid: &Grid,
-    png: &Path,
-    paths: &[(&[[f64; 2]], [u8; 3])],
-) -> anyhow::Result<()> {
+pub fn save_map_picture(grid: &Grid, png: &Path, paths: &[(&[[f64; 2]], [u8; 3])]) -> Result<()> {
     let lines: Vec<_> = paths
         .iter()
         .map(|&(points, rgb)| picture::Trajectory { points, rgb })
@@ -135,47 +88,53 @@ fn broken_at_pauses(rows: &[[f64; 3]]) -> Vec<[f64; 3]> {
     out
 }
 
-/// Writes the position error (m) above the heading error (rad) against time, one line per
-/// track (broken where the track pauses), a vertical line at each mark (t_s, colour). Tracks
-/// with no finite error are left out of a panel, and a panel without tracks is left out of
-/// the picture.
-pub fn save_error_plot(
-    path: &Path,
-    tracks: &[ErrorTrack],
-    marks: &[(f64, [u8; 3])],
-) -> anyhow::Result<()> {
-    let broken: Vec<Vec<[f64; 3]>> = tracks.iter().map(|t| broken_at_pauses(t.rows)).collect();
-    let column = |k: usize| -> Vec<(Vec<[f64; 2]>, &ErrorTrack)> {
-        tracks
-            .iter()
-            .zip(&broken)
-            .map(|(t, rows)| (rows.iter().map(|r| [r[0], r[k]]).collect::<Vec<_>>(), t))
-            .filter(|(points, _)| points.iter().any(|p| p[0].is_finite() && p[1].is_finite()))
-            .collect()
-    };
-    let columns = [column(1), column(2)];
-    let panels: Vec<Panel> = ["m", "rad"]
+/// The plot's panels: position error (m) above heading error (rad), one line per track with
+/// a finite error there; a panel without tracks is left out.
+fn panels<'a>(
+    tracks: &'a [ErrorTrack],
+    columns: &'a [Vec<(Vec<[f64; 2]>, usize)>; 2],
+) -> Vec<Panel<'a>> {
+    ["m", "rad"]
         .into_iter()
-        .zip(&columns)
+        .zip(columns)
         .filter(|(_, lines)| !lines.is_empty())
         .map(|(unit, lines)| Panel {
             unit,
             series: lines
                 .iter()
-                .map(|(points, t)| Series {
-                    name: t.name,
+                .map(|(points, i)| Series {
+                    name: tracks[*i].name,
                     points,
-                    rgb: t.rgb.into(),
+                    rgb: tracks[*i].rgb.into(),
                 })
                 .collect(),
             include_zero: true,
         })
-        .collect();
-    anyhow::ensure!(
-        !panels.is_empty(),
-        "{}: no error to plot (no estimate met the ground truth)",
-        path.display()
-    );
+        .collect()
+}
+
+/// Writes the position error (m) above the heading error (rad) against time, one line per
+/// track (broken where the track pauses), a vertical line at each mark (t_s, colour). Tracks
+/// with no finite error are left out of a panel, and a panel without tracks is left out of
+/// the picture.
+pub fn save_error_plot(path: &Path, tracks: &[ErrorTrack], marks: &[(f64, [u8; 3])]) -> Result<()> {
+    let broken: Vec<Vec<[f64; 3]>> = tracks.iter().map(|t| broken_at_pauses(t.rows)).collect();
+    let column = |k: usize| -> Vec<(Vec<[f64; 2]>, usize)> {
+        broken
+            .iter()
+            .enumerate()
+            .map(|(i, rows)| (rows.iter().map(|r| [r[0], r[k]]).collect::<Vec<_>>(), i))
+            .filter(|(points, _)| points.iter().any(|p| p[0].is_finite() && p[1].is_finite()))
+            .collect()
+    };
+    let columns = [column(1), column(2)];
+    let panels = panels(tracks, &columns);
+    if panels.is_empty() {
+        return Err(ScenarioError::Missing(format!(
+            "{}: no error to plot (no estimate met the ground truth)",
+            path.display()
+        )));
+    }
     let plot = TimePlot {
         panels,
         marks: marks

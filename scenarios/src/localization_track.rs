@@ -1,9 +1,10 @@
-//! Pictures of one localization run, for `mbot localize` and `mbot sim localize`: the map
+//! Pictures of one localization run, for the log's and the simulator's localization: the map
 //! with the true path and the estimate, and the error over time with the moments of
 //! convergence marked.
 
-use super::outputs::{self, ErrorTrack};
-use mbot_actors::evaluation::Trajectory;
+use crate::error::Result;
+use crate::evaluation::Trajectory;
+use crate::pictures::{self as outputs, ErrorTrack};
 use mbot_actors::mapping::{picture, Grid};
 use std::path::{Path, PathBuf};
 
@@ -48,7 +49,7 @@ fn stretches(track: &Trajectory) -> Vec<Vec<[f64; 2]>> {
 impl LocalizationTrack {
     /// Writes PREFIX.png (the map, the truth a blue band, the estimate a red line in it) and,
     /// where the run was scored against a truth, PREFIX-error.png; returns the paths written.
-    pub fn save(&self, grid: &Grid, prefix: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    pub fn save(&self, grid: &Grid, prefix: &Path) -> Result<Vec<PathBuf>> {
         let map_png = prefix.with_extension("png");
         // A localized estimate lies on the truth: drawn alike, one would hide the other.
         let image = picture::render(grid, 3, &[]);

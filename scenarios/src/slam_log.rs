@@ -1,0 +1,325 @@
+//! A recorded run replayed through the real SLAM actor in lockstep, scored against the
+//! motion-capture ground truth beside the course's own SLAM_POSE.
+
+use crate::error::{invalid, Context, Result};
+use crate::evaluation::{
+    compare_within, errors_over_time, estimate_clock_offset, ErrorStats, Trajectory,
+};
+use crate::harness::{insert_path, parse_setting, receive_poses};
+use crate::pictures::{self, ErrorTrack};
+use mbot_actors::localization::SensorConfig;
+use mbot_actors::mapping::{wire, Grid};
+use mbot_drivers::lcm_log::{resolve_log_path, LogSource, Message};
+use mbot_runtime::executor::lockstep::Lockstep;
+use mbot_runtime::safety::MotorSafety;
+use mbot_runtime::{topics, Schedule};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Debug, Clone)]
+pub struct Params {
+    /// An LCM log with LIDAR, ODOMETRY and TRUE_POSE (a leading $MBOT_DATA/ is expanded).
+    pub log: PathBuf,
+    pub particles: usize,
+    /// The map as PREFIX.yaml + PREFIX.pgm, a picture PREFIX.png, the error PREFIX-error.png.
+    pub map_out: PathBuf,
+    pub seed: u64,
+    /// When each beam was taken: `auto`, `recorded` or `spread`.
+    pub scan_times: String,
+    /// SLAM settings, `key=value` as in `[params.slam.slam]`.
+    pub settings: Vec<String>,
+}
+
+/// What `mbot slam --json` prints (keys in the order printed), and what the text says beside.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub beams: f64,
+    pub clock_offset_s: f64,
+    pub course_clock_offset_s: Option<f64>,
+    pub course_rmse_theta: Option<f64>,
+    pub course_rmse_x: Option<f64>,
+    pub course_rmse_y: Option<f64>,
+    pub course_scored_poses: Option<usize>,
+    pub log: String,
+    pub map: String,
+    pub max_err_theta: f64,
+    pub max_err_x: f64,
+    pub max_err_y: f64,
+    pub mean_update_ms: f64,
+    pub p99_update_ms: f64,
+    pub particles: usize,
+    pub picture: String,
+    pub pictures: Vec<String>,
+    pub realtime_factor: f64,
+    pub rmse_theta: f64,
+    pub rmse_x: f64,
+    pub rmse_y: f64,
+    pub scans: u64,
+    pub scored_poses: usize,
+    /// The course's SLAM_POSE scored as ours is, if the log has it.
+    #[serde(skip)]
+    pub course: Option<ErrorStats>,
+}
+
+/// The longest TRUE_POSE gap an estimate is scored across. The 2017 logs' motion capture
+/// arrives in bursts every ~80 ms, with stalls of up to 0.76 s in which the robot turned.
+pub const MAX_TRUTH_GAP_S: f64 = 0.15;
+
+/// Puts `estimate` on the truth's clock (the offset that best matches turn rates) and scores it.
+fn score(estimate: &Trajectory, truth: &Trajectory) -> Result<(f64, ErrorStats)> {
+    let offset = estimate_clock_offset(estimate, truth, 1.0, 0.005)
+        .context("too little overlap with TRUE_POSE")?;
+    let truth = truth.shifted(offset);
+    let stats =
+        compare_within(estimate, &truth, MAX_TRUTH_GAP_S).context("no overlap with TRUE_POSE")?;
+    Ok((offset, stats))
+}
+
+/// The log's own odometry put on the truth's clock and moved onto the truth where both
+/// begin, then its error over time on the truth's clock; None when too short to align.
+fn odometry_errors(odometry: &Trajectory, truth: &Trajectory) -> Option<Vec<[f64; 3]>> {
+    let offset = estimate_clock_offset(odometry, truth, 1.0, 0.005)?;
+    let truth = truth.shifted(offset);
+    let start = truth.t_s.first()?.max(*odometry.t_s.first()?);
+    let aligned = odometry.aligned_to(start, truth.at(start)?)?;
+    let rows = errors_over_time(&aligned, &truth, MAX_TRUTH_GAP_S);
+    Some(rows.iter().map(|r| [r[0] - offset, r[1], r[2]]).collect())
+}
+
+/// `estimate`'s error over time against `truth` shifted onto its clock by `offset_s`, put
+/// back on the truth's clock so that every estimate shares one time axis.
+fn errors_on_truth_clock(
+    estimate: &Trajectory,
+    truth: &Trajectory,
+    offset_s: f64,
+) -> Vec<[f64; 3]> {
+    errors_over_time(estimate, &truth.shifted(offset_s), MAX_TRUTH_GAP_S)
+        .into_iter()
+        .map(|r| [r[0] - offset_s, r[1], r[2]])
+        .collect()
+}
+
+/// The log's poses: ground truth, the course's SLAM and the odometry, on their own clocks
+/// (seconds since the log's first event, so all start near zero).
+struct LogPoses {
+    truth: Trajectory,
+    course: Trajectory,
+    odometry: Trajectory,
+}
+
+fn read_poses(source: &LogSource) -> LogPoses {
+    let mut out = LogPoses {
+        truth: Trajectory::default(),
+        course: Trajectory::default(),
+        odometry: Trajectory::default(),
+    };
+    for m in source.iter() {
+        if let Message::Pose(p) = m.message {
+            let t = (m.message.utime() - source.first_utime_us()) as f64 * 1e-6;
+            let pose = [f64::from(p.x), f64::from(p.y), f64::from(p.theta)];
+            match m.channel {
+                "TRUE_POSE" => out.truth.push(t, pose),
+                "SLAM_POSE" => out.course.push(t, pose),
+                "ODOMETRY" => out.odometry.push(t, pose),
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
+/// The replay's schedule: the log's driver at 200 Hz, SLAM on every scan, starting where the
+/// ground truth starts (as the course did).
+fn schedule(
+    params: &Params,
+    log: &Path,
+    start: [f64; 3],
+    registry: &mbot_runtime::ActorRegistry,
+) -> Result<Schedule> {
+    let text = format!(
+        "name = \"slam-lcm-log\"\n\
+         [[executor]]\nname = \"lcm_log\"\ntrigger = {{ fixed_rate = {{ rate_hz = 200.0 }} }}\nactors = [\"lcm_log\"]\n\
+         [[executor]]\nname = \"slam\"\ntrigger = {{ on_message = {{ topic = \"scan\" }} }}\nactors = [\"slam\"]\n\
+         [params.lcm_log]\nlog = {}\nscan_times = {}\n\
+         [params.slam]\nstart_pose = [{}, {}, {}]\nmap_every_scans = 1\n\
+         [params.slam.slam.filter]\nparticles = {}\n",
+        toml::Value::String(log.display().to_string()),
+        toml::Value::String(params.scan_times.clone()),
+        start[0],
+        start[1],
+        start[2],
+        params.particles
+    );
+    let mut schedule = Schedule::parse(Path::new("slam --log"), &text, registry)?;
+    let slam_params = schedule.params.entry("slam".into()).or_default();
+    for s in &params.settings {
+        let (mut key, value) = parse_setting(s)?;
+        key.insert(0, "slam".into());
+        insert_path(slam_params, &key, value)?;
+    }
+    Ok(schedule)
+}
+
+/// What SLAM did on the replay.
+struct Replayed {
+    ours: Trajectory,
+    grid: Option<Grid>,
+    scans: u64,
+    mean_update_ms: f64,
+    worst_p99_ns: u64,
+    wall_s: f64,
+}
+
+fn replay(params: &Params, log: &Path, start: [f64; 3], duration_ns: u64) -> Result<Replayed> {
+    let registry = crate::registry(mbot_drivers::DriverKind::Sim);
+    let robot = mbot_runtime::RobotConfig::with_name(&format!(
+        "slam-{}-{}",
+        std::process::id(),
+        params.seed
+    ));
+    let schedule = schedule(params, log, start, &registry)?;
+    let (bus, mut lockstep) = Lockstep::start_local(
+        &schedule,
+        &robot,
+        &registry,
+        MotorSafety::new(),
+        params.seed,
+    )?;
+    let poses = bus.subscriber(topics::POSE)?;
+    let maps = bus.subscriber(topics::MAP)?;
+    let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
+    let end_ns = duration_ns + 500_000_000;
+    let wall = Instant::now();
+    let mut ours = Trajectory::default();
+    let mut grid: Option<Grid> = None;
+    let mut worst_p99_ns = 0u64;
+    while lockstep.clock().now_ns() < end_ns {
+        lockstep.step()?;
+        receive_poses(&poses, &mut ours)?;
+        if let Some(m) = maps.latest()? {
+            grid = Some(wire::from_wire(&m)?);
+        }
+        while let Some(s) = stats.receive()? {
+            if s.name() == "slam" && s.window_ticks > 0 {
+                worst_p99_ns = worst_p99_ns.max(s.run_p99_ns);
+            }
+        }
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let totals = lockstep.stop();
+    let slam = totals
+        .iter()
+        .find(|t| t.name() == "slam")
+        .context("no slam executor")?;
+    Ok(Replayed {
+        ours,
+        grid,
+        scans: slam.total_ticks,
+        mean_update_ms: slam.run_total_ns as f64 / slam.total_ticks.max(1) as f64 * 1e-6,
+        worst_p99_ns: worst_p99_ns.max(slam.run_p99_ns),
+        wall_s,
+    })
+}
+
+pub fn run(params: &Params) -> Result<Report> {
+    let path = resolve_log_path(&params.log);
+    let source = LogSource::open(&path).with_context(|| format!("reading {}", path.display()))?;
+    let log = read_poses(&source);
+    if log.truth.len() < 2 {
+        invalid!("{}: no TRUE_POSE to score against", path.display());
+    }
+    let run = replay(params, &path, log.truth.poses[0], source.duration_ns())?;
+    // Our poses are stamped by the replay's clock (time since the log's start); the truth's by
+    // motion capture. The turn-rate fit finds the offset for each estimate alike.
+    let (our_offset, ours) = score(&run.ours, &log.truth)?;
+    let course = if log.course.len() > 1 {
+        Some(score(&log.course, &log.truth)?)
+    } else {
+        None
+    };
+    let (yaml, png, error_png) = save_pictures(params, &log, &run, our_offset, course.as_ref())?;
+    let course_stats = course.as_ref().map(|(_, s)| *s);
+    Ok(Report {
+        beams: mean_scored_beams(&source),
+        clock_offset_s: our_offset,
+        course_clock_offset_s: course.as_ref().map(|(o, _)| *o),
+        course_rmse_theta: course_stats.map(|s| s.rmse_theta_rad),
+        course_rmse_x: course_stats.map(|s| s.rmse_x_m),
+        course_rmse_y: course_stats.map(|s| s.rmse_y_m),
+        course_scored_poses: course_stats.map(|s| s.samples),
+        log: path.display().to_string(),
+        map: yaml.display().to_string(),
+        max_err_theta: ours.max_axis[2],
+        max_err_x: ours.max_axis[0],
+        max_err_y: ours.max_axis[1],
+        mean_update_ms: run.mean_update_ms,
+        p99_update_ms: run.worst_p99_ns as f64 * 1e-6,
+        particles: params.particles,
+        picture: png.display().to_string(),
+        pictures: vec![png.display().to_string(), error_png.display().to_string()],
+        realtime_factor: source.duration_ns() as f64 * 1e-9 / run.wall_s.max(1e-9),
+        rmse_theta: ours.rmse_theta_rad,
+        rmse_x: ours.rmse_x_m,
+        rmse_y: ours.rmse_y_m,
+        scans: run.scans,
+        scored_poses: ours.samples,
+        course: course_stats,
+    })
+}
+
+/// The map with the truth and our path, and every estimate's error over time; returns the
+/// map's YAML, its picture and the error picture.
+fn save_pictures(
+    params: &Params,
+    log: &LogPoses,
+    run: &Replayed,
+    our_offset: f64,
+    course: Option<&(f64, ErrorStats)>,
+) -> Result<(PathBuf, PathBuf, PathBuf)> {
+    let grid = run.grid.as_ref().context("SLAM published no map")?;
+    let truth_aligned = log.truth.shifted(our_offset);
+    let (truth_xy, ours_xy) = (truth_aligned.xy(), run.ours.xy());
+    let (yaml, png) = pictures::save_map(
+        grid,
+        &params.map_out,
+        &[
+            (&truth_xy, pictures::TRUTH_RGB),
+            (&ours_xy, pictures::ESTIMATE_RGB),
+        ],
+    )?;
+    let slam_errors = errors_on_truth_clock(&run.ours, &log.truth, our_offset);
+    let course_errors = course
+        .map(|(offset, _)| errors_on_truth_clock(&log.course, &log.truth, *offset))
+        .unwrap_or_default();
+    let odometry_errors = odometry_errors(&log.odometry, &log.truth).unwrap_or_default();
+    let error_png = pictures::error_picture_path(&params.map_out);
+    let track = |name, rows, rgb| ErrorTrack { name, rows, rgb };
+    pictures::save_error_plot(
+        &error_png,
+        &[
+            track("odometry", &odometry_errors, pictures::ODOMETRY_RGB),
+            track("course SLAM", &course_errors, pictures::COURSE_RGB),
+            track("SLAM", &slam_errors, pictures::ESTIMATE_RGB),
+        ],
+        &[],
+    )?;
+    Ok((yaml, png, error_png))
+}
+
+/// Beams per scan the filter scores with its default selection (every beam with a range
+/// in [0.1, 12] m), averaged over the log's scans.
+fn mean_scored_beams(source: &LogSource) -> f64 {
+    let sensor = SensorConfig::default();
+    let (mut beams, mut scans) = (0usize, 0usize);
+    for m in source.iter() {
+        if let Message::Lidar(view) = m.message {
+            let r = |i| f64::from(view.range(i));
+            beams += (0..view.len())
+                .filter(|&i| r(i) >= sensor.min_range_m && r(i) <= sensor.max_range_m)
+                .count();
+            scans += 1;
+        }
+    }
+    beams as f64 / scans.max(1) as f64
+}

@@ -1,0 +1,102 @@
+//! `mbot sim slam --world NAME`: arguments and printing of [`mbot_scenarios::sim_slam`].
+
+use clap::Args;
+use mbot_scenarios::sim_slam::{self, parse_route, Params, Report};
+use std::path::PathBuf;
+
+#[derive(Debug, Args)]
+pub struct SimSlamArgs {
+    /// A built-in world (`arena`, `obstacles`, `empty`) or a map_server YAML / course .map.
+    #[arg(long, default_value = "obstacles")]
+    pub world: String,
+    /// Waypoints `x,y` in the world's frame, space separated (default: a loop clear of the
+    /// obstacles world's obstacles, from the origin and back).
+    #[arg(long, value_delimiter = ' ')]
+    pub route: Vec<String>,
+    /// Times round the route.
+    #[arg(long, default_value_t = 2)]
+    pub loops: u32,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 1000)]
+    pub particles: usize,
+    /// Stand still this long first (the odometry learns the gyro's bias).
+    #[arg(long, default_value_t = 3.0)]
+    pub settle_s: f64,
+    #[arg(long, default_value_t = 600.0)]
+    pub max_sim_s: f64,
+    #[arg(long, default_value = "schedules/navigate.toml")]
+    pub schedule: PathBuf,
+    #[arg(long, default_value = "configs/robots/sim.toml")]
+    pub robot: PathBuf,
+    /// Simulator settings, `key=value` as in `[params.driver_read]`.
+    #[arg(long = "sim", value_name = "KEY=VALUE")]
+    pub sim_settings: Vec<String>,
+    /// Write the map as PREFIX.yaml + PREFIX.pgm, a picture as PREFIX.png, and the error
+    /// over time as PREFIX-error.png.
+    #[arg(long, default_value = "sim-slam-map")]
+    pub map_out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl SimSlamArgs {
+    fn params(&self) -> anyhow::Result<Params> {
+        Ok(Params {
+            world: self.world.clone(),
+            route: parse_route(&self.route)?,
+            loops: self.loops,
+            seed: self.seed,
+            particles: self.particles,
+            settle_s: self.settle_s,
+            max_sim_s: self.max_sim_s,
+            schedule: self.schedule.clone(),
+            robot: self.robot.clone(),
+            sim_settings: self.sim_settings.clone(),
+            map_out: self.map_out.clone(),
+        })
+    }
+}
+
+pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
+    let params = args.params()?;
+    let report = sim_slam::run(&params)?;
+    if args.json {
+        return super::super::print_json(&report);
+    }
+    print_text(&report, params.waypoints());
+    Ok(())
+}
+
+fn print_text(r: &Report, waypoints: usize) {
+    println!(
+        "{} world, {} waypoints, seed {}{}: {} scans, {} particles, {:.0} beams a scan",
+        r.world,
+        waypoints,
+        r.seed,
+        if r.finished { "" } else { " (did not finish)" },
+        r.scans,
+        r.particles,
+        r.beams
+    );
+    println!(
+        "SLAM against ground truth: rmse x {:.4} m, y {:.4} m, theta {:.4} rad; max {:.3} m, {:.3} m, {:.3} rad",
+        r.rmse_x, r.rmse_y, r.rmse_theta, r.max_err_x, r.max_err_y, r.max_err_theta
+    );
+    if let Some(o) = r.odometry_rmse_xy {
+        println!("odometry alone: rmse xy {o:.4} m");
+    }
+    println!("collisions: {}", r.collisions);
+    println!(
+        "update: mean {:.3} ms, p99 {:.3} ms; simulated {:.1} s at {:.0}x real time",
+        r.mean_update_ms, r.p99_update_ms, r.sim_time_s, r.realtime_factor
+    );
+    println!(
+        "map: {} (+ .pgm), picture: {} (blue truth, red SLAM)",
+        r.map, r.pictures[0]
+    );
+    println!(
+        "error over time: {} (red SLAM, orange odometry alone)",
+        r.pictures[1]
+    );
+}
