@@ -2,12 +2,9 @@
 
 mod common;
 use mbot_testkit::Picture;
+// The pictures' colours, as the scenarios draw them.
+use mbot_scenarios::pictures::{ODOMETRY_RGB, REFERENCE_RGB, TRUTH_RGB};
 use std::path::Path;
-
-/// The pictures' colours: blue ground truth, orange odometry, green the reference square.
-const TRUTH_RGB: [u8; 3] = [40, 80, 220];
-const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
-const REFERENCE_RGB: [u8; 3] = [30, 160, 60];
 
 fn mbot_json(args: &[&str]) -> serde_json::Value {
     let out = common::mbot_command().args(args).output().unwrap();

@@ -6,16 +6,11 @@ mod worlds;
 use mbot_actors::mapping::map_server;
 use mbot_testkit::temp_dir;
 use mbot_testkit::Picture;
+// The pictures' colours, as the scenarios draw them.
+use mbot_scenarios::pictures::{CONVERGED_RGB, ESTIMATE_RGB, SEARCH_RGB, TRUTH_RGB};
 use std::path::Path;
 use std::process::Output;
 use std::sync::atomic::{AtomicUsize, Ordering};
-
-/// The pictures' colours: blue truth, red estimate, grey the particles' mean, green a
-/// convergence.
-const TRUTH_RGB: [u8; 3] = [40, 80, 220];
-const ESTIMATE_RGB: [u8; 3] = [220, 40, 40];
-const SEARCH_RGB: [u8; 3] = [150, 150, 150];
-const CONVERGED_RGB: [u8; 3] = [30, 160, 60];
 
 fn mbot_localize(args: &[&str]) -> Output {
     common::mbot_command()

@@ -3,11 +3,8 @@
 
 mod common;
 use mbot_testkit::Picture;
-
-/// The pictures' colours: blue truth, red SLAM, orange odometry alone.
-const TRUTH_RGB: [u8; 3] = [40, 80, 220];
-const SLAM_RGB: [u8; 3] = [220, 40, 40];
-const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
+// The pictures' colours, as the scenarios draw them.
+use mbot_scenarios::pictures::{ESTIMATE_RGB, ODOMETRY_RGB, TRUTH_RGB};
 
 fn sim_slam(prefix: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     let out = common::mbot_command()
@@ -60,11 +57,11 @@ fn slam_in_the_loop_tracks_the_obstacles_world_within_3_cm_and_3_hundredths_of_a
         (map.width as usize, map.height as usize),
         (grid.width() * 3, grid.height() * 3)
     );
-    assert!(map.count(TRUTH_RGB) > 100 && map.count(SLAM_RGB) > 100);
+    assert!(map.count(TRUTH_RGB) > 100 && map.count(ESTIMATE_RGB) > 100);
     let errors = Picture::read(&error_png);
     assert_eq!((errors.width, errors.height), (900, 600));
     for half in [0..300, 300..600] {
-        for rgb in [SLAM_RGB, ODOMETRY_RGB] {
+        for rgb in [ESTIMATE_RGB, ODOMETRY_RGB] {
             assert!(
                 errors.count_in_rows(rgb, half.clone()) > 300,
                 "{rgb:?} {half:?}"

@@ -5,14 +5,10 @@ mod common;
 
 use mbot_testkit::temp_dir;
 use mbot_testkit::Picture;
+// The pictures' colours, as the scenarios draw them.
+use mbot_scenarios::pictures::{COURSE_RGB, ESTIMATE_RGB, ODOMETRY_RGB, TRUTH_RGB};
 use std::path::Path;
 use std::process::Output;
-
-/// The pictures' colours: blue truth, red our SLAM, purple the course's, orange odometry.
-const TRUTH_RGB: [u8; 3] = [40, 80, 220];
-const SLAM_RGB: [u8; 3] = [220, 40, 40];
-const COURSE_RGB: [u8; 3] = [140, 60, 190];
-const ODOMETRY_RGB: [u8; 3] = [240, 150, 20];
 
 fn slam(log: &Path, prefix: &Path, extra: &[&str]) -> Output {
     common::mbot_command()
@@ -71,11 +67,11 @@ fn slam_on_the_staff_square_log_tracks_within_5_cm_and_beats_the_course_on_every
     assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
     let map = Picture::read(&map_png);
     assert_eq!((map.width, map.height), (600, 600));
-    assert!(map.count(TRUTH_RGB) > 100 && map.count(SLAM_RGB) > 100);
+    assert!(map.count(TRUTH_RGB) > 100 && map.count(ESTIMATE_RGB) > 100);
     let errors = Picture::read(&error_png);
     assert_eq!((errors.width, errors.height), (900, 600));
     for half in [0..300, 300..600] {
-        for rgb in [SLAM_RGB, COURSE_RGB, ODOMETRY_RGB] {
+        for rgb in [ESTIMATE_RGB, COURSE_RGB, ODOMETRY_RGB] {
             assert!(
                 errors.count_in_rows(rgb, half.clone()) > 100,
                 "{rgb:?} {half:?}"
