@@ -88,12 +88,12 @@ fn broken_at_pauses(rows: &[[f64; 3]]) -> Vec<[f64; 3]> {
     out
 }
 
+/// One panel's lines: each a track's points (t_s, error) and the track's index.
+type Lines = Vec<(Vec<[f64; 2]>, usize)>;
+
 /// The plot's panels: position error (m) above heading error (rad), one line per track with
 /// a finite error there; a panel without tracks is left out.
-fn panels<'a>(
-    tracks: &'a [ErrorTrack],
-    columns: &'a [Vec<(Vec<[f64; 2]>, usize)>; 2],
-) -> Vec<Panel<'a>> {
+fn panels<'a>(tracks: &'a [ErrorTrack], columns: &'a [Lines; 2]) -> Vec<Panel<'a>> {
     ["m", "rad"]
         .into_iter()
         .zip(columns)
@@ -119,7 +119,7 @@ fn panels<'a>(
 /// the picture.
 pub fn save_error_plot(path: &Path, tracks: &[ErrorTrack], marks: &[(f64, [u8; 3])]) -> Result<()> {
     let broken: Vec<Vec<[f64; 3]>> = tracks.iter().map(|t| broken_at_pauses(t.rows)).collect();
-    let column = |k: usize| -> Vec<(Vec<[f64; 2]>, usize)> {
+    let column = |k: usize| -> Lines {
         broken
             .iter()
             .enumerate()

@@ -224,9 +224,14 @@ mod tests {
     }
 
     #[test]
-    fn the_roomiest_cell_is_the_middle_of_the_big_room() {
+    fn the_roomiest_cell_is_the_middle_of_the_room_and_ties_go_to_the_first() {
+        let square = [
+            "#######", "#.....#", "#.....#", "#.....#", "#.....#", "#.....#", "#######",
+        ];
+        assert_eq!(roomiest_free_cell(&world(&square)), Some([3.5, 3.5]));
+        // Three cells two steps from the walls: the lowest index wins.
         let w = world(&["#######", "#.....#", "#.....#", "#.....#", "#######"]);
-        assert_eq!(roomiest_free_cell(&w), Some([3.5, 2.5]));
+        assert_eq!(roomiest_free_cell(&w), Some([2.5, 2.5]));
         assert_eq!(roomiest_free_cell(&world(&["###"])), None);
     }
 

@@ -121,9 +121,12 @@ fn world_and_map(params: &Params) -> Result<(String, String)> {
     }
 }
 
+/// A trial's start, and where the robot is kidnapped to (if it is).
+type Plan = ([f64; 3], Option<[f64; 3]>);
+
 /// Every trial's start, and where it is kidnapped to: drawn before any runs, so that each
 /// method meets the same trials.
-fn plan(params: &Params, world: &World) -> Result<Vec<([f64; 3], Option<[f64; 3]>)>> {
+fn plan(params: &Params, world: &World) -> Result<Vec<Plan>> {
     let mut rng = Rng::new(params.seed);
     let mut plans = Vec::new();
     for _ in 0..params.trials {
