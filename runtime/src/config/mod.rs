@@ -116,9 +116,13 @@ fn key_on_line(text: &str, line: usize) -> Option<String> {
 /// table starts; `None` when the text has no such table (a value set in code).
 pub fn locate_key(text: &str, table: &str, key: &str) -> Option<usize> {
     let (table, key) = match key.rsplit_once('.') {
+        Some((inner, leaf)) if table.is_empty() => (inner.to_string(), leaf),
         Some((inner, leaf)) => (format!("{table}.{inner}"), leaf),
         None => (table.to_string(), key),
     };
+    if table.is_empty() {
+        return Some(find_key_line(text, "", key));
+    }
     let header = format!("[{table}]");
     text.lines()
         .any(|l| l.trim() == header)
@@ -195,5 +199,15 @@ mod tests {
         assert_eq!(find_key_line(text, "t", "b"), 3);
         assert_eq!(find_key_line(text, "", "a"), 1);
         assert_eq!(find_key_line(text, "t", "missing"), 2);
+    }
+
+    #[test]
+    fn dotted_keys_are_located_in_their_own_table() {
+        let text = "a = 1\n[params.x]\nb = 2\n[params.x.inner]\nc = 3\n";
+        assert_eq!(locate_key(text, "params.x", "inner.c"), Some(5));
+        assert_eq!(locate_key(text, "params.x", "b"), Some(3));
+        assert_eq!(locate_key(text, "params.y", "b"), None);
+        assert_eq!(locate_key("[t]\nk = 1\n", "", "t.k"), Some(2));
+        assert_eq!(locate_key(text, "", "a"), Some(1));
     }
 }
