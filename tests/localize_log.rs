@@ -4,8 +4,8 @@
 //! method; and bad input.
 
 mod common;
-use mbot_actors::mapping::{course_map, Grid};
 use mbot_drivers::lcm_log::{LogSource, Message};
+use mbot_maps::{course_map, Grid};
 use mbot_runtime::geometry::wrap_angle;
 use mbot_testkit::temp_dir;
 use mbot_testkit::Picture;

@@ -3,7 +3,7 @@
 mod common;
 mod worlds;
 
-use mbot_actors::mapping::map_server;
+use mbot_maps::map_server;
 use mbot_testkit::temp_dir;
 use mbot_testkit::Picture;
 // The pictures' colours, as the scenarios draw them.

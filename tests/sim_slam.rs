@@ -45,7 +45,7 @@ fn slam_in_the_loop_tracks_the_obstacles_world_within_3_cm_and_3_hundredths_of_a
     }
     // Scored beam by beam from the pose each was taken at, turns do not drag the heading.
     assert!(f("max_err_theta") < 0.06, "{r}");
-    let grid = mbot_actors::mapping::map_server::load(&prefix.with_extension("yaml")).unwrap();
+    let grid = mbot_maps::map_server::load(&prefix.with_extension("yaml")).unwrap();
     assert!(grid.cells().iter().filter(|&&c| c > 0).count() > 500);
     // The map with both paths, 3 pixels a cell; the error over time of SLAM and of the
     // odometry, position (upper panel) and heading (lower).

@@ -54,7 +54,7 @@ fn slam_on_the_staff_square_log_tracks_within_5_cm_and_beats_the_course_on_every
     for ext in ["yaml", "pgm", "png"] {
         assert!(prefix.with_extension(ext).is_file(), "{ext} missing");
     }
-    let grid = mbot_actors::mapping::map_server::load(&prefix.with_extension("yaml")).unwrap();
+    let grid = mbot_maps::map_server::load(&prefix.with_extension("yaml")).unwrap();
     assert_eq!((grid.width(), grid.height()), (200, 200));
     assert!(
         grid.cells().iter().filter(|&&c| c > 0).count() > 300,

@@ -9,7 +9,7 @@
 //! field's `update_from` on 200 x 200 and 400 x 400 grids.
 
 use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter, SensorModel};
-use mbot_actors::mapping::Grid;
+use mbot_maps::Grid;
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::stats::percentile;
 use std::hint::black_box;

@@ -34,19 +34,20 @@ pub mod wander;
 
 use mbot_runtime::ActorRegistry;
 
-/// Registers every actor kind of this crate.
+/// Registers every actor kind of this crate. Each factory is named `build_<kind>`, after
+/// the name a schedule gives the actor.
 pub fn register(registry: &mut ActorRegistry) {
-    registry.register("odometry", odometry::build);
+    registry.register("odometry", odometry::build_odometry);
     registry.register("motion_control", control::build_motion_control);
     registry.register("velocity_control", control::build_velocity_control);
     registry.register("wheel_control", control::build_wheel_control);
-    registry.register("pwm_sweep", control::sweep::build);
-    registry.register("slam", slam::build);
-    registry.register("twist_pattern", demo::build);
-    registry.register("geofence", safety::build);
-    registry.register("line_planner", planning::build);
-    registry.register("astar_planner", planning::build_astar);
-    registry.register("explorer", exploration::build);
-    registry.register("wander", wander::build);
-    registry.register("global_localizer", localization::build_global);
+    registry.register("pwm_sweep", control::sweep::build_pwm_sweep);
+    registry.register("slam", slam::build_slam);
+    registry.register("twist_pattern", demo::build_twist_pattern);
+    registry.register("geofence", safety::build_geofence);
+    registry.register("line_planner", planning::build_line_planner);
+    registry.register("astar_planner", planning::build_astar_planner);
+    registry.register("explorer", exploration::build_explorer);
+    registry.register("wander", wander::build_wander);
+    registry.register("global_localizer", localization::build_global_localizer);
 }

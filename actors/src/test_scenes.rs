@@ -1,7 +1,8 @@
 //! Hand-built worlds for the actor tests: rooms as grids, scans cast in them, maps sent on
 //! the wire, so each test states its whole input.
 
-use crate::mapping::{wire, Grid};
+use crate::mapping::wire;
+use mbot_maps::Grid;
 use mbot_runtime::msg::{Pose2D, MAX_SCAN_BEAMS};
 use mbot_runtime::topics;
 use mbot_testkit::{Harness, HarnessError};

@@ -8,7 +8,7 @@ use common::scan;
 use mbot_actors::localization::{
     GlobalConfig, GlobalLocalizer, GlobalMethod, GlobalReport, GlobalState, Rng,
 };
-use mbot_actors::mapping::Grid;
+use mbot_maps::Grid;
 use mbot_runtime::geometry::wrap_angle;
 use mbot_testkit::{count_allocations, CountingAlloc};
 

@@ -4,7 +4,7 @@
 
 use mbot_actors::localization::resample::{circular_mean, systematic_resample};
 use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter, SensorConfig};
-use mbot_actors::mapping::Grid;
+use mbot_maps::Grid;
 use mbot_runtime::config::Invalid;
 use mbot_runtime::msg::LidarScan;
 use proptest::prelude::*;

@@ -3,7 +3,7 @@
 //! tests/no_alloc.rs).
 
 use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter};
-use mbot_actors::mapping::Grid;
+use mbot_maps::Grid;
 use mbot_runtime::msg::{LidarScan, Particle, Particles, MAX_PARTICLES};
 use mbot_testkit::{count_allocations, CountingAlloc};
 

@@ -7,7 +7,7 @@ use common::{ray, scan};
 use mbot_actors::localization::{
     Beams, FilterConfig, LikelihoodField, ParticleFilter, Rng, SensorConfig, SensorModel,
 };
-use mbot_actors::mapping::Grid;
+use mbot_maps::Grid;
 use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 

@@ -1,7 +1,8 @@
 //! Scan integration with numbers: which cells one beam frees and hits, bad and max-range
 //! beams, clamping, and the moving-scan correction putting a wall where it is.
 
-use mbot_actors::mapping::{Grid, Mapper, MapperConfig, TimedPose};
+use mbot_actors::mapping::{Mapper, MapperConfig, TimedPose};
+use mbot_maps::Grid;
 use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
 use std::collections::BTreeSet;
 use std::f64::consts::{FRAC_PI_2, TAU};

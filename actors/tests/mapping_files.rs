@@ -1,7 +1,8 @@
 //! Maps on disk and on the wire: the course's `.map` files round-trip byte for byte, map_server
 //! exports read back, errors name the file and the place, and no loader panics on random bytes.
 
-use mbot_actors::mapping::{course_map, map_server, pgm, wire, Grid, MapFileError};
+use mbot_actors::mapping::wire;
+use mbot_maps::{course_map, map_server, pgm, Grid, MapFileError};
 use mbot_runtime::msg::{OccupancyGrid, MAX_GRID_CELLS};
 use mbot_testkit::temp_dir;
 use std::path::PathBuf;

@@ -1,8 +1,8 @@
 //! After the first plan on a map, planning allocates nothing: not for A*, the path, its
 //! simplification, Dijkstra over the map, nor a new map of the same size.
 
-use mbot_actors::mapping::Grid;
 use mbot_actors::planning::{Planner, PlannerConfig};
+use mbot_maps::Grid;
 use mbot_testkit::{count_allocations, CountingAlloc};
 
 #[global_allocator]

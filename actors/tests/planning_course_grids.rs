@@ -2,9 +2,9 @@
 //! every returned path keeps its ends and is clear by the planner's own test, and A*'s
 //! cost is the optimum Dijkstra finds over the same costs.
 
-use mbot_actors::mapping::course_map;
 use mbot_actors::planning::queries::{self, query_passes};
 use mbot_actors::planning::{PlanError, Planner, PlannerConfig};
+use mbot_maps::course_map;
 
 const GRIDS: [&str; 6] = ["convex", "empty", "filled", "maze", "narrow", "wide"];
 

@@ -3,9 +3,9 @@
 //! every path starts and ends on the query's points, keeps its segments clear, and passes
 //! the course's rule; failures agree with Dijkstra and with the planner's own tests.
 
-use mbot_actors::mapping::Grid;
 use mbot_actors::planning::queries::{query_passes, Query};
 use mbot_actors::planning::{PlanError, Planner, PlannerConfig};
+use mbot_maps::Grid;
 use proptest::prelude::*;
 
 fn grid(w: usize, h: usize, kinds: &[u8], origin: [f64; 2]) -> Grid {

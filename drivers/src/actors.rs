@@ -55,7 +55,9 @@ pub struct DriverRead<H: Hardware> {
     collisions: u64,
 }
 
-pub fn build_read<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_driver_read<H: Hardware>(
+    ctx: &mut BuildContext,
+) -> Result<Box<dyn Actor>, ActorError> {
     // The parameters are the hardware's settings, checked by `Hardware::open`.
     let settings = ctx.params.clone();
     Ok(Box::new(DriverRead::<H> {
@@ -155,7 +157,9 @@ pub struct DriverWrite<H: Hardware> {
     was_engaged: bool,
 }
 
-pub fn build_write<H: Hardware>(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_driver_write<H: Hardware>(
+    ctx: &mut BuildContext,
+) -> Result<Box<dyn Actor>, ActorError> {
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
     struct Params {

@@ -61,12 +61,12 @@ impl std::str::FromStr for DriverKind {
 pub fn register(registry: &mut ActorRegistry, kind: DriverKind) {
     match kind {
         DriverKind::Sim => {
-            registry.register("driver_read", actors::build_read::<sim::SimRobot>);
-            registry.register("driver_write", actors::build_write::<sim::SimRobot>);
+            registry.register("driver_read", actors::build_driver_read::<sim::SimRobot>);
+            registry.register("driver_write", actors::build_driver_write::<sim::SimRobot>);
         }
         DriverKind::Bbb => {
-            registry.register("driver_read", actors::build_read::<bbb::BbbRobot>);
-            registry.register("driver_write", actors::build_write::<bbb::BbbRobot>);
+            registry.register("driver_read", actors::build_driver_read::<bbb::BbbRobot>);
+            registry.register("driver_write", actors::build_driver_write::<bbb::BbbRobot>);
         }
     }
 }

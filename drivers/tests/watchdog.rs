@@ -1,6 +1,6 @@
 //! The motor watchdog and the safety hook, against a recording fake of the hardware.
 
-use mbot_drivers::actors::{build_read, build_write};
+use mbot_drivers::actors::{build_driver_read, build_driver_write};
 use mbot_drivers::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::msg::{LidarScan, MotorPwm as PwmMsg};
@@ -66,8 +66,8 @@ fn run(
 ) -> Vec<(f32, f32)> {
     WRITTEN.with(|w| w.borrow_mut().clear());
     let mut registry = ActorRegistry::default();
-    registry.register("driver_read", build_read::<Recorder>);
-    registry.register("driver_write", build_write::<Recorder>);
+    registry.register("driver_read", build_driver_read::<Recorder>);
+    registry.register("driver_write", build_driver_write::<Recorder>);
     let schedule = Schedule::parse(Path::new("watchdog.toml"), SCHEDULE, &registry).unwrap();
     let robot = RobotConfig::with_name(&format!("wd{}-{tag}", std::process::id()));
     let (bus, mut lockstep) =

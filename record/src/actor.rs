@@ -46,7 +46,7 @@ fn failed(e: impl ToString) -> ActorError {
 }
 
 /// Makes the `mcap_replay` actor: reads the file through once, opens a publisher per topic.
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_mcap_replay(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
     let invalid = |reason: String| ActorError::Params {
         actor: ctx.actor.to_string(),

@@ -46,5 +46,5 @@ pub use writer::{McapWriter, Recorder};
 
 /// Registers the `mcap_replay` actor.
 pub fn register(registry: &mut mbot_runtime::ActorRegistry) {
-    registry.register("mcap_replay", actor::build);
+    registry.register("mcap_replay", actor::build_mcap_replay);
 }

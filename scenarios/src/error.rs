@@ -28,7 +28,7 @@ pub enum ScenarioError {
     #[error(transparent)]
     Wire(#[from] mbot_actors::mapping::WireError),
     #[error(transparent)]
-    MapFile(#[from] mbot_actors::mapping::MapFileError),
+    MapFile(#[from] mbot_maps::MapFileError),
     #[error(transparent)]
     Viz(#[from] mbot_viz::VizError),
 }

@@ -5,7 +5,8 @@
 use crate::error::Result;
 use crate::evaluation::Trajectory;
 use crate::pictures::{self as outputs, ErrorTrack};
-use mbot_actors::mapping::{picture, Grid};
+use mbot_actors::mapping::picture;
+use mbot_maps::Grid;
 use std::path::{Path, PathBuf};
 
 /// A pose further than this from the previous one, or later than this, starts a new

@@ -16,10 +16,10 @@ use crate::scoring::pose_error;
 use mbot_actors::localization::{
     GlobalConfig, GlobalError, GlobalLocalizer, GlobalMethod, GlobalReport,
 };
-use mbot_actors::mapping::{course_map, map_server, Grid};
 use mbot_drivers::lcm_log::{
     fill_scan_timed, resolve_log_path, scan_period_and_span_ns, LogSource, Message,
 };
+use mbot_maps::{course_map, map_server, Grid};
 use mbot_runtime::config::{locate_key, Validate};
 use mbot_runtime::geometry::relative_to;
 use mbot_runtime::msg::LidarScan;
@@ -334,7 +334,7 @@ pub fn run(params: &Params) -> Result<Report> {
     let wall = Instant::now();
     let replayed = replay(params, &input.tracks, &mut loc)?;
     if let (Some(path), Some(csv)) = (&params.trace, &replayed.trace) {
-        mbot_actors::mapping::files::write_atomically(path, csv.as_bytes())
+        mbot_maps::files::write_atomically(path, csv.as_bytes())
             .with_context(|| format!("trace {}", path.display()))?;
     }
     let wall_s = wall.elapsed().as_secs_f64();

@@ -2,7 +2,8 @@
 //! time. The colours are public so that the tests look for the ones drawn.
 
 use crate::error::{Result, ScenarioError};
-use mbot_actors::mapping::{map_server, picture, Grid};
+use mbot_actors::mapping::picture;
+use mbot_maps::{map_server, Grid};
 use mbot_viz::plot::{Mark, Panel, Series, TimePlot};
 use std::path::{Path, PathBuf};
 

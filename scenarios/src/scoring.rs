@@ -4,8 +4,8 @@
 
 use crate::error::{Result, ScenarioError};
 use mbot_actors::localization::Rng;
-use mbot_actors::mapping::Grid;
 use mbot_drivers::sim::World;
+use mbot_maps::Grid;
 use mbot_runtime::geometry::wrap_angle;
 use std::collections::VecDeque;
 

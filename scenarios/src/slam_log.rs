@@ -8,8 +8,9 @@ use crate::evaluation::{
 use crate::harness::{insert_path, parse_setting, receive_poses};
 use crate::pictures::{self, ErrorTrack};
 use mbot_actors::localization::SensorConfig;
-use mbot_actors::mapping::{wire, Grid};
+use mbot_actors::mapping::wire;
 use mbot_drivers::lcm_log::{resolve_log_path, LogSource, Message};
+use mbot_maps::Grid;
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, Schedule};

@@ -13,10 +13,10 @@
 
 use anyhow::Context;
 use clap::Args;
-use mbot_actors::mapping::course_map;
 use mbot_actors::planning::queries::{self, query_passes, Query};
 use mbot_actors::planning::{Planner, PlannerConfig};
 use mbot_drivers::lcm_log::resolve_log_path;
+use mbot_maps::course_map;
 use mbot_runtime::clock::monotonic_ns;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};

@@ -5,8 +5,8 @@
 use anyhow::Context;
 use clap::Args;
 use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter};
-use mbot_actors::mapping::course_map;
 use mbot_drivers::lcm_log::{fill_scan, resolve_log_path, LogSource, Message};
+use mbot_maps::course_map;
 use mbot_runtime::clock::monotonic_ns;
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::stats::percentile;

@@ -145,7 +145,7 @@ pub fn run(args: &InstallServiceArgs) -> anyhow::Result<()> {
     }
     let unit = format!("{}.service", args.name);
     let path = args.unit_dir.join(&unit);
-    mbot_actors::mapping::files::write_atomically(&path, text.as_bytes())
+    mbot_maps::files::write_atomically(&path, text.as_bytes())
         .with_context(|| format!("writing {} (as root?)", path.display()))?;
     println!("wrote {}", path.display());
     if args.no_start {

@@ -1,6 +1,6 @@
 //! Worlds the stack has never seen, made by the tests themselves.
 
-use mbot_actors::mapping::Grid;
+use mbot_maps::Grid;
 
 /// A house the stack has never seen: an outline with a wall across and another across its
 /// left part, each with a doorway where `seed` puts it.

@@ -87,7 +87,7 @@ fn default_window() -> f64 {
     1.0
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_pwm_sweep(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
     let plan = SweepPlan {
         duties: sweep_duties(p.duty_step),

@@ -1,7 +1,7 @@
 //! The `pwm_sweep` actor: each duty of the calibration sweep held for its window, the
 //! wheels spinning in place, then the motors off.
 
-use super::sweep::build;
+use super::sweep::build_pwm_sweep as build;
 use mbot_runtime::topics;
 use mbot_testkit::Harness;
 

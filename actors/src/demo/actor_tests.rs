@@ -1,6 +1,6 @@
 //! The `twist_pattern` actor: its segments played in a loop from its first tick.
 
-use super::build;
+use super::build_twist_pattern as build;
 use mbot_runtime::topics;
 use mbot_testkit::Harness;
 

@@ -62,7 +62,7 @@ impl Validate for Params {
     }
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_twist_pattern(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
     let pattern = TwistPattern::new(p.segments).map_err(|reason| ActorError::Params {
         actor: ctx.actor.to_string(),

@@ -26,7 +26,7 @@ struct ExplorerActor {
     status_out: Publisher<ExplorationStatus>,
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_explorer(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let config: ExplorerConfig = ctx.params()?;
     let explorer = Explorer::new(config).map_err(|e| ActorError::Params {
         actor: ctx.actor.into(),

@@ -1,7 +1,7 @@
 //! The `explorer` actor: a goal at the nearest frontier of the map it is given, its state
 //! on `exploration`, and the pause and resume commands.
 
-use super::build;
+use super::build_explorer as build;
 use crate::test_scenes::{fill, pose, publish_map, room};
 use mbot_runtime::msg::{Command, CommandKind, CommandOutcome, ExplorationState};
 use mbot_runtime::topics;
@@ -11,7 +11,7 @@ const S: u64 = 1_000_000_000;
 
 /// A 4 m x 2 m room known (free, walled) up to x = 1.5 m and unknown beyond: one frontier,
 /// the known region's last column of cells, x in [1.45, 1.5).
-fn half_known_room() -> crate::mapping::Grid {
+fn half_known_room() -> mbot_maps::Grid {
     let mut g = room(4.0, 2.0);
     fill(&mut g, [1.5, -0.5, 4.5, 2.5], 0);
     g

@@ -13,6 +13,6 @@ mod actor_tests;
 pub mod explorer;
 pub mod frontier;
 
-pub use actor::build;
+pub use actor::build_explorer;
 pub use explorer::{Explorer, ExplorerConfig, Request};
 pub use frontier::{is_frontier_cell, Frontiers};

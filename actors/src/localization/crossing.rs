@@ -96,7 +96,7 @@ pub fn wall_crossings(
 mod tests {
     use super::*;
     use crate::localization::SensorConfig;
-    use crate::mapping::Grid;
+    use mbot_maps::Grid;
     use mbot_runtime::msg::LidarScan;
 
     /// A 4 m x 2 m room at 0.05 m (walls on its border) with a 0.1 m wall across it at

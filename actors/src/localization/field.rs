@@ -24,8 +24,8 @@
 //! everything from a grid without allocating unless the grid's size changed; call it at a
 //! bounded rate as the map grows (the localization bench prints its cost).
 
-use crate::mapping::Grid;
 use mbot_maps::DistanceTransform;
+use mbot_maps::Grid;
 use mbot_runtime::config::check::{non_negative, positive};
 use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};

@@ -44,7 +44,7 @@ struct GlobalLocalizerActor {
     particles_out: Publisher<Particles>,
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_global_localizer(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
     let params_error = |reason: String| ActorError::Params {
         actor: ctx.actor.into(),
@@ -52,8 +52,8 @@ pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     };
     let path = mbot_maps::files::resolve_data_path(&p.map);
     let grid = match path.extension().and_then(|e| e.to_str()) {
-        Some("map") => crate::mapping::course_map::load(&path),
-        _ => crate::mapping::map_server::load(&path),
+        Some("map") => mbot_maps::course_map::load(&path),
+        _ => mbot_maps::map_server::load(&path),
     }
     .map_err(|e| params_error(format!("map {}: {e}", path.display())))?;
     let localizer = GlobalLocalizer::new(p.localizer, &grid, ctx.seed_for("global"))

@@ -1,9 +1,9 @@
 //! The `global_localizer` actor: from an unknown start on a given map, the pose once the
 //! particles agree, its state on `localization`, and `mbot localize` starting it over.
 
-use super::build_global as build;
-use crate::mapping::{course_map, Grid};
+use super::build_global_localizer as build;
 use crate::test_scenes::{cast_scan, fill, pose, room, WALL};
+use mbot_maps::{course_map, Grid};
 use mbot_runtime::msg::{Command, CommandKind, CommandOutcome, LocalizationState};
 use mbot_runtime::topics;
 use mbot_testkit::Harness;

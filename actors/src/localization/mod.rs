@@ -58,5 +58,5 @@ pub use filter::{FilterConfig, ParticleFilter, UpdateReport};
 pub use global::{
     GlobalConfig, GlobalError, GlobalLocalizer, GlobalMethod, GlobalReport, GlobalState,
 };
-pub use global_actor::build as build_global;
+pub use global_actor::build_global_localizer;
 pub use rng::Rng;

@@ -1,7 +1,7 @@
 //! Scan integration: log-odds updates along every beam, each cast from the pose at its time.
 
 use super::raytrace::{Cells, End};
-use super::Grid;
+use mbot_maps::Grid;
 use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::geometry::shortest_arc;
 use mbot_runtime::msg::{LidarScan, Pose2D, MAX_SCAN_BEAMS};

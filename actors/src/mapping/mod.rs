@@ -37,5 +37,4 @@ pub mod wire;
 
 // The grid and its files live in mbot-maps, shared with the simulator.
 pub use mapper::{IntegrateStats, Mapper, MapperConfig, TimedPose};
-pub use mbot_maps::{course_map, files, grid, map_server, pgm, Grid, MapFileError};
 pub use wire::WireError;

@@ -5,7 +5,7 @@
 //! Shades follow map_saver's: unknown grey (205), free lighter up to white at -127, occupied
 //! darker down to black at +127.
 
-use super::Grid;
+use mbot_maps::Grid;
 
 /// Something that draws in world coordinates (metres, x right, y up).
 pub trait MapPainter {

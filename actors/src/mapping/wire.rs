@@ -5,7 +5,7 @@
 //! shortest decimal (0.05f32 becomes 0.05, not 0.05000000074505806), so a grid with short
 //! decimal geometry survives the round trip exactly.
 
-use super::Grid;
+use mbot_maps::Grid;
 use mbot_runtime::msg::{OccupancyGrid, MAX_GRID_CELLS};
 
 /// Why a grid cannot go on or come off the wire.

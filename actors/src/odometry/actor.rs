@@ -44,7 +44,7 @@ fn gyro() -> Heading {
     Heading::Gyro
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_odometry(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
     let g = &ctx.robot.geometry;
     Ok(Box::new(OdometryActor {

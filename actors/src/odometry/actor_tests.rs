@@ -1,6 +1,6 @@
 //! The `odometry` actor: encoder readings in, the integrated pose and wheel speeds out.
 
-use super::build;
+use super::build_odometry as build;
 use mbot_runtime::msg::EncoderTicks;
 use mbot_runtime::{topics, ActorError};
 use mbot_testkit::Harness;

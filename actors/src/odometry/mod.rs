@@ -9,7 +9,7 @@ mod actor_tests;
 mod gyro;
 mod history;
 
-pub use actor::build;
+pub use actor::build_odometry;
 pub use gyro::{GyroBias, Gyrodometry, Heading, HeadingFusion};
 pub use history::{compose_delta, OdometryHistory};
 

@@ -18,7 +18,7 @@ struct AstarPlanner {
     out: Publisher<Path>,
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_astar_planner(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let config: PlannerConfig = ctx.params()?;
     let planner = Planner::new(config).map_err(|e| ActorError::Params {
         actor: ctx.actor.into(),

@@ -1,12 +1,12 @@
 //! The `astar_planner` actor: a path from the latest pose to each goal on the latest map.
 
-use super::build_astar as build;
+use super::build_astar_planner as build;
 use crate::test_scenes::{fill, pose, publish_map, room, WALL};
 use mbot_runtime::topics;
 use mbot_testkit::Harness;
 
 /// A 3 m x 2 m room split at x = 1.5 m by a wall with a 0.6 m gap at the top.
-fn split_room() -> crate::mapping::Grid {
+fn split_room() -> mbot_maps::Grid {
     let mut g = room(3.0, 2.0);
     fill(&mut g, [1.45, 0.0, 1.55, 1.4], WALL);
     g

@@ -51,7 +51,7 @@ fn default_spacing() -> f64 {
     0.25
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_line_planner(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
     Ok(Box::new(LinePlanner {
         spacing_m: p.spacing_m,

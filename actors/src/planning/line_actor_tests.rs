@@ -1,6 +1,6 @@
 //! The `line_planner` actor: evenly spaced waypoints on the straight line to the goal.
 
-use super::build;
+use super::build_line_planner as build;
 use crate::test_scenes::pose;
 use mbot_runtime::topics;
 use mbot_testkit::Harness;

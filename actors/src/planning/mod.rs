@@ -27,7 +27,7 @@ pub mod queries;
 mod search;
 pub mod simplify;
 
-pub use actor::build as build_astar;
+pub use actor::build_astar_planner;
 pub use astar::{PlanError, Planner};
 pub use cost::{CostGrid, PlannerConfig};
-pub use line::{build, straight_line};
+pub use line::{build_line_planner, straight_line};

@@ -1,6 +1,6 @@
 //! The `geofence` actor: a pose outside the fence stops the motors and fails once.
 
-use super::build;
+use super::build_geofence as build;
 use crate::test_scenes::pose;
 use mbot_runtime::{topics, ActorError};
 use mbot_testkit::{Harness, HarnessError};

@@ -45,7 +45,7 @@ struct Geofence {
     tripped: bool,
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_geofence(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let fence: Fence = ctx.params()?;
     Ok(Box::new(Geofence {
         fence,

@@ -52,7 +52,7 @@ fn five() -> u64 {
     5
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_slam(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let p: Params = ctx.params()?;
     let slam =
         Slam::new(p.slam, p.start_pose, ctx.seed_for("slam")).map_err(|e| ActorError::Params {

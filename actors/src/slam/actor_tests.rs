@@ -1,7 +1,7 @@
 //! The `slam` actor: each scan with the odometry over it, the pose estimate, the particles
 //! and, every few scans, the map.
 
-use super::build;
+use super::build_slam as build;
 use crate::mapping::wire;
 use crate::test_scenes::{pose, uniform_scan};
 use mbot_runtime::topics;

@@ -13,11 +13,12 @@ mod actor;
 #[cfg(test)]
 mod actor_tests;
 
-pub use actor::build;
+pub use actor::build_slam;
 
 use crate::localization::{FilterConfig, LikelihoodField, ParticleFilter};
-use crate::mapping::{Grid, Mapper, MapperConfig, TimedPose};
+use crate::mapping::{Mapper, MapperConfig, TimedPose};
 use crate::odometry::compose_delta;
+use mbot_maps::Grid;
 use mbot_runtime::msg::LidarScan;
 use serde::Deserialize;
 

@@ -14,7 +14,7 @@ struct WanderActor {
     out: Publisher<Twist>,
 }
 
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_wander(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let config: WanderConfig = ctx.params()?;
     let wander = Wander::new(config, ctx.seed_for("wander")).map_err(|e| ActorError::Params {
         actor: ctx.actor.into(),

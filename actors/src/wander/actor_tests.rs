@@ -1,6 +1,6 @@
 //! The `wander` actor: a command every control period from the latest scan alone.
 
-use super::build;
+use super::build_wander as build;
 use crate::test_scenes::{uniform_scan, ScanSpec};
 use mbot_runtime::topics;
 use mbot_testkit::Harness;

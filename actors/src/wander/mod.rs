@@ -15,7 +15,7 @@ mod actor;
 #[cfg(test)]
 mod actor_tests;
 
-pub use actor::build;
+pub use actor::build_wander;
 
 use crate::localization::Rng;
 use mbot_runtime::config::{Invalid, Validate};

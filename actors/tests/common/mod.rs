@@ -1,7 +1,7 @@
 //! What the localization tests share: scans ray cast on a grid.
 
 use mbot_actors::localization::Rng;
-use mbot_actors::mapping::Grid;
+use mbot_maps::Grid;
 use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 

@@ -216,7 +216,7 @@ impl ReplayActor {
 }
 
 /// Makes the `lcm_log` actor: reads and checks the whole log, opens the five publishers.
-pub fn build(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
+pub fn build_lcm_log(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     let params: Params = ctx.params()?;
     let path = resolve_log_path(&params.log);
     let source = LogSource::open(&path)

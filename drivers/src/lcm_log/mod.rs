@@ -94,6 +94,6 @@ use mbot_runtime::ActorRegistry;
 
 /// Registers the `lcm_log` actor kind, and its old name `replay` as renamed.
 pub fn register(registry: &mut ActorRegistry) {
-    registry.register("lcm_log", actor::build);
+    registry.register("lcm_log", actor::build_lcm_log);
     registry.rename("replay", "lcm_log");
 }

@@ -193,7 +193,7 @@ pub fn run_observed(params: &Params, on_trial: &mut dyn FnMut(&TrialDone)) -> Re
         results.push(summarize(&trials, params.kidnap));
     }
     if let (Some(path), Some(csv)) = (&params.trace, &trace) {
-        mbot_actors::mapping::files::write_atomically(path, csv.as_bytes())
+        mbot_maps::files::write_atomically(path, csv.as_bytes())
             .with_context(|| format!("trace {}", path.display()))?;
     }
     let pictures = track.save(&grid, &params.picture_out)?;

@@ -3,7 +3,7 @@
 
 use super::super::field::LikelihoodField;
 use super::super::rng::Rng;
-use crate::mapping::Grid;
+use mbot_maps::Grid;
 use std::f64::consts::{PI, TAU};
 
 /// The cells the robot's centre may occupy, in Hilbert-curve order.

@@ -97,8 +97,8 @@ pub use rivals::{refine, Rival};
 use super::field::LikelihoodField;
 use super::filter::ParticleFilter;
 use super::rng::Rng;
-use crate::mapping::Grid;
 use free_space::{seed_pose, FreeSpace, StratifiedPoses};
+use mbot_maps::Grid;
 use mbot_runtime::config::Validate;
 use rivals::Rivals;
 
