@@ -13,7 +13,7 @@
 //! devices, not paths: a motor's `pwm_device` and an encoder's `eqep` are found at open
 //! ([`super::layout`]). `pwmchip` and `path` override the search for a board that differs.
 
-use mbot_runtime::config::{find_key_line, parse_toml, ConfigError};
+use mbot_runtime::config::{locate_key, parse_toml, ConfigError, Invalid, Validate};
 use mbot_runtime::RobotConfig;
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -235,21 +235,6 @@ impl Default for BbbLidarConfig {
     }
 }
 
-/// A value of the section that cannot work: the key (below `bbb.`) and why.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct BbbInvalid {
-    /// The table, e.g. `bbb.motors.left`.
-    pub table: String,
-    pub key: String,
-    pub message: String,
-}
-
-impl std::fmt::Display for BbbInvalid {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "key '{}.{}': {}", self.table, self.key, self.message)
-    }
-}
-
 /// Serial speeds the driver can set with the standard termios constants.
 pub const BBB_LIDAR_BAUDS: [u32; 5] = [57_600, 115_200, 230_400, 460_800, 921_600];
 /// Bandwidths the MPU-9250's DLPF setting 1..6 gives the gyro.
@@ -287,20 +272,21 @@ impl BbbConfig {
             return Ok(None);
         };
         config.validate().map_err(|e| ConfigError::Invalid {
-            line: find_key_line(&text, &e.table, &e.key),
+            line: locate_key(&text, "bbb", &e.key).unwrap_or(1),
             path,
-            key: format!("{}.{}", e.table, e.key),
+            key: format!("bbb.{}", e.key),
             message: e.message,
         })?;
         Ok(Some(config))
     }
+}
 
-    /// Checks every value the drivers rely on.
-    pub fn validate(&self) -> Result<(), BbbInvalid> {
-        let bad = |table: &str, key: &str, message: String| BbbInvalid {
-            table: table.to_string(),
-            key: key.to_string(),
-            message,
+impl Validate for BbbConfig {
+    /// Checks every value the drivers rely on. Keys are below `bbb.` (`motors.left.polarity`).
+    fn validate(&self) -> Result<(), Invalid> {
+        let bad = |table: &str, key: &str, message: String| {
+            let table = table.strip_prefix("bbb.").unwrap_or(table);
+            Invalid::new(format!("{table}.{key}"), message)
         };
         let m = &self.motors;
         if m.pwm_period_ns < 1000 {

@@ -77,21 +77,18 @@ fn bad_values_name_their_key() {
     let mut c = BbbConfig::default();
     c.motors.right.polarity = 2;
     let e = c.validate().unwrap_err();
-    assert_eq!(
-        (e.table.as_str(), e.key.as_str()),
-        ("bbb.motors.right", "polarity")
-    );
+    assert_eq!(e.key, "motors.right.polarity");
     assert!(e.to_string().contains("got 2"), "{e}");
     let mut c = BbbConfig::default();
     c.imu.gyro_range_dps = 300;
-    assert_eq!(c.validate().unwrap_err().key, "gyro_range_dps");
+    assert_eq!(c.validate().unwrap_err().key, "imu.gyro_range_dps");
     let mut c = BbbConfig::default();
     c.lidar.baud = 9600;
-    assert_eq!(c.validate().unwrap_err().key, "baud");
+    assert_eq!(c.validate().unwrap_err().key, "lidar.baud");
     let mut c = BbbConfig::default();
     c.motors.right.channel = 0;
-    assert_eq!(c.validate().unwrap_err().key, "channel");
+    assert_eq!(c.validate().unwrap_err().key, "motors.right.channel");
     let mut c = BbbConfig::default();
     c.encoders.left.modulus = 1;
-    assert_eq!(c.validate().unwrap_err().key, "modulus");
+    assert_eq!(c.validate().unwrap_err().key, "encoders.left.modulus");
 }

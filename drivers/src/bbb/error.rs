@@ -1,7 +1,7 @@
 //! What can go wrong with the board's devices: every error names the device file it is
 //! about, and says what was read where a value was wrong.
 
-use super::config::BbbInvalid;
+use mbot_runtime::config::Invalid;
 use std::path::{Path, PathBuf};
 
 /// A BeagleBone Blue device that cannot be used.
@@ -23,8 +23,8 @@ pub enum BbbError {
     #[error("{}: {message}", path.display())]
     Device { path: PathBuf, message: String },
     /// The `[bbb]` section holds a value the drivers cannot work with.
-    #[error("robot config: {0}")]
-    Config(BbbInvalid),
+    #[error("robot config: key 'bbb.{}': {}", .0.key, .0.message)]
+    Config(Invalid),
 }
 
 impl BbbError {

@@ -65,6 +65,7 @@ pub use rplidar::{LidarStats, RpLidar, SerialPort, TtyPort};
 pub use time::{Clock, MonotonicClock, SteppedClock};
 
 use crate::hardware::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
+use mbot_runtime::config::Validate;
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::RobotConfig;
 use std::sync::Arc;

@@ -12,16 +12,9 @@
 //! Every field has a default; unknown keys are refused with an error naming the key.
 
 use mbot_runtime::config::WheelCalibration;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::MAX_SCAN_BEAMS;
 use serde::Deserialize;
-
-/// A setting the simulator cannot use, naming its key (`lidar.beams`).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("setting '{key}': {message}")]
-pub struct SettingError {
-    pub key: String,
-    pub message: String,
-}
 
 /// Everything the simulator can be told.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -219,7 +212,7 @@ impl Default for BumpConfig {
 
 impl SimConfig {
     /// Reads and checks the settings table.
-    pub fn from_settings(settings: &toml::Table) -> Result<Self, SettingError> {
+    pub fn from_settings(settings: &toml::Table) -> Result<Self, Invalid> {
         let config = Self::deserialize(toml::Value::Table(settings.clone())).map_err(|e| {
             let message = e.message().to_string();
             // toml's own text ends with "in `lidar.beams`" when the error is inside a table.
@@ -239,21 +232,20 @@ impl SimConfig {
                 (None, Some(f)) => f,
                 (None, None) => "?".into(),
             };
-            SettingError { key, message }
+            Invalid { key, message }
         })?;
         config.validate()?;
         Ok(config)
     }
+}
 
+impl Validate for SimConfig {
     /// Checks every value's range.
-    pub fn validate(&self) -> Result<(), SettingError> {
-        fn bad(key: &str, message: String) -> Result<(), SettingError> {
-            Err(SettingError {
-                key: key.into(),
-                message,
-            })
+    fn validate(&self) -> Result<(), Invalid> {
+        fn bad(key: &str, message: String) -> Result<(), Invalid> {
+            Err(Invalid::new(key, message))
         }
-        fn check(key: &str, v: f64, ok: bool, what: &str) -> Result<(), SettingError> {
+        fn check(key: &str, v: f64, ok: bool, what: &str) -> Result<(), Invalid> {
             if v.is_finite() && ok {
                 Ok(())
             } else {
@@ -408,7 +400,7 @@ impl SimConfig {
 mod tests {
     use super::*;
 
-    fn settings(text: &str) -> Result<SimConfig, SettingError> {
+    fn settings(text: &str) -> Result<SimConfig, Invalid> {
         SimConfig::from_settings(&toml::from_str(text).unwrap())
     }
 
@@ -437,7 +429,7 @@ mod tests {
         let e = settings("bumps = { times_s = [1.0, -2.0] }").unwrap_err();
         assert_eq!(e.key, "bumps.times_s[1]");
         assert!(
-            e.to_string().starts_with("setting 'bumps.times_s[1]'"),
+            e.to_string().starts_with("key 'bumps.times_s[1]'"),
             "{e}"
         );
     }

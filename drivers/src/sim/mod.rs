@@ -42,9 +42,7 @@ pub mod physics;
 mod raycast;
 pub mod world;
 
-pub use config::{
-    BumpConfig, GyroConfig, LidarConfig, PhysicsConfig, SettingError, SimConfig, SimMotors,
-};
+pub use config::{BumpConfig, GyroConfig, LidarConfig, PhysicsConfig, SimConfig, SimMotors};
 pub use physics::steady_speed;
 pub use world::{World, WorldError};
 
@@ -53,6 +51,7 @@ use crate::hardware::{
 };
 use imu::{Bumps, Gyro};
 use lidar::LidarModel;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::RobotConfig;
@@ -63,8 +62,8 @@ use std::sync::Arc;
 /// Why a simulator could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
-    #[error(transparent)]
-    Setting(#[from] SettingError),
+    #[error("setting '{}': {}", .0.key, .0.message)]
+    Setting(#[from] Invalid),
     #[error("setting 'world': {0}")]
     World(#[from] WorldError),
 }
@@ -124,7 +123,7 @@ impl SimRobot {
         config.validate()?;
         let [x, y, theta] = config.start_pose;
         if world.disc_overlaps(x, y, config.robot_radius_m) {
-            return Err(SettingError {
+            return Err(Invalid {
                 key: "start_pose".into(),
                 message: format!(
                     "a robot of radius {} m at ({x}, {y}) overlaps an occupied cell of the world",
