@@ -29,9 +29,18 @@ fn every_shipped_schedule_loads_with_the_full_registry() {
 }
 
 #[test]
-fn every_shipped_robot_config_loads() {
+fn every_shipped_robot_config_loads_with_every_section_its_owner_reads() {
     for path in files("configs/robots") {
         let robot = RobotConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        mbot_scenarios::check_robot(&robot).unwrap_or_else(|e| panic!("{e}"));
         assert!(robot.geometry.wheelbase_m > 0.1 && robot.geometry.wheelbase_m < 0.3);
     }
+}
+
+#[test]
+fn a_bad_value_in_a_section_another_crate_owns_is_refused_at_load() {
+    let path = Path::new("robot.toml");
+    let robot = RobotConfig::parse(path, "name = \"m\"\n[motion]\nk_w = nan\n").unwrap();
+    let e = mbot_scenarios::check_robot(&robot).unwrap_err();
+    assert_eq!((e.key(), e.line()), (Some("motion.k_w"), Some(3)));
 }

@@ -18,6 +18,7 @@
 
 pub mod bridge;
 pub mod commands;
+pub mod config;
 pub mod error;
 pub mod forward;
 pub mod inbound;
@@ -28,6 +29,7 @@ pub mod wire;
 
 pub use bridge::{Bridge, BridgeOptions, TopicCounts};
 pub use commands::RemoteCommand;
+pub use config::{check_endpoint, BridgeAuthConfig, BridgeConfig, BridgeTlsConfig};
 pub use error::{BridgeError, FrameError};
 pub use remote::{Mirror, Remote, RemoteRobot};
 /// The Zenoh this crate is built on, for callers that use its sessions directly.

@@ -10,10 +10,10 @@
 
 use crate::error::BridgeError;
 use crate::session::{self, Role};
+use crate::BridgeConfig;
 use crate::{keys, wire};
 use mbot_record::codec::{self, Player};
 use mbot_runtime::bus::{Bus, Transport};
-use mbot_runtime::config::BridgeConfig;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

@@ -7,7 +7,7 @@
 //! admin space stays closed.
 
 use crate::error::BridgeError;
-use mbot_runtime::config::BridgeConfig;
+use crate::BridgeConfig;
 use mbot_runtime::config::Validate;
 use serde_json::{json, Value};
 use zenoh::{Config, Session, Wait};
@@ -128,7 +128,7 @@ pub fn open(role: Role, config: &BridgeConfig) -> Result<Session, BridgeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mbot_runtime::config::{BridgeAuthConfig, BridgeTlsConfig};
+    use crate::{BridgeAuthConfig, BridgeTlsConfig};
 
     fn value<'a>(settings: &'a [(&'static str, Value)], key: &str) -> &'a Value {
         &settings.iter().find(|(k, _)| *k == key).unwrap().1

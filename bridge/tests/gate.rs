@@ -5,11 +5,11 @@ mod common;
 
 use common::{command, free_port};
 
+use mbot_bridge::BridgeConfig;
 use mbot_bridge::{commands, wire, Bridge, BridgeOptions, Remote};
 use mbot_record::codec;
 use mbot_record::layout::as_bytes;
 use mbot_runtime::bus::{Bus, Transport};
-use mbot_runtime::config::BridgeConfig;
 use mbot_runtime::msg::{CommandKind, Pose2D, Twist};
 use mbot_runtime::topics;
 use std::time::{Duration, Instant};

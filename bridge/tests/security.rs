@@ -9,8 +9,8 @@ mod common;
 use common::free_port;
 
 use mbot_bridge::{commands, Bridge, BridgeOptions, Remote};
+use mbot_bridge::{BridgeAuthConfig, BridgeConfig, BridgeTlsConfig};
 use mbot_record::codec;
-use mbot_runtime::config::{BridgeAuthConfig, BridgeConfig, BridgeTlsConfig};
 use mbot_testkit::temp_dir;
 use std::path::Path;
 use std::process::Command;

@@ -16,8 +16,18 @@ pub enum ActorError {
     Hardware(String),
     #[error("invalid parameters for actor '{actor}': {reason}")]
     Params { actor: String, reason: String },
+    /// A section of the robot config the actor reads, refused with its file and line.
+    #[error(transparent)]
+    Robot(Box<crate::config::ConfigError>),
     #[error("{0}")]
     Failed(String),
+}
+
+impl From<crate::config::ConfigError> for ActorError {
+    fn from(e: crate::config::ConfigError) -> Self {
+        // Boxed: a config error is large, and every tick returns this type.
+        ActorError::Robot(Box::new(e))
+    }
 }
 
 /// One unit of work in a schedule. Actors own their state and share nothing but topics.

@@ -25,6 +25,7 @@ impl Scenario {
         let registry = crate::registry(DriverKind::Sim);
         let schedule = Schedule::load(schedule, &registry)?;
         let mut robot = RobotConfig::load(robot)?;
+        crate::registry::check_robot(&robot)?;
         // A scenario's topics are its own: another run (or a daemon) cannot see or disturb them.
         robot.name = format!("scenario-{}-{seed}", std::process::id());
         Ok(Self {

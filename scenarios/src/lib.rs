@@ -38,4 +38,4 @@ pub mod sim_slam;
 pub mod slam_log;
 
 pub use error::{Result, ScenarioError};
-pub use registry::registry;
+pub use registry::{check_robot, registry};

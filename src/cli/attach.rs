@@ -29,15 +29,15 @@ impl ZenohArgs {
 
     /// The `[bridge]` settings to connect with.
     #[cfg(feature = "zenoh")]
-    pub fn bridge_config(&self) -> anyhow::Result<mbot_runtime::config::BridgeConfig> {
+    pub fn bridge_config(&self) -> anyhow::Result<mbot_bridge::BridgeConfig> {
         for endpoint in &self.endpoints {
-            if let Err(e) = mbot_runtime::config::check_endpoint(endpoint) {
+            if let Err(e) = mbot_bridge::check_endpoint(endpoint) {
                 bail!("--zenoh {e}");
             }
         }
         Ok(match &self.zenoh_config {
-            Some(path) => mbot_runtime::RobotConfig::load(path)?.bridge,
-            None => mbot_runtime::config::BridgeConfig::default(),
+            Some(path) => mbot_runtime::RobotConfig::load(path)?.section()?,
+            None => mbot_bridge::BridgeConfig::default(),
         })
     }
 }

@@ -8,7 +8,7 @@ use anyhow::{bail, Context};
 use clap::Args;
 use mbot_bridge::{commands, Bridge, BridgeOptions};
 use mbot_record::codec;
-use mbot_runtime::{shutdown, RobotConfig};
+use mbot_runtime::shutdown;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -39,7 +39,7 @@ pub struct BridgeArgs {
 }
 
 pub fn run(args: &BridgeArgs) -> anyhow::Result<()> {
-    let mut robot = RobotConfig::load(&args.robot)?;
+    let mut robot = super::load_robot(&args.robot)?;
     if let Some(name) = &args.robot_name {
         mbot_runtime::bus::validate_name(name)?;
         robot.name = name.clone();
@@ -49,14 +49,14 @@ pub fn run(args: &BridgeArgs) -> anyhow::Result<()> {
             bail!("--duration-s must be a positive number of seconds, got {d}");
         }
     }
-    let mut config = robot.bridge.clone();
+    let mut config: mbot_bridge::BridgeConfig = robot.section()?;
     if !args.listen.is_empty() {
         config.listen = args.listen.clone();
     }
     config.connect.extend(args.connect.iter().cloned());
     for (flag, list) in [("--listen", &args.listen), ("--connect", &args.connect)] {
         for endpoint in list {
-            if let Err(e) = mbot_runtime::config::check_endpoint(endpoint) {
+            if let Err(e) = mbot_bridge::check_endpoint(endpoint) {
                 bail!("{flag} {e}");
             }
         }

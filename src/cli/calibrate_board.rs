@@ -23,7 +23,7 @@ pub fn measure(args: &CalibrateArgs) -> anyhow::Result<SweepSums> {
              the floor with room around it, then run it again with --yes"
         );
     }
-    let mut robot = RobotConfig::load(&args.robot)?;
+    let mut robot = super::load_robot(&args.robot)?;
     shutdown::install_signal_handlers();
     self_test_passes(&robot, args)?;
 

@@ -53,7 +53,7 @@ pub struct DaemonArgs {
 
 pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
     let registry = super::registry(args.driver);
-    let mut robot = RobotConfig::load(&args.robot)?;
+    let mut robot = super::load_robot(&args.robot)?;
     if let Some(name) = &args.robot_name {
         mbot_runtime::bus::validate_name(name)?;
         robot.name = name.clone();

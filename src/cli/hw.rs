@@ -36,7 +36,7 @@ pub struct CheckArgs {
 
 /// The `[bbb]` section of a robot config, or an error naming the file.
 pub fn bbb_config(path: &std::path::Path) -> anyhow::Result<(RobotConfig, BbbConfig)> {
-    let robot = RobotConfig::load(path)?;
+    let robot = super::load_robot(path)?;
     let Some(bbb) = BbbConfig::from_robot(&robot)? else {
         bail!(
             "{}: no [bbb] section: this robot config names no BeagleBone devices",

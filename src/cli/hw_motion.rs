@@ -72,7 +72,7 @@ pub fn run(args: &MotionArgs, robot_path: &Path, root_given: bool) -> anyhow::Re
     if root_given {
         bail!("--root checks a copy of a board's tree; --motion needs the board itself");
     }
-    let robot = RobotConfig::load(robot_path)?;
+    let robot = super::load_robot(robot_path)?;
     let plan = plan_for(&robot, args.duty)?;
     let observed = Observed::parse(&args.observed)?;
     shutdown::install_signal_handlers();

@@ -29,6 +29,16 @@ pub use mbot_scenarios::{progress, registry};
 
 /// Prints a report as one JSON object, its keys in order (as `serde_json::json!` printed
 /// them before the reports were types).
+/// Loads a robot config and reads every section a crate of the stack owns, so a bad value
+/// anywhere in it is refused with its line before anything starts.
+pub fn load_robot(path: &std::path::Path) -> anyhow::Result<mbot_runtime::RobotConfig> {
+    let robot = mbot_runtime::RobotConfig::load(path)?;
+    mbot_scenarios::check_robot(&robot)?;
+    #[cfg(feature = "zenoh")]
+    robot.section::<mbot_bridge::BridgeConfig>()?;
+    Ok(robot)
+}
+
 pub fn print_json(report: &impl serde::Serialize) -> anyhow::Result<()> {
     println!("{}", serde_json::to_value(report)?);
     Ok(())

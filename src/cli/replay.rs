@@ -256,7 +256,7 @@ fn lockstep(
     schedule.params.insert("mcap_replay".into(), params);
 
     let mut robot = match (&args.robot, recording.metadata(ROBOT_CONFIG_METADATA)) {
-        (Some(path), _) => RobotConfig::load(path)?,
+        (Some(path), _) => super::load_robot(path)?,
         (None, Some(m)) => match (m.get("path"), m.get("text")) {
             (Some(path), Some(text)) => RobotConfig::parse(Path::new(path), text)?,
             _ => bail!(

@@ -1,5 +1,6 @@
 //! Thin actor wrappers of the controllers: read topics, call, publish.
 
+use super::config::MotionConfig;
 use super::motion::MotionController;
 use super::teleop::{Select, Teleop};
 use super::velocity::VelocityController;
@@ -73,7 +74,8 @@ impl MotionControl {
 
 pub fn build_motion_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> {
     no_params(ctx)?;
-    let m = &ctx.robot.motion;
+    let m: MotionConfig = ctx.robot.section()?;
+    let m = &m;
     Ok(Box::new(MotionControl {
         controller: MotionController::new(m),
         teleop: Teleop::new(m.teleop_timeout_s, m.max_speed_mps, m.max_turn_radps),
@@ -176,7 +178,7 @@ pub fn build_velocity_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, 
     let p: Params = ctx.params()?;
     let wheelbase_m = ctx.robot.geometry.wheelbase_m;
     Ok(Box::new(VelocityControl {
-        controller: VelocityController::new(&ctx.robot.velocity, wheelbase_m, NOMINAL_DT_S),
+        controller: VelocityController::new(&ctx.robot.section()?, wheelbase_m, NOMINAL_DT_S),
         timeout_ns: (p.command_timeout_s * 1e9) as u64,
         commands: ctx.bus.subscriber(topics::CMD_VEL)?,
         measured: ctx.bus.subscriber(topics::WHEEL_SPEEDS)?,
@@ -250,7 +252,7 @@ pub fn build_wheel_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, Act
     let p: Params = ctx.params()?;
     let r = ctx.robot;
     Ok(Box::new(WheelControl {
-        controller: WheelController::new(p.mode, &r.motors, &r.wheel_pid, NOMINAL_DT_S),
+        controller: WheelController::new(p.mode, &r.motors, &r.section()?, NOMINAL_DT_S),
         setpoints: ctx.bus.subscriber(topics::WHEEL_SPEED_CMD)?,
         measured: ctx.bus.subscriber(topics::WHEEL_SPEEDS)?,
         setpoint: (0.0, 0.0),

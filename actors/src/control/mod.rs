@@ -8,6 +8,7 @@
 //!   of Table II on top (`wheel_control`).
 
 pub mod calibration;
+mod config;
 pub mod filter;
 pub mod motion;
 pub mod pid;
@@ -27,3 +28,4 @@ mod velocity_control_tests;
 mod wheel_control_tests;
 
 pub use actors::{build_motion_control, build_velocity_control, build_wheel_control};
+pub use config::{MotionConfig, VelocityConfig, WheelPidConfig};

@@ -1,7 +1,7 @@
 //! The waypoint motion controller of the seed's section II-F: IDLE, TURN toward the next
 //! waypoint, then STRAIGHT with the control law of eqs. 8-12 and a trapezoidal speed ramp.
 
-use mbot_runtime::config::MotionConfig;
+use super::config::MotionConfig;
 use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::MAX_PATH_POSES;
 

@@ -2,8 +2,8 @@
 //! speed and on the output, and parallel PD and I paths so the integrator can be limited and
 //! reset on its own.
 
+use super::config::WheelPidConfig;
 use super::filter::LowPass;
-use mbot_runtime::config::WheelPidConfig;
 
 /// One wheel's feedback correction, in duty, to add to the open-loop feedforward.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,7 +1,7 @@
 //! The robot-frame velocity controller of the seed's section II-E (eq. 7, Table III).
 
+use super::config::VelocityConfig;
 use super::filter::LowPass;
-use mbot_runtime::config::VelocityConfig;
 
 /// Turns a (v, w) command into wheel set points.
 #[derive(Debug, Clone, PartialEq)]

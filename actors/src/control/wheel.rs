@@ -1,8 +1,9 @@
 //! Wheel set points to motor duty: the inverse motor map (eq. 3) as feedforward, with the
 //! wheel PID on top in closed loop.
 
+use super::config::WheelPidConfig;
 use super::pid::WheelPid;
-use mbot_runtime::config::{MotorCalibration, WheelPidConfig};
+use mbot_runtime::config::MotorCalibration;
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]

@@ -1,5 +1,6 @@
 //! The odometry actor: encoders (and the IMU) in, the pose and the wheel speeds out.
 
+use super::OdometryConfig;
 use super::{Heading, HeadingFusion, Odometry};
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
 use mbot_runtime::config::{Invalid, Validate};
@@ -49,7 +50,10 @@ pub fn build_odometry(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorErr
     let g = &ctx.robot.geometry;
     Ok(Box::new(OdometryActor {
         odometry: Odometry::new(g.meters_per_tick(), g.wheelbase_m),
-        heading: HeadingFusion::new(p.heading, ctx.robot.odometry.gyro_threshold_radps),
+        heading: HeadingFusion::new(
+            p.heading,
+            ctx.robot.section::<OdometryConfig>()?.gyro_threshold_radps,
+        ),
         encoders: ctx.bus.subscriber(topics::ENCODERS)?,
         imu: ctx.bus.subscriber(topics::IMU)?,
         yaw_rad: None,

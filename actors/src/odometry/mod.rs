@@ -6,10 +6,12 @@ use mbot_runtime::geometry::wrap_angle;
 mod actor;
 #[cfg(test)]
 mod actor_tests;
+mod config;
 mod gyro;
 mod history;
 
 pub use actor::build_odometry;
+pub use config::OdometryConfig;
 pub use gyro::{GyroBias, Gyrodometry, Heading, HeadingFusion};
 pub use history::{compose_delta, OdometryHistory};
 

@@ -13,7 +13,7 @@
 //! devices, not paths: a motor's `pwm_device` and an encoder's `eqep` are found at open
 //! ([`super::layout`]). `pwmchip` and `path` override the search for a board that differs.
 
-use mbot_runtime::config::{locate_key, parse_toml, ConfigError, Invalid, Validate};
+use mbot_runtime::config::{ConfigError, Invalid, RobotSection, Validate};
 use mbot_runtime::RobotConfig;
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -240,44 +240,15 @@ pub const BBB_LIDAR_BAUDS: [u32; 5] = [57_600, 115_200, 230_400, 460_800, 921_60
 /// Bandwidths the MPU-9250's DLPF setting 1..6 gives the gyro.
 pub const BBB_DLPF_HZ: [u32; 6] = [184, 92, 41, 20, 10, 5];
 
-/// A robot config's text, read for its `[bbb]` section alone (the runtime checked the rest).
-#[derive(Deserialize)]
-struct BbbSection {
-    #[serde(default)]
-    bbb: Option<BbbConfig>,
+impl RobotSection for BbbConfig {
+    const NAME: &'static str = "bbb";
 }
 
 impl BbbConfig {
-    /// The robot config's `[bbb]` section, checked (None when it has none). Errors name
-    /// the file, line and key, as the runtime's own do.
+    /// The robot config's `[bbb]` section, checked (None when it has none: not a board).
+    /// Errors name the file, line and key, as the runtime's own do.
     pub fn from_robot(robot: &RobotConfig) -> Result<Option<Self>, ConfigError> {
-        if robot.bbb.is_none() {
-            return Ok(None);
-        }
-        let (path, text) = match &robot.source {
-            Some(source) => (source.path.clone(), source.text.to_string()),
-            // A config made in code: its section as text, for the same errors.
-            None => {
-                let mut doc = toml::Table::new();
-                doc.insert("bbb".into(), toml::Value::Table(robot.bbb.clone().unwrap()));
-                let text = toml::to_string(&doc).unwrap_or_default();
-                (
-                    PathBuf::from(format!("robot config '{}'", robot.name)),
-                    text,
-                )
-            }
-        };
-        let section: BbbSection = parse_toml(&path, &text)?;
-        let Some(config) = section.bbb else {
-            return Ok(None);
-        };
-        config.validate().map_err(|e| ConfigError::Invalid {
-            line: locate_key(&text, "bbb", &e.key).unwrap_or(1),
-            path,
-            key: format!("bbb.{}", e.key),
-            message: e.message,
-        })?;
-        Ok(Some(config))
+        robot.section_if_present()
     }
 }
 

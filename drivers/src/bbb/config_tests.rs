@@ -67,7 +67,10 @@ fn the_section_is_read_from_the_robot_config_with_file_line_and_key() {
     assert_eq!((err.key(), err.line()), (Some("dlpf"), Some(4)));
     // A config made in code has no file: the error still names the key.
     let mut c = RobotConfig::with_name("m");
-    c.bbb = Some(toml::from_str("[imu]\ngyro_range_dps = 3\n").unwrap());
+    c.sections.insert(
+        "bbb".into(),
+        toml::from_str("[imu]\ngyro_range_dps = 3\n").unwrap(),
+    );
     let err = BbbConfig::from_robot(&c).unwrap_err();
     assert_eq!(err.key(), Some("bbb.imu.gyro_range_dps"));
 }

@@ -428,9 +428,6 @@ mod tests {
         assert_eq!(e.key, "physics.body_tau_s");
         let e = settings("bumps = { times_s = [1.0, -2.0] }").unwrap_err();
         assert_eq!(e.key, "bumps.times_s[1]");
-        assert!(
-            e.to_string().starts_with("key 'bumps.times_s[1]'"),
-            "{e}"
-        );
+        assert!(e.to_string().starts_with("key 'bumps.times_s[1]'"), "{e}");
     }
 }

@@ -3,16 +3,13 @@
 //! Unknown keys are rejected everywhere; an error names the file, the line, the column and the
 //! key, so a typo stops the daemon before anything starts.
 
-mod bridge;
 pub mod check;
 mod robot;
+mod section;
 
-pub use bridge::{check_endpoint, BridgeAuthConfig, BridgeConfig, BridgeTlsConfig};
 pub use check::{Invalid, Validate};
-pub use robot::{
-    ConfigSource, GeometryConfig, MotionConfig, MotorCalibration, OdometryConfig, RobotConfig,
-    VelocityConfig, WheelCalibration, WheelPidConfig,
-};
+pub use robot::{ConfigSource, GeometryConfig, MotorCalibration, RobotConfig, WheelCalibration};
+pub use section::{parse_toml_at, RobotSection};
 
 use std::path::{Path, PathBuf};
 
@@ -75,19 +72,22 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(
     path: &Path,
     text: &str,
 ) -> Result<T, ConfigError> {
-    toml::from_str(text).map_err(|e| {
-        let offset = e.span().map_or(0, |s| s.start);
-        let (line, column) = line_column(text, offset);
-        let message = e.message().to_string();
-        let key = unknown_field(&message).or_else(|| key_on_line(text, line));
-        ConfigError::Parse {
-            path: path.to_path_buf(),
-            line,
-            column,
-            key,
-            message,
-        }
-    })
+    toml::from_str(text).map_err(|e| parse_error(path, text, &e))
+}
+
+/// A TOML error as a [`ConfigError`] naming the file, line, column and key.
+pub(crate) fn parse_error(path: &Path, text: &str, e: &toml::de::Error) -> ConfigError {
+    let offset = e.span().map_or(0, |s| s.start);
+    let (line, column) = line_column(text, offset);
+    let message = e.message().to_string();
+    let key = unknown_field(&message).or_else(|| key_on_line(text, line));
+    ConfigError::Parse {
+        path: path.to_path_buf(),
+        line,
+        column,
+        key,
+        message,
+    }
 }
 
 /// 1-based line and column of a byte offset.

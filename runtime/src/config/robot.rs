@@ -1,43 +1,70 @@
 //! The robot config (`configs/robots/*.toml`): geometry, motor calibration and gains.
 //! Every default is the seed report's value (wheelbase, Tables I-III).
 
-use super::check::{finite, non_negative, positive};
-use super::{
-    find_key_line, load_toml, locate_key, parse_toml, BridgeConfig, ConfigError, Invalid, Validate,
-};
+use super::check::{finite, positive};
+use super::{find_key_line, load_toml, locate_key, parse_toml, ConfigError, Invalid, Validate};
 use serde::Deserialize;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// Everything the stack needs to know of one robot.
+/// What the stack needs to know of one robot. The runtime reads what several crates share
+/// (name, geometry, motor calibration); every other section is kept as written and read by
+/// the crate that owns its type, with [`RobotConfig::section`].
 #[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "RobotFile")]
 pub struct RobotConfig {
     /// Names the robot's topics: `mbot/<name>/<topic>`.
     pub name: String,
-    #[serde(default)]
     pub geometry: GeometryConfig,
-    #[serde(default)]
     pub motors: MotorCalibration,
-    #[serde(default)]
-    pub wheel_pid: WheelPidConfig,
-    #[serde(default)]
-    pub velocity: VelocityConfig,
-    #[serde(default)]
-    pub odometry: OdometryConfig,
-    #[serde(default)]
-    pub motion: MotionConfig,
-    /// The BeagleBone Blue's devices, kept as written: the board's driver owns the
-    /// section's type and reads it with [`RobotConfig::section`] (absent on other platforms).
-    #[serde(default)]
-    pub bbb: Option<toml::Table>,
-    /// How `mbot bridge` reaches the network.
-    #[serde(default)]
-    pub bridge: BridgeConfig,
-    /// The file and text the config was read from, for errors in sections that other
+    /// The other sections, by name, as written.
+    pub sections: BTreeMap<String, toml::Table>,
+    /// The file and text the config was read from, for errors in the sections that other
     /// crates read later (None for a config made in code).
-    #[serde(skip)]
     pub source: Option<ConfigSource>,
+}
+
+/// A robot config file: its sections' names are the file format's, their types belong to
+/// the crates that use them (the wheel and motion controllers and odometry in
+/// `mbot-actors`, the board in `mbot-drivers`, the bridge in `mbot-bridge`).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotFile {
+    name: String,
+    #[serde(default)]
+    geometry: GeometryConfig,
+    #[serde(default)]
+    motors: MotorCalibration,
+    wheel_pid: Option<toml::Table>,
+    velocity: Option<toml::Table>,
+    odometry: Option<toml::Table>,
+    motion: Option<toml::Table>,
+    bbb: Option<toml::Table>,
+    bridge: Option<toml::Table>,
+}
+
+impl From<RobotFile> for RobotConfig {
+    fn from(f: RobotFile) -> Self {
+        let sections = [
+            ("wheel_pid", f.wheel_pid),
+            ("velocity", f.velocity),
+            ("odometry", f.odometry),
+            ("motion", f.motion),
+            ("bbb", f.bbb),
+            ("bridge", f.bridge),
+        ]
+        .into_iter()
+        .filter_map(|(name, table)| Some((name.to_string(), table?)))
+        .collect();
+        Self {
+            name: f.name,
+            geometry: f.geometry,
+            motors: f.motors,
+            sections,
+            source: None,
+        }
+    }
 }
 
 /// Where a config came from: its path and its text.
@@ -133,115 +160,6 @@ impl Default for MotorCalibration {
     }
 }
 
-/// Table II.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WheelPidConfig {
-    pub kp: f64,
-    pub ki: f64,
-    pub kd: f64,
-    pub integrator_limit: f64,
-    /// Low-pass time constant on the measured wheel speed. Table II's 0.5 s makes the wheel
-    /// loop lag its own wheels by half a second; 0.1 s keeps the encoder noise out and
-    /// tracks set points 1.5 times better on the simulator (see `mbot sim drive-square`).
-    pub measured_filter_tau_s: f64,
-    /// Low-pass time constant on the controller's output (Table II: 0.5 s; see above).
-    pub output_filter_tau_s: f64,
-}
-
-impl Default for WheelPidConfig {
-    fn default() -> Self {
-        Self {
-            kp: 2.0,
-            ki: 0.05,
-            kd: 0.05,
-            integrator_limit: 1.0,
-            measured_filter_tau_s: 0.1,
-            output_filter_tau_s: 0.1,
-        }
-    }
-}
-
-/// Table III.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct VelocityConfig {
-    /// Proportional gain on the turn-rate error (measured by odometry), on top of the command.
-    pub turn_kp: f64,
-    /// Proportional gain on the forward-speed error; Table III leaves it at 0.
-    pub fwd_kp: f64,
-    /// Low-pass time constant on the forward command (bypassed when the command drops).
-    pub fwd_filter_tau_s: f64,
-}
-
-impl Default for VelocityConfig {
-    fn default() -> Self {
-        Self {
-            turn_kp: 0.7,
-            fwd_kp: 0.0,
-            fwd_filter_tau_s: 0.5,
-        }
-    }
-}
-
-/// The waypoint motion controller (the seed's section II-F, eqs. 8-12).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MotionConfig {
-    pub max_speed_mps: f64,
-    pub max_turn_radps: f64,
-    /// Heading gain k_w of eq. 12 (also used by the turn-in-place state).
-    pub k_w: f64,
-    /// Distance at which the speed command saturates (eq. 10).
-    pub saturation_distance_m: f64,
-    /// Trapezoidal ramp: the speed command rises at most this fast.
-    pub max_accel_mps2: f64,
-    /// STRAIGHT ends when |x - x_T| and |y - y_T| are both within this.
-    pub arrive_radius_m: f64,
-    /// The same for the path's last waypoint, where the robot should stop on the spot: the
-    /// seed stopped within 0.10 m of its goal and ended its square about 0.15 m off.
-    pub final_arrive_radius_m: f64,
-    /// Slowest STRAIGHT speed, so the distance law does not crawl near the target forever.
-    pub min_speed_mps: f64,
-    /// TURN ends when the heading error is within this.
-    pub turn_tolerance_rad: f64,
-    /// A teleoperation command (`mbot drive`) is obeyed for this long after it arrived; with
-    /// none newer, the robot stops (the deadman).
-    pub teleop_timeout_s: f64,
-}
-
-impl Default for MotionConfig {
-    fn default() -> Self {
-        Self {
-            max_speed_mps: 0.25,
-            max_turn_radps: core::f64::consts::FRAC_PI_2,
-            k_w: 2.0,
-            saturation_distance_m: 1.0,
-            max_accel_mps2: 0.5,
-            arrive_radius_m: 0.10,
-            final_arrive_radius_m: 0.02,
-            min_speed_mps: 0.03,
-            turn_tolerance_rad: 0.05,
-            teleop_timeout_s: 0.5,
-        }
-    }
-}
-
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OdometryConfig {
-    /// Gyrodometry switches to the gyro when the turn rates differ by more than this.
-    pub gyro_threshold_radps: f64,
-}
-
-impl Default for OdometryConfig {
-    fn default() -> Self {
-        Self {
-            gyro_threshold_radps: 0.105,
-        }
-    }
-}
-
 impl RobotConfig {
     /// Loads and checks a robot config.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
@@ -272,12 +190,7 @@ impl RobotConfig {
             name: name.to_string(),
             geometry: GeometryConfig::default(),
             motors: MotorCalibration::default(),
-            wheel_pid: WheelPidConfig::default(),
-            velocity: VelocityConfig::default(),
-            odometry: OdometryConfig::default(),
-            motion: MotionConfig::default(),
-            bbb: None,
-            bridge: BridgeConfig::default(),
+            sections: BTreeMap::new(),
             source: None,
         }
     }
@@ -300,15 +213,8 @@ impl RobotConfig {
         if let Err(e) = crate::bus::validate_name(&self.name) {
             return Err(located("", Invalid::new("name", e.to_string())));
         }
-        let sections: [(&str, &dyn Validate); 7] = [
-            ("geometry", &self.geometry),
-            ("motors", &self.motors),
-            ("wheel_pid", &self.wheel_pid),
-            ("velocity", &self.velocity),
-            ("odometry", &self.odometry),
-            ("motion", &self.motion),
-            ("bridge", &self.bridge),
-        ];
+        let sections: [(&str, &dyn Validate); 2] =
+            [("geometry", &self.geometry), ("motors", &self.motors)];
         for (table, section) in sections {
             section.validate().map_err(|e| located(table, e))?;
         }
@@ -340,63 +246,6 @@ impl Validate for MotorCalibration {
     fn validate(&self) -> Result<(), Invalid> {
         self.left.validate().map_err(|e| e.within("left"))?;
         self.right.validate().map_err(|e| e.within("right"))
-    }
-}
-
-impl Validate for WheelPidConfig {
-    fn validate(&self) -> Result<(), Invalid> {
-        for (key, v) in [
-            ("kp", self.kp),
-            ("ki", self.ki),
-            ("kd", self.kd),
-            ("integrator_limit", self.integrator_limit),
-            ("measured_filter_tau_s", self.measured_filter_tau_s),
-            ("output_filter_tau_s", self.output_filter_tau_s),
-        ] {
-            non_negative(key, v)?;
-        }
-        Ok(())
-    }
-}
-
-impl Validate for VelocityConfig {
-    fn validate(&self) -> Result<(), Invalid> {
-        non_negative("turn_kp", self.turn_kp)?;
-        non_negative("fwd_kp", self.fwd_kp)?;
-        non_negative("fwd_filter_tau_s", self.fwd_filter_tau_s)
-    }
-}
-
-impl Validate for MotionConfig {
-    fn validate(&self) -> Result<(), Invalid> {
-        for (key, v) in [
-            ("max_speed_mps", self.max_speed_mps),
-            ("max_turn_radps", self.max_turn_radps),
-            ("k_w", self.k_w),
-            ("saturation_distance_m", self.saturation_distance_m),
-            ("max_accel_mps2", self.max_accel_mps2),
-            ("arrive_radius_m", self.arrive_radius_m),
-            ("final_arrive_radius_m", self.final_arrive_radius_m),
-            ("turn_tolerance_rad", self.turn_tolerance_rad),
-            ("teleop_timeout_s", self.teleop_timeout_s),
-        ] {
-            positive(key, v)?;
-        }
-        non_negative("min_speed_mps", self.min_speed_mps)?;
-        if self.min_speed_mps > self.max_speed_mps {
-            let message = format!(
-                "must not exceed max_speed_mps ({}), got {}",
-                self.max_speed_mps, self.min_speed_mps
-            );
-            return Err(Invalid::new("min_speed_mps", message));
-        }
-        Ok(())
-    }
-}
-
-impl Validate for OdometryConfig {
-    fn validate(&self) -> Result<(), Invalid> {
-        non_negative("gyro_threshold_radps", self.gyro_threshold_radps)
     }
 }
 

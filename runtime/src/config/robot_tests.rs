@@ -6,9 +6,6 @@ use super::*;
 fn defaults_are_the_seed_reports() {
     let c: RobotConfig = toml::from_str("name = \"m\"").unwrap();
     assert_eq!(c.geometry.wheelbase_m, 0.1584);
-    assert_eq!(c.wheel_pid.kp, 2.0);
-    assert_eq!(c.velocity.turn_kp, 0.7);
-    assert_eq!(c.odometry.gyro_threshold_radps, 0.105);
     assert!((c.motors.left.duty_for(0.5) - (1.02867 * 0.5 + 0.09117)).abs() < 1e-12);
     assert!((c.motors.left.duty_for(-0.5) + (1.02867 * 0.5 + 0.09117)).abs() < 1e-12);
     assert_eq!(c.motors.right.duty_for(0.0), 0.0);
@@ -29,23 +26,16 @@ fn bad_values_name_file_line_and_key() {
     let err = RobotConfig::load(&path).unwrap_err();
     assert_eq!(err.key(), Some("wheel_base_m"));
     assert_eq!(err.line(), Some(3));
-    std::fs::write(&path, "name = \"m\"\n[motion]\nteleop_timeout_s = 0.0\n").unwrap();
+    // A motor map that would run silently wrong; the other crates' sections are checked
+    // by their owners when read (see `section.rs`).
+    let text = "[motors.left]\nslope_fwd = nan\nintercept_fwd = 0.1\nslope_rev = 1.0\nintercept_rev = -0.1\n";
+    std::fs::write(&path, format!("name = \"m\"\n{text}")).unwrap();
     let err = RobotConfig::load(&path).unwrap_err();
-    assert_eq!(err.key(), Some("motion.teleop_timeout_s"));
-    assert_eq!(err.line(), Some(3));
-    // Gains that would run silently wrong: NaN, and a negative acceleration limit.
-    for (text, key, line) in [
-        ("[wheel_pid]\nkp = nan\n", "wheel_pid.kp", 3),
-        ("[motion]\nk_w = nan\n", "motion.k_w", 3),
-        ("[motion]\n\nmax_accel_mps2 = -0.5\n", "motion.max_accel_mps2", 4),
-        ("[velocity]\nturn_kp = nan\n", "velocity.turn_kp", 3),
-        ("[odometry]\ngyro_threshold_radps = nan\n", "odometry.gyro_threshold_radps", 3),
-        ("[motors.left]\nslope_fwd = nan\nintercept_fwd = 0.1\nslope_rev = 1.0\nintercept_rev = -0.1\n", "motors.left.slope_fwd", 3),
-    ] {
-        std::fs::write(&path, format!("name = \"m\"\n{text}")).unwrap();
-        let err = RobotConfig::load(&path).unwrap_err();
-        assert_eq!((err.key(), err.line()), (Some(key), Some(line)), "{err}");
-    }
+    assert_eq!(
+        (err.key(), err.line()),
+        (Some("motors.left.slope_fwd"), Some(3)),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -54,12 +44,9 @@ fn a_platform_section_is_kept_as_written_with_its_source() {
     let path = Path::new("robot.toml");
     let text = "name = \"m\"\n[bbb.imu]\ndlpf = 20\n";
     let c = RobotConfig::parse(path, text).unwrap();
-    assert_eq!(
-        c.bbb.as_ref().unwrap()["imu"]["dlpf"].as_integer(),
-        Some(20)
-    );
+    assert_eq!(c.sections["bbb"]["imu"]["dlpf"].as_integer(), Some(20));
     let source = c.source.as_ref().unwrap();
     assert_eq!((source.path.as_path(), &*source.text), (path, text));
     let c = RobotConfig::parse(path, "name = \"m\"").unwrap();
-    assert_eq!(c.bbb, None);
+    assert!(c.sections.is_empty());
 }

@@ -6,7 +6,7 @@
 //! from a laptop means naming an address to listen on; letting commands in means naming
 //! each command. TLS and user/password authentication are Zenoh's own, set up from here.
 
-use super::{Invalid, Validate};
+use mbot_runtime::config::{Invalid, RobotSection, Validate};
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -145,6 +145,10 @@ pub fn check_endpoint(endpoint: &str) -> Result<(), String> {
             "'{endpoint}': expected an address with a port, such as {protocol}/127.0.0.1:7447"
         )),
     }
+}
+
+impl RobotSection for BridgeConfig {
+    const NAME: &'static str = "bridge";
 }
 
 #[cfg(test)]
