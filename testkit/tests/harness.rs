@@ -234,7 +234,7 @@ fn schedule_refusal(params: &str) -> String {
         panic!("the schedule's parameters were accepted");
     };
     match err {
-        mbot_runtime::executor::ExecutorError::Build { source, .. } => source.to_string(),
+        mbot_runtime::executor::ExecutorError::Build { error, .. } => error.to_string(),
         other => panic!("{other}"),
     }
 }

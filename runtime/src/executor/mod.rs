@@ -21,11 +21,13 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 /// Why an executor could not be built or run.
 #[derive(Debug, thiserror::Error)]
 pub enum ExecutorError {
-    #[error("executor '{executor}': cannot build actor '{actor}': {source}")]
+    /// The actor's error is part of the message, not also a `source`: printed with its
+    /// chain, the cause would otherwise show twice.
+    #[error("executor '{executor}': cannot build actor '{actor}': {error}")]
     Build {
         executor: String,
         actor: String,
-        source: ActorError,
+        error: ActorError,
     },
     #[error("executor '{executor}': actor '{actor}' failed to start: {reason}")]
     Start {
@@ -108,10 +110,10 @@ impl Executor {
         let mut resources = Resources::default();
         let mut actors = Vec::with_capacity(spec.actors.len());
         for kind in &spec.actors {
-            let build_err = |source| ExecutorError::Build {
+            let build_err = |error| ExecutorError::Build {
                 executor: spec.name.clone(),
                 actor: kind.clone(),
-                source,
+                error,
             };
             let factory = run.registry.get(kind).ok_or_else(|| {
                 build_err(ActorError::Failed(format!(
