@@ -44,23 +44,8 @@ pub fn run(args: &BridgeArgs) -> anyhow::Result<()> {
         mbot_runtime::bus::validate_name(name)?;
         robot.name = name.clone();
     }
-    if let Some(d) = args.duration_s {
-        if !(d > 0.0 && d.is_finite()) {
-            bail!("--duration-s must be a positive number of seconds, got {d}");
-        }
-    }
-    let mut config: mbot_bridge::BridgeConfig = robot.section()?;
-    if !args.listen.is_empty() {
-        config.listen = args.listen.clone();
-    }
-    config.connect.extend(args.connect.iter().cloned());
-    for (flag, list) in [("--listen", &args.listen), ("--connect", &args.connect)] {
-        for endpoint in list {
-            if let Err(e) = mbot_bridge::check_endpoint(endpoint) {
-                bail!("{flag} {e}");
-            }
-        }
-    }
+    let deadline = super::duration_flag("--duration-s", args.duration_s)?;
+    let config = network_config(args, &robot)?;
     let allow = commands::parse_list(
         args.allow_commands
             .as_ref()
@@ -92,19 +77,51 @@ pub fn run(args: &BridgeArgs) -> anyhow::Result<()> {
         }
     );
     let started = Instant::now();
-    let deadline = args.duration_s.map(Duration::from_secs_f64);
-    let why = loop {
+    let why = run_until_stopped(&bridge, started, deadline);
+    print_summary(bridge, why, started)
+}
+
+/// The robot config's `[bridge]` section with the command line's endpoints laid over it.
+fn network_config(
+    args: &BridgeArgs,
+    robot: &mbot_runtime::RobotConfig,
+) -> anyhow::Result<mbot_bridge::BridgeConfig> {
+    let mut config: mbot_bridge::BridgeConfig = robot.section()?;
+    if !args.listen.is_empty() {
+        config.listen = args.listen.clone();
+    }
+    config.connect.extend(args.connect.iter().cloned());
+    for (flag, list) in [("--listen", &args.listen), ("--connect", &args.connect)] {
+        for endpoint in list {
+            if let Err(e) = mbot_bridge::check_endpoint(endpoint) {
+                bail!("{flag} {e}");
+            }
+        }
+    }
+    Ok(config)
+}
+
+/// Bridges until a signal, the duration, or a failed bridge thread; says which.
+fn run_until_stopped(
+    bridge: &Bridge,
+    started: Instant,
+    deadline: Option<Duration>,
+) -> &'static str {
+    loop {
         if shutdown::requested() {
-            break "stopped by a signal";
+            return "stopped by a signal";
         }
         if deadline.is_some_and(|d| started.elapsed() >= d) {
-            break "duration reached";
+            return "duration reached";
         }
         if bridge.failed() {
-            break "a bridge thread failed";
+            return "a bridge thread failed";
         }
         std::thread::sleep(Duration::from_millis(100));
-    };
+    }
+}
+
+fn print_summary(bridge: Bridge, why: &str, started: Instant) -> anyhow::Result<()> {
     let counts = bridge.counts();
     let (accepted, refused) = bridge.commands();
     bridge.stop().context("stopping the bridge")?;

@@ -112,35 +112,9 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         "bbb" => super::calibrate_board::measure(args)?,
         _ => measure_sim(args)?,
     };
-    let plan = &sweep.plan;
-    let sums = &sweep.sums;
-    let steps = plan.duties.len();
-    let mean = |i: usize, left: bool| {
-        let (l, r, n) = sums[i];
-        if n == 0 {
-            0.0
-        } else if left {
-            l / f64::from(n)
-        } else {
-            r / f64::from(n)
-        }
-    };
-    // The sweep drives the left wheel at `duty` and the right at `-duty` (spinning in place).
-    let left: Vec<SweepPoint> = (0..steps)
-        .map(|i| SweepPoint {
-            duty: plan.duties[i],
-            speed_mps: mean(i, true),
-        })
-        .collect();
-    let right: Vec<SweepPoint> = (0..steps)
-        .map(|i| SweepPoint {
-            duty: -plan.duties[i],
-            speed_mps: mean(i, false),
-        })
-        .collect();
+    let (left, right) = sweep_points(&sweep);
     let fit_left = fit_wheel("left", &left, MOVING_MPS)?;
     let fit_right = fit_wheel("right", &right, MOVING_MPS)?;
-
     if let Some(out) = &args.out {
         write_calibration(
             &args.robot,
@@ -151,7 +125,6 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     }
     plot(&args.plot, &left, &right, &fit_left, &fit_right)?;
     let written = args.out.as_ref().map(|o| o.display().to_string());
-
     if args.json {
         let wheel = |f: &WheelFit| {
             json!({
@@ -164,29 +137,63 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             json!({ "left": wheel(&fit_left), "right": wheel(&fit_right), "config": written, "plot": args.plot.display().to_string() })
         );
     } else {
-        println!("duty = slope * speed + intercept, by least squares over the moving points");
-        println!(
-            "{:<6} {:<8} {:>8} {:>10} {:>13} {:>7}",
-            "wheel", "dir", "slope", "intercept", "rms_residual", "points"
-        );
-        for (name, f) in [("left", &fit_left), ("right", &fit_right)] {
-            for (dir, l) in [("forward", f.forward), ("reverse", f.reverse)] {
-                println!(
-                    "{name:<6} {dir:<8} {:>8.4} {:>10.4} {:>13.5} {:>7}",
-                    l.slope, l.intercept, l.rms_residual, l.points
-                );
-            }
-        }
-        match &written {
-            Some(out) => println!("wrote the calibration to {out}"),
-            None => println!(
-                "wrote no config (--out names where the calibration goes; {} is unchanged)",
-                args.robot.display()
-            ),
-        }
-        println!("wrote the fit to {}", args.plot.display());
+        print_fits(args, &fit_left, &fit_right, written.as_deref());
     }
     Ok(())
+}
+
+/// Each wheel's mean speed at each duty of the sweep. The sweep drives the left wheel at
+/// `duty` and the right at `-duty` (spinning in place).
+fn sweep_points(sweep: &SweepSums) -> (Vec<SweepPoint>, Vec<SweepPoint>) {
+    let mean = |i: usize, left: bool| {
+        let (l, r, n) = sweep.sums[i];
+        if n == 0 {
+            0.0
+        } else if left {
+            l / f64::from(n)
+        } else {
+            r / f64::from(n)
+        }
+    };
+    let duties = &sweep.plan.duties;
+    let points = |sign: f64, left: bool| {
+        (0..duties.len())
+            .map(|i| SweepPoint {
+                duty: sign * duties[i],
+                speed_mps: mean(i, left),
+            })
+            .collect()
+    };
+    (points(1.0, true), points(-1.0, false))
+}
+
+fn print_fits(
+    args: &CalibrateArgs,
+    fit_left: &WheelFit,
+    fit_right: &WheelFit,
+    written: Option<&str>,
+) {
+    println!("duty = slope * speed + intercept, by least squares over the moving points");
+    println!(
+        "{:<6} {:<8} {:>8} {:>10} {:>13} {:>7}",
+        "wheel", "dir", "slope", "intercept", "rms_residual", "points"
+    );
+    for (name, f) in [("left", fit_left), ("right", fit_right)] {
+        for (dir, l) in [("forward", f.forward), ("reverse", f.reverse)] {
+            println!(
+                "{name:<6} {dir:<8} {:>8.4} {:>10.4} {:>13.5} {:>7}",
+                l.slope, l.intercept, l.rms_residual, l.points
+            );
+        }
+    }
+    match written {
+        Some(out) => println!("wrote the calibration to {out}"),
+        None => println!(
+            "wrote no config (--out names where the calibration goes; {} is unchanged)",
+            args.robot.display()
+        ),
+    }
+    println!("wrote the fit to {}", args.plot.display());
 }
 
 /// Replaces the four keys of `[motors.left]` and `[motors.right]` in the config's text,

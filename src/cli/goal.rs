@@ -45,67 +45,10 @@ pub fn run(args: &GoalArgs) -> anyhow::Result<()> {
         theta_rad,
         utime_ref_ns: stamp_ns,
     };
-    let no_planner = |robot: &str| {
-        anyhow::anyhow!(
-            "robot '{robot}' runs no planner: nothing in its daemon reads 'goal' (a schedule \
-             with an astar_planner executor does, such as schedules/navigate.toml)"
-        )
-    };
-    // Kept until the answer: a subscriber that has not yet connected to a publisher that
-    // is gone never gets its sample.
-    let _goals;
-    let _attached;
-    let (robot, bus, sent_ns, paths, woken, poses);
-    if args.target.zenoh.is_remote() {
-        let attached = super::attach::attach(
-            args.target.robot_name.as_deref(),
-            "--robot-name",
-            &args.target.zenoh,
-        )?;
-        robot = attached.robot.clone();
-        bus = Bus::new(attached.transport, &robot, &monitor_role("goal"))?;
-        // Subscribed before sending: the planner answers every goal with a path (empty when
-        // it found none).
-        (paths, woken, poses) = answer_ports(&bus)?;
-        let raw_goal = goal_at(0);
-        let raw = mbot_record::layout::as_bytes(&raw_goal);
-        let accepted = attached.send_remote(topics::GOAL.name, raw, timeout)?;
-        if accepted.readers == 0 {
-            return Err(no_planner(&robot));
-        }
-        // The robot stamped the goal on its own clock, which the planner's path carries.
-        sent_ns = accepted.stamp_ns;
-        _attached = attached;
-    } else {
-        let daemon = find_daemon(args.target.robot_name.as_deref(), "--robot-name")?;
-        robot = daemon.robot.clone();
-        bus = Bus::new(Transport::Ipc, &robot, &monitor_role("goal"))?;
-        if readers_in_daemon(&bus, topics::GOAL, &daemon)? == 0 {
-            return Err(no_planner(&robot));
-        }
-        (paths, woken, poses) = answer_ports(&bus)?;
-        let goals = bus.publisher(topics::GOAL)?;
-        sent_ns = monotonic_ns();
-        goals.publish(&goal_at(sent_ns))?;
-        _goals = goals;
-    }
+    let sent = send(args, &goal_at, timeout)?;
     let goal = format!("goal ({:.2}, {:.2})", args.x_m, args.y_m);
-    let deadline = Instant::now() + timeout;
-    let answer = loop {
-        // The latest path kept for late joiners is an older one: only a newer one answers.
-        if let Some(p) = paths.latest()?.filter(|p| p.stamp_ns >= sent_ns) {
-            break *p;
-        }
-        let left = deadline.saturating_duration_since(Instant::now());
-        if left.is_zero() {
-            bail!(
-                "robot '{robot}' got the {goal} but its planner did not answer within {:.1} s \
-                 (it plans once it has a map and a pose)",
-                timeout.as_secs_f64()
-            );
-        }
-        woken.wait(left.min(std::time::Duration::from_millis(50)))?;
-    };
+    let answer = wait_for_path(&sent, &goal, timeout)?;
+    let robot = &sent.robot;
     if let Some(&[x, y, _]) = answer.waypoints().last() {
         println!(
             "{goal} sent to robot '{robot}': a path of {} waypoint(s), ending at ({x:.2}, {y:.2})",
@@ -113,7 +56,7 @@ pub fn run(args: &GoalArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    match poses.latest()? {
+    match sent.ports.2.latest()? {
         Some(p) if (p.x_m - args.x_m).hypot(p.y_m - args.y_m) <= THERE_M => {
             println!("{goal} sent to robot '{robot}': it is there already");
             Ok(())
@@ -124,6 +67,104 @@ pub fn run(args: &GoalArgs) -> anyhow::Result<()> {
             p.y_m
         ),
         None => bail!("robot '{robot}' found no path to the {goal}"),
+    }
+}
+
+/// A goal on its way, with what hears the answer.
+struct Sent {
+    robot: String,
+    sent_ns: u64,
+    ports: AnswerPorts,
+    _bus: Bus,
+    // Kept until the answer: a subscriber that has not yet connected to a publisher that
+    // is gone never gets its sample. (Fields drop in this order.)
+    _goals: Option<mbot_runtime::Publisher<Pose2D>>,
+    _attached: Option<super::attach::Attached>,
+}
+
+fn no_planner(robot: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "robot '{robot}' runs no planner: nothing in its daemon reads 'goal' (a schedule \
+         with an astar_planner executor does, such as schedules/navigate.toml)"
+    )
+}
+
+/// Sends the goal to the robot, on this machine or through its bridge.
+fn send(
+    args: &GoalArgs,
+    goal_at: &dyn Fn(u64) -> Pose2D,
+    timeout: std::time::Duration,
+) -> anyhow::Result<Sent> {
+    if args.target.zenoh.is_remote() {
+        let attached = super::attach::attach(
+            args.target.robot_name.as_deref(),
+            "--robot-name",
+            &args.target.zenoh,
+        )?;
+        let robot = attached.robot.clone();
+        let bus = Bus::new(attached.transport, &robot, &monitor_role("goal"))?;
+        // Subscribed before sending: the planner answers every goal with a path (empty when
+        // it found none).
+        let ports = answer_ports(&bus)?;
+        let raw_goal = goal_at(0);
+        let raw = mbot_record::layout::as_bytes(&raw_goal);
+        let accepted = attached.send_remote(topics::GOAL.name, raw, timeout)?;
+        if accepted.readers == 0 {
+            return Err(no_planner(&robot));
+        }
+        // The robot stamped the goal on its own clock, which the planner's path carries.
+        return Ok(Sent {
+            robot,
+            sent_ns: accepted.stamp_ns,
+            ports,
+            _goals: None,
+            _attached: Some(attached),
+            _bus: bus,
+        });
+    }
+    let daemon = find_daemon(args.target.robot_name.as_deref(), "--robot-name")?;
+    let robot = daemon.robot.clone();
+    let bus = Bus::new(Transport::Ipc, &robot, &monitor_role("goal"))?;
+    if readers_in_daemon(&bus, topics::GOAL, &daemon)? == 0 {
+        return Err(no_planner(&robot));
+    }
+    let ports = answer_ports(&bus)?;
+    let goals = bus.publisher(topics::GOAL)?;
+    let sent_ns = monotonic_ns();
+    goals.publish(&goal_at(sent_ns))?;
+    Ok(Sent {
+        robot,
+        sent_ns,
+        ports,
+        _goals: Some(goals),
+        _attached: None,
+        _bus: bus,
+    })
+}
+
+/// The planner's first path newer than the goal.
+fn wait_for_path(
+    sent: &Sent,
+    goal: &str,
+    timeout: std::time::Duration,
+) -> anyhow::Result<mbot_runtime::msg::Path> {
+    let (paths, woken, _) = &sent.ports;
+    let deadline = Instant::now() + timeout;
+    loop {
+        // The latest path kept for late joiners is an older one: only a newer one answers.
+        if let Some(p) = paths.latest()?.filter(|p| p.stamp_ns >= sent.sent_ns) {
+            return Ok(*p);
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            bail!(
+                "robot '{}' got the {goal} but its planner did not answer within {:.1} s \
+                 (it plans once it has a map and a pose)",
+                sent.robot,
+                timeout.as_secs_f64()
+            );
+        }
+        woken.wait(left.min(std::time::Duration::from_millis(50)))?;
     }
 }
 

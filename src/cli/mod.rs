@@ -26,6 +26,7 @@ pub mod top;
 
 use anyhow::{bail, Context};
 pub use mbot_scenarios::{progress, registry};
+use std::time::{Duration, Instant};
 
 /// Prints a report as one JSON object, its keys in order (as `serde_json::json!` printed
 /// them before the reports were types).
@@ -37,6 +38,20 @@ pub fn load_robot(path: &std::path::Path) -> anyhow::Result<mbot_runtime::RobotC
     #[cfg(feature = "zenoh")]
     robot.section::<mbot_bridge::BridgeConfig>()?;
     Ok(robot)
+}
+
+/// A `--duration-s` style flag as a duration: positive, finite, and short enough for the
+/// clock (so a huge value is refused instead of overflowing later).
+pub fn duration_flag(flag: &str, seconds: Option<f64>) -> anyhow::Result<Option<Duration>> {
+    match seconds {
+        None => Ok(None),
+        Some(s) if s > 0.0 && s.is_finite() => Duration::try_from_secs_f64(s)
+            .ok()
+            .filter(|d| Instant::now().checked_add(*d).is_some())
+            .map(Some)
+            .ok_or_else(|| anyhow::anyhow!("{flag} {s} is too long to wait for")),
+        Some(s) => bail!("{flag} must be a positive number of seconds, got {s}"),
+    }
 }
 
 pub fn print_json(report: &impl serde::Serialize) -> anyhow::Result<()> {

@@ -3,7 +3,7 @@
 
 use super::attach::{attach, ZenohArgs};
 use super::monitor_role;
-use anyhow::{bail, Context};
+use anyhow::Context;
 use clap::Args;
 use mbot_record::replay::{RECORDING_METADATA, ROBOT_CONFIG_METADATA, SCHEDULE_METADATA};
 use mbot_record::{codec, writer, McapWriter, Recorder};
@@ -51,11 +51,8 @@ const IDLE: Duration = Duration::from_millis(5);
 const FLUSH_EVERY: Duration = Duration::from_secs(1);
 
 pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
-    if let Some(d) = args.duration_s {
-        if !(d > 0.0 && d.is_finite()) {
-            bail!("--duration-s must be a positive number of seconds, got {d}");
-        }
-    }
+    // Checked before the file exists: a refusal leaves nothing behind.
+    let deadline = super::duration_flag("--duration-s", args.duration_s)?;
     let topics: Vec<_> = if args.topics.is_empty() {
         codec::ALL.iter().collect()
     } else {
@@ -64,54 +61,17 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let attached = attach(args.robot_name.as_deref(), "--robot-name", &args.zenoh)?;
     let robot = attached.robot.clone();
     mbot_runtime::bus::validate_name(&robot)?;
-    let daemon = attached.daemon_pid()?;
     let bus = Bus::new(attached.transport, &robot, &monitor_role("record"))?;
     shutdown::install_signal_handlers();
-
-    let mut out = McapWriter::create(&args.out, FLUSH_EVERY)?;
-    // Through the network the stamps are still the robot's clock; log times are this
-    // machine's.
-    let meta =
-        writer::recording_metadata(&robot, &topics, "CLOCK_MONOTONIC", "mbot record", args.seed);
-    out.add_metadata(RECORDING_METADATA, meta)?;
-    if let Some(path) = &args.robot_config {
-        out.add_file_metadata(ROBOT_CONFIG_METADATA, path)?;
-    }
-    if let Some(path) = &args.schedule {
-        out.add_file_metadata(SCHEDULE_METADATA, path)?;
-    }
-    let mut recorder = Recorder::attach(&bus, &topics, out)?;
-    // The metadata and channels are on disk before the first sample.
-    recorder.writer().flush()?;
+    let mut recorder = start_recording(args, &bus, &robot, &topics)?;
     println!(
         "recording {} topic(s) of robot '{robot}' to {}",
         topics.len(),
         args.out.display()
     );
     std::io::stdout().flush()?;
-
     let started = Instant::now();
-    let deadline = args.duration_s.map(Duration::from_secs_f64);
-    let mut checked_daemon = Instant::now();
-    let why = loop {
-        let taken = recorder.poll(monotonic_ns())?;
-        recorder.writer().flush_if_due()?;
-        if shutdown::requested() {
-            break "stopped by a signal";
-        }
-        if deadline.is_some_and(|d| started.elapsed() >= d) {
-            break "duration reached";
-        }
-        if daemon.is_some() && checked_daemon.elapsed() >= Duration::from_secs(1) {
-            checked_daemon = Instant::now();
-            if attached.daemon_pid()?.is_none() {
-                break "the daemon stopped";
-            }
-        }
-        if taken == 0 {
-            std::thread::sleep(IDLE);
-        }
-    };
+    let why = record_until_stopped(&mut recorder, &attached, started, deadline)?;
     // What arrived while deciding to stop still goes in.
     recorder.poll(monotonic_ns())?;
     let counts = recorder
@@ -129,4 +89,58 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         println!("  {topic:<16} {n}");
     }
     Ok(())
+}
+
+/// The file with its metadata and channels on disk, before the first sample.
+fn start_recording(
+    args: &RecordArgs,
+    bus: &Bus,
+    robot: &str,
+    topics: &[&'static codec::TopicCodec],
+) -> anyhow::Result<Recorder> {
+    let mut out = McapWriter::create(&args.out, FLUSH_EVERY)?;
+    // Through the network the stamps are still the robot's clock; log times are this
+    // machine's.
+    let meta =
+        writer::recording_metadata(robot, topics, "CLOCK_MONOTONIC", "mbot record", args.seed);
+    out.add_metadata(RECORDING_METADATA, meta)?;
+    if let Some(path) = &args.robot_config {
+        out.add_file_metadata(ROBOT_CONFIG_METADATA, path)?;
+    }
+    if let Some(path) = &args.schedule {
+        out.add_file_metadata(SCHEDULE_METADATA, path)?;
+    }
+    let mut recorder = Recorder::attach(bus, topics, out)?;
+    recorder.writer().flush()?;
+    Ok(recorder)
+}
+
+/// Takes samples until a signal, the duration, or the daemon's end; says which.
+fn record_until_stopped(
+    recorder: &mut Recorder,
+    attached: &super::attach::Attached,
+    started: Instant,
+    deadline: Option<Duration>,
+) -> anyhow::Result<&'static str> {
+    let daemon = attached.daemon_pid()?;
+    let mut checked_daemon = Instant::now();
+    loop {
+        let taken = recorder.poll(monotonic_ns())?;
+        recorder.writer().flush_if_due()?;
+        if shutdown::requested() {
+            return Ok("stopped by a signal");
+        }
+        if deadline.is_some_and(|d| started.elapsed() >= d) {
+            return Ok("duration reached");
+        }
+        if daemon.is_some() && checked_daemon.elapsed() >= Duration::from_secs(1) {
+            checked_daemon = Instant::now();
+            if attached.daemon_pid()?.is_none() {
+                return Ok("the daemon stopped");
+            }
+        }
+        if taken == 0 {
+            std::thread::sleep(IDLE);
+        }
+    }
 }

@@ -95,18 +95,7 @@ fn real_time(
     if !(args.speed > 0.0 && args.speed.is_finite()) {
         bail!("--speed must be a positive factor, got {}", args.speed);
     }
-    let robot = match &args.robot_name {
-        Some(name) => name.clone(),
-        None => recording
-            .metadata(mbot_record::replay::RECORDING_METADATA)
-            .and_then(|m| m.get("robot").cloned())
-            .with_context(|| {
-                format!(
-                    "{} does not say which robot it recorded: name one with --robot-name",
-                    args.file.display()
-                )
-            })?,
-    };
+    let robot = recorded_robot(args, recording)?;
     mbot_runtime::bus::validate_name(&robot)?;
     let bus = Bus::new(
         Transport::Ipc,
@@ -118,8 +107,65 @@ fn real_time(
         players.push((codec.name, (codec.open_player)(&bus)?, 0u64));
     }
     shutdown::install_signal_handlers();
-    let start_log = recording.first_log_time().unwrap_or(0);
     let t0 = monotonic_ns();
+    play_at_recorded_times(args, recording, topics, &mut players, t0)?;
+    let wall_s = (monotonic_ns() - t0) as f64 * 1e-9;
+    // The publishers go with this process: a monitor that polls gets a moment to take the
+    // last samples first.
+    if !shutdown::requested() {
+        std::thread::sleep(std::time::Duration::from_millis(300));
+    }
+    let published: serde_json::Map<_, _> = players
+        .iter()
+        .map(|(t, _, n)| (t.to_string(), json!(n)))
+        .collect();
+    if args.json {
+        println!(
+            "{}",
+            json!({ "file": args.file.display().to_string(), "robot": robot, "speed": args.speed, "wall_s": wall_s, "published": published })
+        );
+    } else {
+        println!(
+            "replayed {} on robot '{robot}' in {wall_s:.2} s (x{}):",
+            args.file.display(),
+            args.speed
+        );
+        for (topic, _, n) in &players {
+            println!("  {topic:<16} {n}");
+        }
+    }
+    Ok(())
+}
+
+/// `--robot-name`, or the robot the recording says it recorded.
+fn recorded_robot(args: &ReplayArgs, recording: &Recording) -> anyhow::Result<String> {
+    Ok(match &args.robot_name {
+        Some(name) => name.clone(),
+        None => recording
+            .metadata(mbot_record::replay::RECORDING_METADATA)
+            .and_then(|m| m.get("robot").cloned())
+            .with_context(|| {
+                format!(
+                    "{} does not say which robot it recorded: name one with --robot-name",
+                    args.file.display()
+                )
+            })?,
+    })
+}
+
+/// A topic's player and how many samples it published.
+type Players = Vec<(&'static str, Box<dyn mbot_record::codec::Player>, u64)>;
+
+/// Publishes every sample at its recorded time (scaled by `--speed`) from `t0`, until the
+/// end or a signal.
+fn play_at_recorded_times(
+    args: &ReplayArgs,
+    recording: &Recording,
+    topics: &[&'static TopicCodec],
+    players: &mut Players,
+    t0: u64,
+) -> anyhow::Result<()> {
+    let start_log = recording.first_log_time().unwrap_or(0);
     let progress = super::progress::bar(
         "replay",
         (recording.duration_ns() as f64 * 1e-9 / args.speed).ceil() as u64,
@@ -146,31 +192,6 @@ fn real_time(
         }
     }
     progress.finish_and_clear();
-    let wall_s = (monotonic_ns() - t0) as f64 * 1e-9;
-    // The publishers go with this process: a monitor that polls gets a moment to take the
-    // last samples first.
-    if !shutdown::requested() {
-        std::thread::sleep(std::time::Duration::from_millis(300));
-    }
-    let published: serde_json::Map<_, _> = players
-        .iter()
-        .map(|(t, _, n)| (t.to_string(), json!(n)))
-        .collect();
-    if args.json {
-        println!(
-            "{}",
-            json!({ "file": args.file.display().to_string(), "robot": robot, "speed": args.speed, "wall_s": wall_s, "published": published })
-        );
-    } else {
-        println!(
-            "replayed {} on robot '{robot}' in {wall_s:.2} s (x{}):",
-            args.file.display(),
-            args.speed
-        );
-        for (topic, _, n) in &players {
-            println!("  {topic:<16} {n}");
-        }
-    }
     Ok(())
 }
 
