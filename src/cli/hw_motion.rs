@@ -261,28 +261,8 @@ fn report(
         }
     }
     if let Some(s) = &outcome.spin {
-        let seen = format!(
-            "gyro {:+.2} rad, encoders {:+.2} rad ({:+} left, {:+} right ticks)",
-            s.gyro_yaw_rad, s.encoder_yaw_rad, s.left_ticks, s.right_ticks
-        );
-        let why = match s.verdict(plan.min_yaw_rad) {
-            SpinVerdict::Agrees => None,
-            SpinVerdict::Disagrees => Some(
-                "gyro and encoders turned opposite ways: both wheels' motor and encoder are \
-                 flipped (flip all four keys), or the board is mounted upside down",
-            ),
-            SpinVerdict::GyroStill => Some(
-                "the encoders saw a turn the gyro did not: one wheel's motor and encoder are \
-                 both flipped (the robot drove straight), or the wheels slipped",
-            ),
-            SpinVerdict::EncodersStill => Some("the encoders saw no turn: is it on the floor?"),
-        };
-        match why {
-            None => println!("ok    spin: {seen}"),
-            Some(why) => {
-                println!("FAIL  spin: {seen}: {why}");
-                failures.push(format!("spin: {why}"));
-            }
+        if let Some(why) = report_spin(s, plan) {
+            failures.push(format!("spin: {why}"));
         }
     }
     if failures.is_empty() {
@@ -290,6 +270,31 @@ fn report(
     }
     Err(anyhow::anyhow!("{}", failures.join("; ")))
         .context(format!("motion self-test of {}", robot_path.display()))
+}
+
+/// Prints the spin's verdict; the reason it failed, if it did.
+fn report_spin(s: &SpinRun, plan: &MotionPlan) -> Option<&'static str> {
+    let seen = format!(
+        "gyro {:+.2} rad, encoders {:+.2} rad ({:+} left, {:+} right ticks)",
+        s.gyro_yaw_rad, s.encoder_yaw_rad, s.left_ticks, s.right_ticks
+    );
+    let why = match s.verdict(plan.min_yaw_rad) {
+        SpinVerdict::Agrees => None,
+        SpinVerdict::Disagrees => Some(
+            "gyro and encoders turned opposite ways: both wheels' motor and encoder are \
+             flipped (flip all four keys), or the board is mounted upside down",
+        ),
+        SpinVerdict::GyroStill => Some(
+            "the encoders saw a turn the gyro did not: one wheel's motor and encoder are \
+             both flipped (the robot drove straight), or the wheels slipped",
+        ),
+        SpinVerdict::EncodersStill => Some("the encoders saw no turn: is it on the floor?"),
+    };
+    match why {
+        None => println!("ok    spin: {seen}"),
+        Some(why) => println!("FAIL  spin: {seen}: {why}"),
+    }
+    why
 }
 
 /// Whether both wheels count with their commands (what `calibrate --driver bbb` needs).

@@ -253,7 +253,55 @@ fn lockstep(
     }
     let registry = super::registry(mbot_drivers::DriverKind::Sim);
     let mut schedule = replay_schedule(args, recording, &registry)?;
-    // First in the list: at a deadline it shares, the replay publishes before the others run.
+    add_replay_executor(&mut schedule, args, topics);
+    let robot = replay_robot(args, recording)?;
+    let recorded_seed = recording
+        .metadata(mbot_record::replay::RECORDING_METADATA)
+        .and_then(|m| m.get("seed"))
+        .and_then(|s| s.parse().ok());
+    let seed = args.seed.or(recorded_seed).unwrap_or(1);
+    let checked = codec::find_all(&args.check)?;
+    if let Some(c) = checked
+        .iter()
+        .find(|c| topics.iter().any(|t| t.name == c.name))
+    {
+        bail!(
+            "--check {}: that topic is replayed, so it would be compared with itself",
+            c.name
+        );
+    }
+    let (bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), seed)?;
+    let mut checks = Vec::new();
+    for &c in &checked {
+        checks.push(TopicCheck::open(recording, c, &bus)?);
+    }
+    let period_ns = (1e9 / args.rate_hz) as u64;
+    let end_ns = match args.duration_s {
+        Some(s) => (s * 1e9) as u64,
+        // The first tick is the replay's time zero; one more lets the last sample's consumers run.
+        None => recording.duration_ns() + 2 * period_ns,
+    };
+    shutdown::install_signal_handlers();
+    step_and_check(&mut lockstep, &mut checks, end_ns)?;
+    let sim_s = lockstep.clock().now_ns() as f64 * 1e-9;
+    let totals = lockstep.stop();
+    let reports: Vec<CheckReport> = checks.iter().map(|c| c.report().clone()).collect();
+    print_lockstep(args, recording, topics, seed, sim_s, &totals, &reports);
+    let failed: Vec<_> = reports
+        .iter()
+        .filter(|r| !r.passed())
+        .map(|r| r.topic)
+        .collect();
+    if !failed.is_empty() {
+        bail!("not reproduced bit for bit: {}", failed.join(", "));
+    }
+    Ok(())
+}
+
+/// The `mcap_replay` executor, first in the list: at a deadline it shares, the replay
+/// publishes before the others run.
+fn add_replay_executor(schedule: &mut Schedule, args: &ReplayArgs, topics: &[&TopicCodec]) {
     schedule.executors.insert(
         0,
         ExecutorSpec {
@@ -275,7 +323,11 @@ fn lockstep(
         ("salvage".to_string(), args.salvage.into()),
     ]);
     schedule.params.insert("mcap_replay".into(), params);
+}
 
+/// `--robot`, or the robot config the recording carries, or the simulator's; on topics of
+/// its own, so nothing else on the machine sees or disturbs this run.
+fn replay_robot(args: &ReplayArgs, recording: &Recording) -> anyhow::Result<RobotConfig> {
     let mut robot = match (&args.robot, recording.metadata(ROBOT_CONFIG_METADATA)) {
         (Some(path), _) => super::load_robot(path)?,
         (None, Some(m)) => match (m.get("path"), m.get("text")) {
@@ -287,58 +339,25 @@ fn lockstep(
         },
         (None, None) => RobotConfig::load(Path::new("configs/robots/sim.toml"))?,
     };
-    // Topics of its own: nothing else on the machine sees or disturbs this run.
     robot.name = format!("replay-{}", std::process::id());
-    let recorded_seed = recording
-        .metadata(mbot_record::replay::RECORDING_METADATA)
-        .and_then(|m| m.get("seed"))
-        .and_then(|s| s.parse().ok());
-    let seed = args.seed.or(recorded_seed).unwrap_or(1);
-    let checked = codec::find_all(&args.check)?;
-    if let Some(c) = checked
-        .iter()
-        .find(|c| topics.iter().any(|t| t.name == c.name))
-    {
-        bail!(
-            "--check {}: that topic is replayed, so it would be compared with itself",
-            c.name
-        );
-    }
+    Ok(robot)
+}
 
-    let (bus, mut lockstep) =
-        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), seed)?;
-    let mut checks = Vec::new();
-    for &c in &checked {
-        checks.push(TopicCheck::open(recording, c, &bus)?);
-    }
-    let period_ns = (1e9 / args.rate_hz) as u64;
-    let end_ns = match args.duration_s {
-        Some(s) => (s * 1e9) as u64,
-        // The first tick is the replay's time zero; one more lets the last sample's consumers run.
-        None => recording.duration_ns() + 2 * period_ns,
-    };
-    shutdown::install_signal_handlers();
+/// Steps the schedule to `end_ns` (or a signal), comparing the checked topics as they come.
+fn step_and_check(
+    lockstep: &mut Lockstep,
+    checks: &mut [TopicCheck],
+    end_ns: u64,
+) -> anyhow::Result<()> {
     let progress = super::progress::bar("lockstep replay", end_ns / 1_000_000_000, "s simulated");
     while !shutdown::requested() && lockstep.next_deadline_ns().is_some_and(|t| t <= end_ns) {
         let t_ns = lockstep.step()?;
         progress.set_position(t_ns / 1_000_000_000);
-        for check in &mut checks {
+        for check in checks.iter_mut() {
             check.poll()?;
         }
     }
     progress.finish_and_clear();
-    let sim_s = lockstep.clock().now_ns() as f64 * 1e-9;
-    let totals = lockstep.stop();
-    let reports: Vec<CheckReport> = checks.iter().map(|c| c.report().clone()).collect();
-    print_lockstep(args, recording, topics, seed, sim_s, &totals, &reports);
-    let failed: Vec<_> = reports
-        .iter()
-        .filter(|r| !r.passed())
-        .map(|r| r.topic)
-        .collect();
-    if !failed.is_empty() {
-        bail!("not reproduced bit for bit: {}", failed.join(", "));
-    }
     Ok(())
 }
 
@@ -379,14 +398,25 @@ fn print_lockstep(
         );
         return;
     }
+    print_lockstep_text(args, seed, sim_s, &replayed, &runs, reports);
+}
+
+fn print_lockstep_text(
+    args: &ReplayArgs,
+    seed: u64,
+    sim_s: f64,
+    replayed: &serde_json::Map<String, serde_json::Value>,
+    runs: &serde_json::Map<String, serde_json::Value>,
+    reports: &[CheckReport],
+) {
     println!(
         "replayed {} in lockstep: {sim_s:.2} s simulated, seed {seed}",
         args.file.display()
     );
-    for (topic, n) in &replayed {
+    for (topic, n) in replayed {
         println!("  {topic:<16} {n} samples");
     }
-    for (name, n) in &runs {
+    for (name, n) in runs {
         println!("  executor {name:<12} {n} runs");
     }
     for r in reports {
