@@ -112,9 +112,8 @@ impl Actor for MotionControl {
             self.teleop
                 .receive(f64::from(t.v_mps), f64::from(t.w_radps), t.session, now);
         }
-        while let Some(o) = self.odometry_in.receive()? {
-            self.history.push(o.stamp_ns, [o.x_m, o.y_m, o.theta_rad]);
-            self.odometry = Some([o.x_m, o.y_m, o.theta_rad]);
+        if let Some(pose) = self.history.receive(&self.odometry_in)? {
+            self.odometry = Some(pose);
         }
         if let Some(p) = self.poses.latest()? {
             self.estimate = Some(*p);

@@ -84,9 +84,7 @@ impl Actor for GlobalLocalizerActor {
             }
             _ => false,
         })?;
-        while let Some(o) = self.odometry_in.receive()? {
-            self.history.push(o.stamp_ns, [o.x_m, o.y_m, o.theta_rad]);
-        }
+        self.history.receive(&self.odometry_in)?;
         let Some(scan) = self.scans.latest()? else {
             return Ok(());
         };

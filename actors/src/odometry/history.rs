@@ -45,6 +45,20 @@ impl OdometryHistory {
         self.len = (self.len + 1).min(self.poses.len());
     }
 
+    /// Takes every odometry pose waiting on `odometry`; the newest, if any came.
+    pub fn receive(
+        &mut self,
+        odometry: &mbot_runtime::Subscriber<mbot_runtime::msg::Pose2D>,
+    ) -> Result<Option<[f64; 3]>, mbot_runtime::BusError> {
+        let mut newest = None;
+        while let Some(o) = odometry.receive()? {
+            let pose = [o.x_m, o.y_m, o.theta_rad];
+            self.push(o.stamp_ns, pose);
+            newest = Some(pose);
+        }
+        Ok(newest)
+    }
+
     /// The odometry at a scan's first and last beam; None before any odometry.
     pub fn over_scan(&self, scan: &mbot_runtime::msg::LidarScan) -> Option<(TimedPose, TimedPose)> {
         let span_ns = scan

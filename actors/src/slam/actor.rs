@@ -77,9 +77,7 @@ impl Actor for SlamActor {
     }
 
     fn tick(&mut self, _ctx: &TickContext) -> Result<(), ActorError> {
-        while let Some(o) = self.odometry_in.receive()? {
-            self.history.push(o.stamp_ns, [o.x_m, o.y_m, o.theta_rad]);
-        }
+        self.history.receive(&self.odometry_in)?;
         // Only the newest scan: SLAM that falls behind skips scans rather than lag further.
         let Some(scan) = self.scans.latest()? else {
             return Ok(());
