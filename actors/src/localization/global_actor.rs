@@ -26,9 +26,9 @@ struct Params {
 }
 
 impl Validate for Params {
-    // The localizer's settings are checked by GlobalLocalizer::new, against the map.
+    // The map itself is read and checked at build, with the localizer against it.
     fn validate(&self) -> Result<(), Invalid> {
-        Ok(())
+        self.localizer.validate().map_err(|e| e.within("localizer"))
     }
 }
 

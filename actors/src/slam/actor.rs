@@ -41,10 +41,7 @@ impl Validate for Params {
         for (i, v) in self.start_pose.iter().enumerate() {
             finite(&format!("start_pose[{i}]"), *v)?;
         }
-        self.slam
-            .mapper
-            .validate()
-            .map_err(|e| e.within("slam.mapper"))
+        self.slam.validate().map_err(|e| e.within("slam"))
     }
 }
 

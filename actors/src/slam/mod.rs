@@ -19,6 +19,8 @@ use crate::localization::{FilterConfig, LikelihoodField, ParticleFilter};
 use crate::mapping::{Mapper, MapperConfig, TimedPose};
 use crate::odometry::compose_delta;
 use mbot_maps::Grid;
+use mbot_runtime::config::check::non_negative;
+use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::LidarScan;
 use serde::Deserialize;
 
@@ -56,6 +58,20 @@ pub enum SlamError {
 impl From<mbot_runtime::config::Invalid> for SlamError {
     fn from(e: mbot_runtime::config::Invalid) -> Self {
         SlamError::Filter(e.to_string())
+    }
+}
+
+impl Validate for SlamConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.filter.validate().map_err(|e| e.within("filter"))?;
+        self.mapper.validate().map_err(|e| e.within("mapper"))?;
+        for (i, v) in self.initial_spread.iter().enumerate() {
+            non_negative(&format!("initial_spread[{i}]"), *v)?;
+        }
+        if self.field_every_scans == 0 {
+            return Err(Invalid::new("field_every_scans", "must be at least 1"));
+        }
+        Ok(())
     }
 }
 
