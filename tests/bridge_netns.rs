@@ -15,10 +15,9 @@ mod live;
 
 use bridging::BridgeProcess;
 use live::{robot, text, Daemon, ONE_DAEMON_AT_A_TIME};
-use mbot_runtime::clock::{monotonic_ns, sleep_until_ns, Deadlines};
+use mbot_runtime::executor::bare_timer::BareTimer;
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -95,46 +94,6 @@ fn mbot_in(ns: &str) -> Command {
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .env("MBOT_LOG", "warn");
     c
-}
-
-/// A thread at the control executor's rate and priority that only sleeps to its deadlines,
-/// counting the deadlines it sleeps through: the machine's own misses.
-struct BareTimer {
-    stop: Arc<AtomicBool>,
-    thread: std::thread::JoinHandle<u64>,
-}
-
-impl BareTimer {
-    fn start(period_ns: u64, core: usize) -> Self {
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let thread = std::thread::spawn(move || {
-            // SAFETY: this thread's own scheduling; a refusal (no privilege) leaves it at
-            // normal priority, which only makes the comparison kinder to the daemon's misses.
-            unsafe {
-                let param = libc::sched_param { sched_priority: 80 };
-                libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
-                let mut set: libc::cpu_set_t = std::mem::zeroed();
-                libc::CPU_SET(core, &mut set);
-                libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set);
-            }
-            let mut deadlines = Deadlines::after(monotonic_ns(), period_ns);
-            let mut missed = 0;
-            while !flag.load(Ordering::Relaxed) {
-                sleep_until_ns(deadlines.next_ns());
-                // Counted as the executor counts: every deadline passed before it is
-                // ready for the next one.
-                missed += deadlines.advance(monotonic_ns());
-            }
-            missed
-        });
-        Self { stop, thread }
-    }
-
-    fn finish(self) -> u64 {
-        self.stop.store(true, Ordering::Relaxed);
-        self.thread.join().unwrap()
-    }
 }
 
 /// The control executor's (ticks, missed deadlines) so far, from its own telemetry.
@@ -251,7 +210,7 @@ fn a_cut_link_is_reconnected_the_stream_resumes_and_the_daemon_keeps_its_deadlin
     }
     let (ticks_before, missed_before) = control_counts(&name);
     // On the control executor's core, at its priority (schedules/slam.toml).
-    let timer = BareTimer::start(20_000_000, 1);
+    let timer = BareTimer::start(20_000_000, Some(80), Some(1), 0);
     let window_start = Instant::now();
 
     // The cut: 6 s, three leases.
@@ -289,7 +248,7 @@ fn a_cut_link_is_reconnected_the_stream_resumes_and_the_daemon_keeps_its_deadlin
     );
 
     let (ticks_after, missed_after) = control_counts(&name);
-    let machine_missed = timer.finish();
+    let machine_missed = timer.stop().missed;
     let window_s = window_start.elapsed().as_secs_f64();
     let (ticks, missed) = (ticks_after - ticks_before, missed_after - missed_before);
     eprintln!(

@@ -4,6 +4,7 @@
 //! order with failures contained, and the stats. [`threaded`] runs each executor on its own
 //! thread in real time; [`lockstep`] runs them all in one loop on a simulated clock.
 
+pub mod bare_timer;
 pub mod lockstep;
 pub mod threaded;
 
