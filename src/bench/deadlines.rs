@@ -10,14 +10,14 @@ use super::scheduler::combine_windows;
 use anyhow::{anyhow, Context, Result};
 use clap::Args;
 use mbot_drivers::DriverKind;
-use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::bus::{Bus, Subscriber, Transport};
 use mbot_runtime::clock::monotonic_ns;
 use mbot_runtime::executor::threaded::{ThreadedConfig, ThreadedRun};
 use mbot_runtime::msg::ExecutorStats;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::shutdown::StopToken;
-use mbot_runtime::{topics, RobotConfig, Schedule};
-use serde_json::json;
+use mbot_runtime::{topics, ActorRegistry, RobotConfig, Schedule};
+use serde_json::{json, Value};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -63,23 +63,7 @@ struct Run {
 
 fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run> {
     let registry = crate::cli::registry(DriverKind::Sim);
-    let mut schedule = Schedule::load(&args.schedule, &registry)?;
-    anyhow::ensure!(
-        schedule.executors.iter().any(|e| e.name == args.executor),
-        "{}: no executor '{}'",
-        args.schedule.display(),
-        args.executor
-    );
-    if !with_others {
-        schedule.executors.retain(|e| e.name == args.executor);
-    }
-    if let Some(core) = args.core {
-        for e in &mut schedule.executors {
-            e.core = Some(core);
-        }
-    }
-    // One stats window for a whole run (up to a minute), so p99 is over all its ticks.
-    schedule.stats_period_s = 60.0;
+    let schedule = schedule_for(args, with_others, &registry)?;
     let robot = format!("deadlines{}-{round}-{with_others}", std::process::id());
     let bus = Bus::new(Transport::Local, &robot, "bench")?;
     let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
@@ -96,36 +80,93 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
     };
     let run = ThreadedRun::start(config, StopToken::new()).context("starting the schedule")?;
     let mut windows: Vec<ExecutorStats> = Vec::new();
-    let mut rss_max_bytes = 0;
-    let end_ns = monotonic_ns() + (args.seconds * 1e9) as u64;
-    while monotonic_ns() < end_ns && !run.any_finished() {
-        std::thread::sleep(Duration::from_millis(100));
-        rss_max_bytes =
-            rss_max_bytes.max(mbot_runtime::rt::resident_memory_bytes().map_or(0, |m| m.0));
-        while let Some(s) = stats.receive()? {
-            windows.push(*s);
-        }
-    }
+    let rss_max_bytes = sample_while_running(&run, &stats, args.seconds, &mut windows)?;
     let report = run.stop_and_join();
     if let Some(failure) = report.failure {
         return Err(anyhow!(failure).context("an executor failed"));
     }
+    // The last windows are published as the executors stop.
+    drain(&stats, &mut windows)?;
+    summarize(
+        args,
+        with_others,
+        &windows,
+        &report.executors,
+        rss_max_bytes,
+    )
+}
+
+/// The schedule as loaded, narrowed to the executor under test when it runs alone.
+fn schedule_for(
+    args: &DeadlinesArgs,
+    with_others: bool,
+    registry: &ActorRegistry,
+) -> Result<Schedule> {
+    let mut schedule = Schedule::load(&args.schedule, registry)?;
+    anyhow::ensure!(
+        schedule.executors.iter().any(|e| e.name == args.executor),
+        "{}: no executor '{}'",
+        args.schedule.display(),
+        args.executor
+    );
+    if !with_others {
+        schedule.executors.retain(|e| e.name == args.executor);
+    }
+    if let Some(core) = args.core {
+        for e in &mut schedule.executors {
+            e.core = Some(core);
+        }
+    }
+    // One stats window for a whole run (up to a minute), so p99 is over all its ticks.
+    schedule.stats_period_s = 60.0;
+    Ok(schedule)
+}
+
+/// Collects stats windows for `seconds` (or until an executor ends); returns the largest
+/// resident memory seen.
+fn sample_while_running(
+    run: &ThreadedRun,
+    stats: &Subscriber<ExecutorStats>,
+    seconds: f64,
+    windows: &mut Vec<ExecutorStats>,
+) -> Result<u64> {
+    let mut rss_max_bytes = 0;
+    let end_ns = monotonic_ns() + (seconds * 1e9) as u64;
+    while monotonic_ns() < end_ns && !run.any_finished() {
+        std::thread::sleep(Duration::from_millis(100));
+        rss_max_bytes =
+            rss_max_bytes.max(mbot_runtime::rt::resident_memory_bytes().map_or(0, |m| m.0));
+        drain(stats, windows)?;
+    }
+    Ok(rss_max_bytes)
+}
+
+fn drain(stats: &Subscriber<ExecutorStats>, windows: &mut Vec<ExecutorStats>) -> Result<()> {
     while let Some(s) = stats.receive()? {
         windows.push(*s);
     }
+    Ok(())
+}
+
+/// One run's figures from its stats windows and the executors' final totals.
+fn summarize(
+    args: &DeadlinesArgs,
+    with_others: bool,
+    windows: &[ExecutorStats],
+    executors: &[ExecutorStats],
+    rss_max_bytes: u64,
+) -> Result<Run> {
     let ours: Vec<_> = windows
         .iter()
         .filter(|w| w.name() == args.executor)
         .copied()
         .collect();
-    let totals = report
-        .executors
+    let totals = executors
         .iter()
         .find(|t| t.name() == args.executor)
         .context("the executor reported nothing")?;
     let (late_p50_ns, late_p99_ns, late_max_ns) = combine_windows(&ours);
-    let others = report
-        .executors
+    let others = executors
         .iter()
         .filter(|t| t.name() != args.executor)
         .map(|t| {
@@ -163,6 +204,19 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
         args.seconds > 0.0 && args.rounds > 0,
         "--seconds and --rounds must be positive"
     );
+    let (runs, bare) = measure_rounds(args)?;
+    let (with, alone) = (summary(&runs, true), summary(&runs, false));
+    let bare = bare_summary(&bare);
+    if args.json {
+        print_json(args, &runs, &with, &alone, &bare);
+    } else {
+        print_text(args, &runs, &with, &alone, &bare);
+    }
+    Ok(())
+}
+
+/// Every round: the executor with the others, alone, then a bare timer at its rate.
+fn measure_rounds(args: &DeadlinesArgs) -> Result<(Vec<Run>, Vec<BareTimerRun>)> {
     let (period_ns, priority, core) = bare_timer::timing_of(&args.schedule, &args.executor)?;
     let core = args.core.or(core);
     let mut runs = Vec::new();
@@ -193,108 +247,112 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
         progress.inc(1);
     }
     progress.finish_and_clear();
-    let summary = |with: bool| {
-        let rs: Vec<&Run> = runs.iter().filter(|r| r.with_others == with).collect();
-        let m = |f: fn(&Run) -> u64| median(rs.iter().map(|r| f(r)).collect());
-        json!({
-            "late_p50_us": m(|r| r.late_p50_ns) as f64 * 1e-3,
-            "late_p99_us": m(|r| r.late_p99_ns) as f64 * 1e-3,
-            "late_max_us": m(|r| r.late_max_ns) as f64 * 1e-3,
-            "run_p50_us": m(|r| r.run_p50_ns) as f64 * 1e-3,
-            "run_p99_us": m(|r| r.run_p99_ns) as f64 * 1e-3,
-            "missed": rs.iter().map(|r| r.missed).sum::<u64>(),
-            "ticks": rs.iter().map(|r| r.ticks).sum::<u64>(),
-            "rss_max_mb": rs.iter().map(|r| r.rss_max_bytes).max().unwrap_or(0) as f64 / 1048576.0,
-        })
-    };
-    let (with, alone) = (summary(true), summary(false));
+    Ok((runs, bare))
+}
+
+/// Medians over the runs with (or without) the others; misses and ticks summed.
+fn summary(runs: &[Run], with: bool) -> Value {
+    let rs: Vec<&Run> = runs.iter().filter(|r| r.with_others == with).collect();
+    let m = |f: fn(&Run) -> u64| median(rs.iter().map(|r| f(r)).collect());
+    json!({
+        "late_p50_us": m(|r| r.late_p50_ns) as f64 * 1e-3,
+        "late_p99_us": m(|r| r.late_p99_ns) as f64 * 1e-3,
+        "late_max_us": m(|r| r.late_max_ns) as f64 * 1e-3,
+        "run_p50_us": m(|r| r.run_p50_ns) as f64 * 1e-3,
+        "run_p99_us": m(|r| r.run_p99_ns) as f64 * 1e-3,
+        "missed": rs.iter().map(|r| r.missed).sum::<u64>(),
+        "ticks": rs.iter().map(|r| r.ticks).sum::<u64>(),
+        "rss_max_mb": rs.iter().map(|r| r.rss_max_bytes).max().unwrap_or(0) as f64 / 1048576.0,
+    })
+}
+
+fn bare_summary(bare: &[BareTimerRun]) -> Value {
     let bare_m = |f: fn(&BareTimerRun) -> u64| median(bare.iter().map(f).collect());
-    let bare_summary = json!({
+    json!({
         "late_p50_us": bare_m(|r| r.late_p50_ns) as f64 * 1e-3,
         "late_p99_us": bare_m(|r| r.late_p99_ns) as f64 * 1e-3,
         "late_max_us": bare_m(|r| r.late_max_ns) as f64 * 1e-3,
         "missed": bare.iter().map(|r| r.missed).sum::<u64>(),
         "ticks": bare.iter().map(|r| r.ticks).sum::<u64>(),
         "fifo": bare.iter().all(|r| r.fifo),
-    });
-    if args.json {
-        let list: Vec<_> = runs
-            .iter()
-            .map(|r| {
-                json!({
-                    "with_others": r.with_others,
-                    "ticks": r.ticks,
-                    "missed": r.missed,
-                    "late_p50_us": r.late_p50_ns as f64 * 1e-3,
-                    "late_p99_us": r.late_p99_ns as f64 * 1e-3,
-                    "late_max_us": r.late_max_ns as f64 * 1e-3,
-                    "run_p50_us": r.run_p50_ns as f64 * 1e-3,
-                    "run_p99_us": r.run_p99_ns as f64 * 1e-3,
-                    "fifo": r.fifo,
-                    "rss_max_mb": r.rss_max_bytes as f64 / 1048576.0,
-                    "others": r.others.iter().map(|(n, t, p)| json!({"name": n, "ticks": t, "run_p99_us": *p as f64 * 1e-3})).collect::<Vec<_>>(),
-                })
-            })
-            .collect();
-        println!(
-            "{}",
-            json!({"schedule": args.schedule.display().to_string(), "executor": args.executor,
-                   "core": args.core, "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone,
-                   "bare_timer": bare_summary})
-        );
-    } else {
-        println!(
-            "{} '{}', {} rounds of {} s (medians; misses summed)",
-            args.schedule.display(),
-            args.executor,
-            args.rounds,
-            args.seconds
-        );
-        if let Some(core) = args.core {
-            println!("every executor on core {core}");
-        }
-        println!(
-            "{:<12} {:>8} {:>7} {:>12} {:>12} {:>12} {:>11} {:>7}",
-            "",
-            "ticks",
-            "missed",
-            "late_p50_us",
-            "late_p99_us",
-            "late_max_us",
-            "run_p50_us",
-            "rss_mb"
-        );
-        for (label, s) in [("with others", &with), ("alone", &alone)] {
+    })
+}
+
+fn run_json(r: &Run) -> Value {
+    json!({
+        "with_others": r.with_others,
+        "ticks": r.ticks,
+        "missed": r.missed,
+        "late_p50_us": r.late_p50_ns as f64 * 1e-3,
+        "late_p99_us": r.late_p99_ns as f64 * 1e-3,
+        "late_max_us": r.late_max_ns as f64 * 1e-3,
+        "run_p50_us": r.run_p50_ns as f64 * 1e-3,
+        "run_p99_us": r.run_p99_ns as f64 * 1e-3,
+        "fifo": r.fifo,
+        "rss_max_mb": r.rss_max_bytes as f64 / 1048576.0,
+        "others": r.others.iter().map(|(n, t, p)| json!({"name": n, "ticks": t, "run_p99_us": *p as f64 * 1e-3})).collect::<Vec<_>>(),
+    })
+}
+
+fn print_json(args: &DeadlinesArgs, runs: &[Run], with: &Value, alone: &Value, bare: &Value) {
+    let list: Vec<_> = runs.iter().map(run_json).collect();
+    println!(
+        "{}",
+        json!({"schedule": args.schedule.display().to_string(), "executor": args.executor,
+               "core": args.core, "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone,
+               "bare_timer": bare})
+    );
+}
+
+fn print_text(args: &DeadlinesArgs, runs: &[Run], with: &Value, alone: &Value, bare: &Value) {
+    println!(
+        "{} '{}', {} rounds of {} s (medians; misses summed)",
+        args.schedule.display(),
+        args.executor,
+        args.rounds,
+        args.seconds
+    );
+    if let Some(core) = args.core {
+        println!("every executor on core {core}");
+    }
+    print_table(with, alone, bare);
+    for r in runs.iter().filter(|r| r.with_others) {
+        for (name, ticks, p99) in &r.others {
             println!(
-                "{label:<12} {:>8} {:>7} {:>12.1} {:>12.1} {:>12.1} {:>11.1} {:>7.1}",
-                s["ticks"],
-                s["missed"],
-                s["late_p50_us"].as_f64().unwrap_or(0.0),
-                s["late_p99_us"].as_f64().unwrap_or(0.0),
-                s["late_max_us"].as_f64().unwrap_or(0.0),
-                s["run_p50_us"].as_f64().unwrap_or(0.0),
-                s["rss_max_mb"].as_f64().unwrap_or(0.0)
+                "  beside it: '{name}' ran {ticks} times, run p99 {:.1} us",
+                *p99 as f64 * 1e-3
             );
         }
-        println!(
-            "{:<12} {:>8} {:>7} {:>12.1} {:>12.1} {:>12.1} {:>11} {:>7}",
-            "bare timer",
-            bare_summary["ticks"],
-            bare_summary["missed"],
-            bare_summary["late_p50_us"].as_f64().unwrap_or(0.0),
-            bare_summary["late_p99_us"].as_f64().unwrap_or(0.0),
-            bare_summary["late_max_us"].as_f64().unwrap_or(0.0),
-            "-",
-            "-"
-        );
-        for r in runs.iter().filter(|r| r.with_others) {
-            for (name, ticks, p99) in &r.others {
-                println!(
-                    "  beside it: '{name}' ran {ticks} times, run p99 {:.1} us",
-                    *p99 as f64 * 1e-3
-                );
-            }
-        }
     }
-    Ok(())
+}
+
+fn print_table(with: &Value, alone: &Value, bare: &Value) {
+    println!(
+        "{:<12} {:>8} {:>7} {:>12} {:>12} {:>12} {:>11} {:>7}",
+        "", "ticks", "missed", "late_p50_us", "late_p99_us", "late_max_us", "run_p50_us", "rss_mb"
+    );
+    for (label, s) in [("with others", with), ("alone", alone)] {
+        println!(
+            "{label:<12} {:>8} {:>7} {:>12.1} {:>12.1} {:>12.1} {:>11.1} {:>7.1}",
+            s["ticks"],
+            s["missed"],
+            s["late_p50_us"].as_f64().unwrap_or(0.0),
+            s["late_p99_us"].as_f64().unwrap_or(0.0),
+            s["late_max_us"].as_f64().unwrap_or(0.0),
+            s["run_p50_us"].as_f64().unwrap_or(0.0),
+            s["rss_max_mb"].as_f64().unwrap_or(0.0)
+        );
+    }
+    // The bare timer runs no actor, so it has no run time or memory of its own.
+    println!(
+        "{:<12} {:>8} {:>7} {:>12.1} {:>12.1} {:>12.1} {:>11} {:>7}",
+        "bare timer",
+        bare["ticks"],
+        bare["missed"],
+        bare["late_p50_us"].as_f64().unwrap_or(0.0),
+        bare["late_p99_us"].as_f64().unwrap_or(0.0),
+        bare["late_max_us"].as_f64().unwrap_or(0.0),
+        "-",
+        "-"
+    );
 }
