@@ -5,14 +5,17 @@
 //! without monitors, in the same invocation, is the reference, and a bare timer at the
 //! executor's rate, priority and core the machine's own floor.
 
+use super::bare_timer::BareTimerRun;
+use super::monitor_procs::{
+    start_daemon, start_monitors, stop_daemon, stop_monitors, wait_for_daemon,
+};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::bus::{Bus, Subscriber, Transport};
 use mbot_runtime::msg::ExecutorStats;
-use mbot_runtime::{discovery, topics};
+use mbot_runtime::topics;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Args)]
@@ -54,21 +57,6 @@ struct Figures {
     monitor_record_gaps: u64,
 }
 
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn interrupt(child: &mut Child) -> Result<std::process::ExitStatus> {
-    // SAFETY: kill(2) on a child of ours that has not been reaped.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    Ok(child.wait()?)
-}
-
 /// The schedule with its telemetry window set to [`WINDOW_S`], written beside the run.
 fn schedule_copy(args: &MonitorsArgs, dir: &Path) -> Result<PathBuf> {
     let text = std::fs::read_to_string(&args.schedule)
@@ -81,48 +69,6 @@ fn schedule_copy(args: &MonitorsArgs, dir: &Path) -> Result<PathBuf> {
     Ok(path)
 }
 
-fn monitor_command(i: usize, robot: &str, dir: &Path) -> Vec<String> {
-    let r = robot.to_string();
-    match i % 4 {
-        0 => [
-            "monitor",
-            "echo",
-            if i.is_multiple_of(8) { "scan" } else { "pose" },
-            "--robot",
-            &r,
-        ]
-        .map(String::from)
-        .to_vec(),
-        // The telemetry comes once per window: wait longer than one for it.
-        1 => [
-            "monitor",
-            "stats",
-            "--robot",
-            &r,
-            "--json",
-            "--timeout-s",
-            "60",
-        ]
-        .map(String::from)
-        .to_vec(),
-        2 => ["monitor", "top", "--robot", &r, "--refresh-ms", "200"]
-            .map(String::from)
-            .to_vec(),
-        _ => {
-            let out = dir.join(format!("monitor-{i}.mcap"));
-            [
-                "record",
-                "--robot-name",
-                &r,
-                "--out",
-                &out.display().to_string(),
-            ]
-            .map(String::from)
-            .to_vec()
-        }
-    }
-}
-
 fn measure(args: &MonitorsArgs, monitors: usize, tag: &str) -> Result<Figures> {
     let exe = std::env::current_exe()?;
     let robot = format!("benchmon{}{tag}", std::process::id());
@@ -132,53 +78,45 @@ fn measure(args: &MonitorsArgs, monitors: usize, tag: &str) -> Result<Figures> {
     let recording = dir.join("daemon.mcap");
     // Long enough for the warm-up window, the measured ones and the monitors' goodbyes.
     let duration_s = WINDOW_S + args.seconds + 15.0;
-    let mut daemon = Proc(
-        Command::new(&exe)
-            .args(["daemon", "--schedule"])
-            .arg(&schedule)
-            .args([
-                "--robot-name",
-                &robot,
-                "--duration-s",
-                &duration_s.to_string(),
-            ])
-            .arg("--record")
-            .arg(&recording)
-            .env("MBOT_LOG", "warn")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .context("starting the daemon")?,
-    );
+    let daemon = start_daemon(&exe, &schedule, &robot, &recording, duration_s)?;
     let t0 = Instant::now();
-    while !discovery::running_daemons()?
-        .iter()
-        .any(|(r, _)| *r == robot)
-    {
-        if t0.elapsed() > Duration::from_secs(20) {
-            bail!("the daemon for robot '{robot}' did not come up within 20 s");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_for_daemon(&robot, t0)?;
     let bus = Bus::new(Transport::Ipc, &robot, &crate::cli::monitor_role("bench"))?;
     let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
-    let mut procs = Vec::new();
-    for i in 0..monitors {
-        let argv = monitor_command(i, &robot, &dir);
-        let log = std::fs::File::create(dir.join(format!("monitor-{i}.log")))?;
-        let child = Command::new(&exe)
-            .args(&argv)
-            .env("MBOT_LOG", "error")
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .with_context(|| format!("starting `mbot {}`", argv.join(" ")))?;
-        procs.push((argv, Proc(child)));
-    }
+    let procs = start_monitors(&exe, monitors, &robot, &dir)?;
     eprintln!(
         "{monitors} monitor(s) on robot '{robot}'; measuring {} s after a {WINDOW_S} s warm-up",
         args.seconds
     );
+    let windows = collect_windows(args, &stats, monitors, t0)?;
+    stop_monitors(procs, &dir)?;
+    let out = stop_daemon(daemon)?;
+    let (recorded, dropped) = recorder_line(&out)?;
+    let monitor_record_gaps = record_gaps(&dir, monitors, &recording)?;
+    let measured = &windows[1..];
+    let (late_p50_ns, late_p99_ns, late_max_ns) = super::scheduler::combine_windows(measured);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(Figures {
+        monitors,
+        ticks: measured.iter().map(|w| w.window_ticks).sum(),
+        missed: measured.last().map_or(0, |l| l.total_missed) - windows[0].total_missed,
+        late_p50_ns,
+        late_p99_ns,
+        late_max_ns,
+        recorded,
+        dropped,
+        monitor_record_gaps,
+    })
+}
+
+/// The executor's telemetry windows: the warm-up one, then enough to cover the measured
+/// seconds. `t0` is when the daemon started.
+fn collect_windows(
+    args: &MonitorsArgs,
+    stats: &Subscriber<ExecutorStats>,
+    monitors: usize,
+    t0: Instant,
+) -> Result<Vec<ExecutorStats>> {
     // The first window holds the start and the monitors' attaching: it is left out.
     let windows_wanted = (args.seconds / WINDOW_S).ceil() as usize + 1;
     let mut windows: Vec<ExecutorStats> = Vec::new();
@@ -205,42 +143,7 @@ fn measure(args: &MonitorsArgs, monitors: usize, tag: &str) -> Result<Figures> {
         std::thread::sleep(Duration::from_millis(100));
     }
     progress.finish_and_clear();
-    for (i, (argv, mut p)) in procs.into_iter().enumerate() {
-        // A monitor that gave up early was no load: the figures would say too much.
-        if let Some(status) = p.0.try_wait()? {
-            let log =
-                std::fs::read_to_string(dir.join(format!("monitor-{i}.log"))).unwrap_or_default();
-            bail!(
-                "`mbot {}` ended early with {status}: {}",
-                argv.join(" "),
-                log.trim()
-            );
-        }
-        let status = interrupt(&mut p.0)?;
-        if !status.success() && status.code() != Some(130) && argv[0] == "record" {
-            bail!("`mbot {}` ended with {status}", argv.join(" "));
-        }
-    }
-    let status = interrupt(&mut daemon.0)?;
-    let mut out = String::new();
-    std::io::Read::read_to_string(daemon.0.stdout.as_mut().context("daemon stdout")?, &mut out)?;
-    anyhow::ensure!(status.success(), "the daemon ended with {status}:\n{out}");
-    let (recorded, dropped) = recorder_line(&out)?;
-    let monitor_record_gaps = record_gaps(&dir, monitors, &recording)?;
-    let measured = &windows[1..];
-    let (late_p50_ns, late_p99_ns, late_max_ns) = super::scheduler::combine_windows(measured);
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok(Figures {
-        monitors,
-        ticks: measured.iter().map(|w| w.window_ticks).sum(),
-        missed: measured.last().map_or(0, |l| l.total_missed) - windows[0].total_missed,
-        late_p50_ns,
-        late_p99_ns,
-        late_max_ns,
-        recorded,
-        dropped,
-        monitor_record_gaps,
-    })
+    Ok(windows)
 }
 
 /// "recorded 2512 samples (0 dropped), ..." from the daemon's summary.
@@ -301,7 +204,6 @@ fn figures_json(f: &Figures, seconds: f64) -> Value {
         "monitor_record_gaps": f.monitor_record_gaps,
     })
 }
-
 pub fn run(args: &MonitorsArgs) -> Result<()> {
     anyhow::ensure!(
         args.seconds >= WINDOW_S && args.seconds.is_finite(),
@@ -318,20 +220,40 @@ pub fn run(args: &MonitorsArgs) -> Result<()> {
         None
     } else {
         eprintln!("a bare timer at the executor's rate, priority and core");
-        let (period_ns, priority, core) =
-            super::bare_timer::timing_of(&args.schedule, &args.executor)?;
-        Some(super::bare_timer::measure(
-            period_ns,
-            args.seconds,
-            priority,
-            core,
-        ))
+        Some(measure_bare(args)?)
     };
-    let mut out = figures_json(&loaded, args.seconds);
-    if let Some(r) = &reference {
+    if args.json {
+        println!(
+            "{}",
+            report_json(args, &loaded, reference.as_ref(), bare.as_ref())
+        );
+    } else {
+        print_text(args, &loaded, reference.as_ref(), bare.as_ref());
+    }
+    Ok(())
+}
+
+fn measure_bare(args: &MonitorsArgs) -> Result<BareTimerRun> {
+    let (period_ns, priority, core) = super::bare_timer::timing_of(&args.schedule, &args.executor)?;
+    Ok(super::bare_timer::measure(
+        period_ns,
+        args.seconds,
+        priority,
+        core,
+    ))
+}
+
+fn report_json(
+    args: &MonitorsArgs,
+    loaded: &Figures,
+    reference: Option<&Figures>,
+    bare: Option<&BareTimerRun>,
+) -> Value {
+    let mut out = figures_json(loaded, args.seconds);
+    if let Some(r) = reference {
         out["without_monitors"] = figures_json(r, args.seconds);
     }
-    if let Some(b) = &bare {
+    if let Some(b) = bare {
         out["bare_timer"] = json!({
             "ticks": b.ticks,
             "missed": b.missed,
@@ -340,10 +262,15 @@ pub fn run(args: &MonitorsArgs) -> Result<()> {
             "max_late_us": b.late_max_ns as f64 * 1e-3,
         });
     }
-    if args.json {
-        println!("{out}");
-        return Ok(());
-    }
+    out
+}
+
+fn print_text(
+    args: &MonitorsArgs,
+    loaded: &Figures,
+    reference: Option<&Figures>,
+    bare: Option<&BareTimerRun>,
+) {
     println!(
         "{} '{}', {} s measured (p99: the worst {WINDOW_S} s window's)",
         args.schedule.display(),
@@ -363,8 +290,8 @@ pub fn run(args: &MonitorsArgs) -> Result<()> {
         "gaps"
     );
     let rows = [
-        (format!("{} monitors", loaded.monitors), Some(&loaded)),
-        ("no monitors".into(), reference.as_ref()),
+        (format!("{} monitors", loaded.monitors), Some(loaded)),
+        ("no monitors".into(), reference),
     ];
     for (label, f) in rows {
         let Some(f) = f else { continue };
@@ -380,7 +307,7 @@ pub fn run(args: &MonitorsArgs) -> Result<()> {
             f.monitor_record_gaps
         );
     }
-    if let Some(b) = &bare {
+    if let Some(b) = bare {
         println!(
             "{:<18} {:>7} {:>7} {:>12.1} {:>12.1} {:>12.1}   (the machine's own misses)",
             "bare timer",
@@ -391,7 +318,6 @@ pub fn run(args: &MonitorsArgs) -> Result<()> {
             b.late_max_ns as f64 * 1e-3
         );
     }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -407,19 +333,5 @@ mod tests {
             .to_string()
             .contains("nothing of its recording"));
         assert!(recorder_line("recorded many samples").is_err());
-    }
-
-    #[test]
-    fn monitors_are_taken_in_turn_from_echo_stats_top_and_record() {
-        let dir = Path::new("d");
-        let kinds: Vec<String> = (0..8)
-            .map(|i| monitor_command(i, "r", dir).join(" "))
-            .collect();
-        assert_eq!(kinds[0], "monitor echo scan --robot r");
-        assert_eq!(kinds[4], "monitor echo pose --robot r");
-        assert!(kinds[1].starts_with("monitor stats --robot r --json"));
-        assert!(kinds[2].starts_with("monitor top --robot r"));
-        assert_eq!(kinds[3], "record --robot-name r --out d/monitor-3.mcap");
-        assert_eq!(kinds[7], "record --robot-name r --out d/monitor-7.mcap");
     }
 }
