@@ -13,7 +13,7 @@ use clap::Args;
 use mbot_bridge::zenoh::{self, Wait};
 use mbot_bridge::BridgeConfig;
 use mbot_bridge::{keys, wire};
-use mbot_runtime::bus::{Bus, Transport};
+use mbot_runtime::bus::{Bus, Publisher, Transport};
 use mbot_runtime::clock::{monotonic_ns, sleep_until_ns};
 use mbot_runtime::msg::{LidarScan, Pose2D};
 use mbot_runtime::stats::percentile;
@@ -21,7 +21,9 @@ use mbot_runtime::topics;
 use serde_json::json;
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 use std::time::Duration;
 
 #[derive(Debug, Args)]
@@ -135,25 +137,57 @@ fn round(args: &BridgeBenchArgs, index: usize) -> Result<Round> {
     let (_pose_sub, pose_seen) = subscribe(remote.session(), &robot, "pose")?;
     let (_scan_sub, scan_seen) = subscribe(remote.session(), &robot, "scan")?;
 
-    // The local reference: a subscriber on its own thread, woken by the topic's events.
-    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let local = {
-        let (robot, stop) = (robot.clone(), stop.clone());
-        std::thread::spawn(move || -> Result<Vec<u64>> {
-            let bus = Bus::new(Transport::Ipc, &robot, "bench-local")?;
-            let sub = bus.subscriber(topics::POSE)?;
-            let woken = bus.listener(topics::POSE)?;
-            let mut latencies = Vec::new();
-            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                woken.wait(Duration::from_millis(50))?;
-                while let Some(p) = sub.receive()? {
-                    latencies.push(monotonic_ns().saturating_sub(p.stamp_ns));
-                }
+    let stop = Arc::new(AtomicBool::new(false));
+    let local = spawn_local_reference(&robot, stop.clone());
+    wait_until_crossed(&poses, &pose_seen)?;
+    let count = publish_poses(args, &poses)?;
+    std::thread::sleep(Duration::from_millis(500));
+    stop.store(true, Ordering::Relaxed);
+    let mut local_ns = local
+        .join()
+        .map_err(|_| anyhow::anyhow!("local subscriber panicked"))??;
+    let mut through_ns: Vec<u64> = pose_seen
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|&(s, r)| r.saturating_sub(s))
+        .collect();
+    let poses_lost = count.saturating_sub(through_ns.len() as u64);
+
+    let scan_count = publish_scans(args, &scans)?;
+    std::thread::sleep(Duration::from_millis(1000));
+    let delivered = scan_seen.lock().unwrap().clone();
+    Ok(Round {
+        through: Summary::of(&mut through_ns),
+        local: Summary::of(&mut local_ns),
+        poses_lost,
+        scans_per_s: delivered_per_s(&delivered),
+        scans_dropped: scan_count.saturating_sub(delivered.len() as u64),
+    })
+}
+
+/// The local reference: a subscriber of the poses on its own thread, woken by the topic's
+/// events, until `stop`; its latencies.
+fn spawn_local_reference(robot: &str, stop: Arc<AtomicBool>) -> JoinHandle<Result<Vec<u64>>> {
+    let robot = robot.to_string();
+    std::thread::spawn(move || -> Result<Vec<u64>> {
+        let bus = Bus::new(Transport::Ipc, &robot, "bench-local")?;
+        let sub = bus.subscriber(topics::POSE)?;
+        let woken = bus.listener(topics::POSE)?;
+        let mut latencies = Vec::new();
+        while !stop.load(Ordering::Relaxed) {
+            woken.wait(Duration::from_millis(50))?;
+            while let Some(p) = sub.receive()? {
+                latencies.push(monotonic_ns().saturating_sub(p.stamp_ns));
             }
-            Ok(latencies)
-        })
-    };
-    // Until the subscription has crossed: a pose a second, up to 10 s.
+        }
+        Ok(latencies)
+    })
+}
+
+/// Until the subscription has crossed: a pose every 100 ms, up to 10 s. The poses sent
+/// meanwhile are forgotten, so the figures start from a settled bridge.
+fn wait_until_crossed(poses: &Publisher<Pose2D>, pose_seen: &Deliveries) -> Result<()> {
     let t0 = monotonic_ns();
     while pose_seen.lock().unwrap().is_empty() {
         if monotonic_ns() - t0 > 10_000_000_000 {
@@ -167,7 +201,11 @@ fn round(args: &BridgeBenchArgs, index: usize) -> Result<Round> {
     }
     std::thread::sleep(Duration::from_millis(200));
     pose_seen.lock().unwrap().clear();
+    Ok(())
+}
 
+/// `--seconds` of poses at `--pose-rate-hz`; how many were published.
+fn publish_poses(args: &BridgeBenchArgs, poses: &Publisher<Pose2D>) -> Result<u64> {
     let period_ns = (1e9 / args.pose_rate_hz) as u64;
     let count = (args.seconds * args.pose_rate_hz) as u64;
     let start = monotonic_ns();
@@ -179,19 +217,11 @@ fn round(args: &BridgeBenchArgs, index: usize) -> Result<Round> {
             ..Pose2D::default()
         })?;
     }
-    std::thread::sleep(Duration::from_millis(500));
-    stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let mut local_ns = local
-        .join()
-        .map_err(|_| anyhow::anyhow!("local subscriber panicked"))??;
-    let mut through_ns: Vec<u64> = pose_seen
-        .lock()
-        .unwrap()
-        .iter()
-        .map(|&(s, r)| r.saturating_sub(s))
-        .collect();
-    let poses_lost = count.saturating_sub(through_ns.len() as u64);
+    Ok(count)
+}
 
+/// `--scan-seconds` of scans at `--scan-rate-hz`; how many were published.
+fn publish_scans(args: &BridgeBenchArgs, scans: &Publisher<LidarScan>) -> Result<u64> {
     let scan_period_ns = (1e9 / args.scan_rate_hz) as u64;
     let scan_count = (args.scan_seconds * args.scan_rate_hz) as u64;
     let start = monotonic_ns();
@@ -202,19 +232,16 @@ fn round(args: &BridgeBenchArgs, index: usize) -> Result<Round> {
             s.beam_count = 360;
         })?;
     }
-    std::thread::sleep(Duration::from_millis(1000));
-    let delivered = scan_seen.lock().unwrap().clone();
+    Ok(scan_count)
+}
+
+/// Frames per second from the first one's stamp to the last one's delivery.
+fn delivered_per_s(delivered: &[(u64, u64)]) -> f64 {
     let span_ns = match (delivered.first(), delivered.last()) {
         (Some(a), Some(b)) if b.1 > a.0 => b.1 - a.0,
         _ => 1,
     };
-    Ok(Round {
-        through: Summary::of(&mut through_ns),
-        local: Summary::of(&mut local_ns),
-        poses_lost,
-        scans_per_s: delivered.len() as f64 / (span_ns as f64 * 1e-9),
-        scans_dropped: scan_count.saturating_sub(delivered.len() as u64),
-    })
+    delivered.len() as f64 / (span_ns as f64 * 1e-9)
 }
 
 fn median_f(mut v: Vec<f64>) -> f64 {
