@@ -162,49 +162,52 @@ fn bench_grid(dir: &Path, name: &str, repeats: usize) -> anyhow::Result<Row> {
 
 pub fn run(args: &AstarArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
-    let data = resolve_log_path(&args.data);
-    let dir = if data.join("astar").is_dir() {
-        data.join("astar")
-    } else {
-        data
-    };
+    let dir = grid_dir(&args.data);
     let rows = GRIDS
         .iter()
         .map(|name| bench_grid(&dir, name, args.repeats).with_context(|| format!("grid {name}")))
         .collect::<anyhow::Result<Vec<_>>>()?;
     if args.json {
-        let v: Vec<Value> = rows
-            .iter()
-            .map(|r| {
-                json!({
-                    "grid": r.grid,
-                    "queries": r.queries,
-                    "passed": r.passed,
-                    "success_us": stats_json(r.success),
-                    "failure_us": stats_json(r.failure),
-                    "pathfinding_mean_us": r.pathfinding_mean_us,
-                })
-            })
-            .collect();
-        println!("{}", Value::Array(v));
-        return Ok(());
+        print_json(&rows);
+    } else {
+        print_text(&dir, args.repeats, &rows);
     }
+    Ok(())
+}
+
+/// The shared data folder's `astar/`, or the folder itself when it holds the grids.
+fn grid_dir(data: &Path) -> PathBuf {
+    let data = resolve_log_path(data);
+    if data.join("astar").is_dir() {
+        data.join("astar")
+    } else {
+        data
+    }
+}
+
+fn print_json(rows: &[Row]) {
+    let v: Vec<Value> = rows
+        .iter()
+        .map(|r| {
+            json!({
+                "grid": r.grid,
+                "queries": r.queries,
+                "passed": r.passed,
+                "success_us": stats_json(r.success),
+                "failure_us": stats_json(r.failure),
+                "pathfinding_mean_us": r.pathfinding_mean_us,
+            })
+        })
+        .collect();
+    println!("{}", Value::Array(v));
+}
+
+fn print_text(dir: &Path, repeats: usize, rows: &[Row]) {
     println!(
         "A* on {} ({} plans a query; plan() timed alone, set_map() once per grid)",
         dir.display(),
-        args.repeats
+        repeats
     );
-    let cell = |s: Option<Stats>| {
-        s.map_or_else(
-            || format!("{:>42}", "NA"),
-            |s| {
-                format!(
-                    "{:>8.1}{:>9.1}{:>9.1}{:>8.1}{:>8.1}",
-                    s.min, s.mean, s.max, s.median, s.std
-                )
-            },
-        )
-    };
     println!(
         "{:<7} {:>6} {:>10} | {:^42} | {:^42} | {:>11} {:>6}",
         "grid",
@@ -215,25 +218,41 @@ pub fn run(args: &AstarArgs) -> anyhow::Result<()> {
         "pathfinding",
         "ratio"
     );
-    for r in &rows {
-        let theirs = r
-            .pathfinding_mean_us
-            .map_or_else(|| "NA".into(), |t| format!("{t:.1}"));
-        let ratio = r
-            .pathfinding_mean_us
-            .zip(r.success)
-            .map_or_else(|| "NA".into(), |(t, s)| format!("{:.1}", t / s.mean));
-        println!(
-            "{:<7} {:>6} {:>10.0} | {} | {} | {:>11} {:>6}",
-            r.grid,
-            format!("{}/{}", r.passed, r.queries),
-            r.set_map_us,
-            cell(r.success),
-            cell(r.failure),
-            theirs,
-            ratio
-        );
+    for r in rows {
+        print_row(r);
     }
     println!("pathfinding: the pathfinding crate's A*, mean us per successful query, same costs");
-    Ok(())
+}
+
+fn print_row(r: &Row) {
+    let theirs = r
+        .pathfinding_mean_us
+        .map_or_else(|| "NA".into(), |t| format!("{t:.1}"));
+    let ratio = r
+        .pathfinding_mean_us
+        .zip(r.success)
+        .map_or_else(|| "NA".into(), |(t, s)| format!("{:.1}", t / s.mean));
+    println!(
+        "{:<7} {:>6} {:>10.0} | {} | {} | {:>11} {:>6}",
+        r.grid,
+        format!("{}/{}", r.passed, r.queries),
+        r.set_map_us,
+        stats_cell(r.success),
+        stats_cell(r.failure),
+        theirs,
+        ratio
+    );
+}
+
+/// One group's min / mean / max / median / std, or NA across the cell's width.
+fn stats_cell(s: Option<Stats>) -> String {
+    s.map_or_else(
+        || format!("{:>42}", "NA"),
+        |s| {
+            format!(
+                "{:>8.1}{:>9.1}{:>9.1}{:>8.1}{:>8.1}",
+                s.min, s.mean, s.max, s.median, s.std
+            )
+        },
+    )
 }
