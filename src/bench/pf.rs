@@ -6,7 +6,7 @@ use anyhow::Context;
 use clap::Args;
 use mbot_actors::localization::{FilterConfig, LikelihoodField, ParticleFilter};
 use mbot_drivers::lcm_log::{fill_scan, resolve_log_path, LogSource, Message};
-use mbot_maps::course_map;
+use mbot_maps::{course_map, Grid};
 use mbot_runtime::clock::monotonic_ns;
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::stats::percentile;
@@ -53,6 +53,16 @@ fn scans_with_odometry(source: &LogSource) -> Vec<(Box<LidarScan>, [f64; 3])> {
     out
 }
 
+/// One particle count's figures: beams used per scan and the update's mean, p99 and
+/// median in milliseconds.
+struct Row {
+    particles: usize,
+    beams: usize,
+    mean_ms: f64,
+    p99_ms: f64,
+    median_ms: f64,
+}
+
 pub fn run(args: &PfArgs) -> anyhow::Result<()> {
     let log = resolve_log_path(&args.log);
     let source = LogSource::open(&log).with_context(|| format!("reading {}", log.display()))?;
@@ -66,39 +76,12 @@ pub fn run(args: &PfArgs) -> anyhow::Result<()> {
         / scans.len();
     let mut rows = Vec::new();
     for &n in &COUNTS {
-        let config = FilterConfig {
-            particles: n,
-            ..FilterConfig::default()
-        };
-        let field = LikelihoodField::from_grid(&config.sensor, &grid)?;
-        let mut filter = ParticleFilter::new(config, 1)?;
-        let mut times_ms = Vec::with_capacity(scans.len() * args.repeats);
-        let mut beams_used = 0;
-        for _ in 0..args.repeats.max(1) {
-            filter.init_at(scans[0].1, [0.05, 0.05, 0.05]);
-            for pair in scans.windows(2) {
-                let (before, (scan, after)) = (pair[0].1, (&pair[1].0, pair[1].1));
-                let t0 = monotonic_ns();
-                filter.predict(before, after);
-                beams_used = filter.update(scan, &field).beams_used;
-                filter.resample_if_needed();
-                times_ms.push((monotonic_ns() - t0) as f64 * 1e-6);
-            }
-        }
-        times_ms.sort_by(f64::total_cmp);
-        let mean = times_ms.iter().sum::<f64>() / times_ms.len() as f64;
-        rows.push((
-            n,
-            beams_used,
-            mean,
-            percentile(&times_ms, 0.99).unwrap_or(f64::NAN),
-            percentile(&times_ms, 0.5).unwrap_or(f64::NAN),
-        ));
+        rows.push(time_filter(n, &scans, &grid, args.repeats)?);
     }
     if args.json {
         let v: Vec<_> = rows
             .iter()
-            .map(|&(n, b, mean, p99, p50)| json!({"particles": n, "beams": b, "mean_ms": mean, "p99_ms": p99, "median_ms": p50}))
+            .map(|r| json!({"particles": r.particles, "beams": r.beams, "mean_ms": r.mean_ms, "p99_ms": r.p99_ms, "median_ms": r.median_ms}))
             .collect();
         println!("{}", serde_json::Value::Array(v));
     } else {
@@ -112,9 +95,49 @@ pub fn run(args: &PfArgs) -> anyhow::Result<()> {
             "{:>9} {:>6} {:>9} {:>9} {:>9}",
             "particles", "beams", "mean_ms", "median_ms", "p99_ms"
         );
-        for (n, b, mean, p99, p50) in rows {
-            println!("{n:>9} {b:>6} {mean:>9.3} {p50:>9.3} {p99:>9.3}");
+        for r in rows {
+            println!(
+                "{:>9} {:>6} {:>9.3} {:>9.3} {:>9.3}",
+                r.particles, r.beams, r.mean_ms, r.median_ms, r.p99_ms
+            );
         }
     }
     Ok(())
+}
+
+/// `repeats` passes of a filter of `particles` over the scans, each update timed.
+fn time_filter(
+    particles: usize,
+    scans: &[(Box<LidarScan>, [f64; 3])],
+    grid: &Grid,
+    repeats: usize,
+) -> anyhow::Result<Row> {
+    let config = FilterConfig {
+        particles,
+        ..FilterConfig::default()
+    };
+    let field = LikelihoodField::from_grid(&config.sensor, grid)?;
+    let mut filter = ParticleFilter::new(config, 1)?;
+    let mut times_ms = Vec::with_capacity(scans.len() * repeats);
+    let mut beams_used = 0;
+    for _ in 0..repeats.max(1) {
+        filter.init_at(scans[0].1, [0.05, 0.05, 0.05]);
+        for pair in scans.windows(2) {
+            let (before, (scan, after)) = (pair[0].1, (&pair[1].0, pair[1].1));
+            let t0 = monotonic_ns();
+            filter.predict(before, after);
+            beams_used = filter.update(scan, &field).beams_used;
+            filter.resample_if_needed();
+            times_ms.push((monotonic_ns() - t0) as f64 * 1e-6);
+        }
+    }
+    times_ms.sort_by(f64::total_cmp);
+    let mean = times_ms.iter().sum::<f64>() / times_ms.len() as f64;
+    Ok(Row {
+        particles,
+        beams: beams_used,
+        mean_ms: mean,
+        p99_ms: percentile(&times_ms, 0.99).unwrap_or(f64::NAN),
+        median_ms: percentile(&times_ms, 0.5).unwrap_or(f64::NAN),
+    })
 }
