@@ -168,14 +168,7 @@ pub fn measure(load: Load, seconds: f64) -> Result<SchedResult> {
         std::thread::sleep(HOG_SETTLE);
     }
     let robot = format!("sched{}-{}", std::process::id(), load.as_str());
-    let mut registry = ActorRegistry::default();
-    registry.register("noop", build_noop);
-    let schedule = Schedule::parse(
-        Path::new("<bench latency>"),
-        &schedule_toml(core),
-        &registry,
-    )
-    .context("the bench schedule is invalid")?;
+    let (schedule, registry) = bench_schedule(core)?;
     // In-process transport: no machine-wide state; subscribed before the executor starts so
     // no window is missed.
     let bus = Bus::new(Transport::Local, &robot, "bench")?;
@@ -191,12 +184,7 @@ pub fn measure(load: Load, seconds: f64) -> Result<SchedResult> {
     let run =
         ThreadedRun::start(config, StopToken::new()).context("cannot start the 50 Hz executor")?;
     let mut windows = Vec::new();
-    let end_ns = monotonic_ns() + (seconds * 1e9) as u64;
-    while monotonic_ns() < end_ns && !run.any_finished() {
-        let left = Duration::from_nanos(end_ns.saturating_sub(monotonic_ns()));
-        std::thread::sleep(left.min(DRAIN_PERIOD));
-        drain(&stats, &mut windows)?;
-    }
+    sample_while_running(&run, &stats, seconds, &mut windows)?;
     let report = run.stop_and_join();
     drop(hog);
     if let Some(failure) = report.failure {
@@ -220,6 +208,35 @@ pub fn measure(load: Load, seconds: f64) -> Result<SchedResult> {
         hog_threads: if load == Load::Hog { cores } else { 0 },
         windows: windows.iter().filter(|w| w.window_ticks > 0).count(),
     })
+}
+
+/// The one noop actor's 50 Hz schedule on `core`, with the registry that builds it.
+fn bench_schedule(core: usize) -> Result<(Schedule, ActorRegistry)> {
+    let mut registry = ActorRegistry::default();
+    registry.register("noop", build_noop);
+    let schedule = Schedule::parse(
+        Path::new("<bench latency>"),
+        &schedule_toml(core),
+        &registry,
+    )
+    .context("the bench schedule is invalid")?;
+    Ok((schedule, registry))
+}
+
+/// Drains the stats windows every [`DRAIN_PERIOD`] for `seconds` or until the executor ends.
+fn sample_while_running(
+    run: &ThreadedRun,
+    stats: &mbot_runtime::Subscriber<ExecutorStats>,
+    seconds: f64,
+    windows: &mut Vec<ExecutorStats>,
+) -> Result<()> {
+    let end_ns = monotonic_ns() + (seconds * 1e9) as u64;
+    while monotonic_ns() < end_ns && !run.any_finished() {
+        let left = Duration::from_nanos(end_ns.saturating_sub(monotonic_ns()));
+        std::thread::sleep(left.min(DRAIN_PERIOD));
+        drain(stats, windows)?;
+    }
+    Ok(())
 }
 
 fn drain(
