@@ -39,16 +39,7 @@ fn known_model() -> Model {
     }
     let pose = topics::ALL.iter().position(|t| t.name == "pose").unwrap();
     m.topic_samples(pose, 5, 4 * S);
-    // A 2 m x 1 m room: walls around, free inside; the robot in its right half, low.
-    let mut room = grid(20, 10, 0.1, -40);
-    for y in 0..10 {
-        for x in 0..20 {
-            if x == 0 || x == 19 || y == 0 || y == 9 {
-                room.cells[y * 20 + x] = 90;
-            }
-        }
-    }
-    m.map(&room, NOW_NS - S);
+    m.map(&walled_room(), NOW_NS - S);
     m.pose(
         &Pose2D {
             x_m: 1.5,
@@ -79,6 +70,19 @@ fn known_model() -> Model {
         NOW_NS,
     );
     m
+}
+
+/// A 2 m x 1 m room: walls around, free inside (the robot stands in its right half, low).
+fn walled_room() -> Box<mbot_runtime::msg::OccupancyGrid> {
+    let mut room = grid(20, 10, 0.1, -40);
+    for y in 0..10 {
+        for x in 0..20 {
+            if x == 0 || x == 19 || y == 0 || y == 9 {
+                room.cells[y * 20 + x] = 90;
+            }
+        }
+    }
+    room
 }
 
 /// The screen as rows of characters.
