@@ -20,12 +20,7 @@ fn odometry_on_the_staff_square_log_reproduces_the_logs_odometry_and_measures_it
         .arg(&plot)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let r = common::json_of(&out);
     let f = |path: &[&str]| {
         path.iter()
             .fold(&r, |v, k| &v[*k])

@@ -30,12 +30,7 @@ fn slam_on_the_staff_square_log_tracks_within_5_cm_and_beats_the_course_on_every
     let dir = temp_dir("square");
     let prefix = dir.join("map");
     let out = slam(&common::square_log(), &prefix, &[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let r = common::json_of(&out);
     let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));
     // 125 scans in the log; the first one builds the map.
     assert!(r["scans"].as_u64().unwrap() >= 120, "{r}");

@@ -40,24 +40,30 @@ pub fn room(width_m: f64, height_m: f64) -> Grid {
 /// A scan of `beams` beams evenly round the robot at `pose`, each range found by marching
 /// its ray in 5 mm steps to the first occupied cell (0, no return, past 8 m or the grid).
 pub fn cast_scan(g: &Grid, pose: [f64; 3], beams: usize, stamp_ns: u64) -> ScanSpec {
-    let mut ranges = Vec::with_capacity(beams);
-    for i in 0..beams {
-        let angle = std::f64::consts::TAU * i as f64 / beams as f64;
-        let (s, c) = (pose[2] + angle).sin_cos();
-        let mut r = 0.0;
-        let range = loop {
-            r += 0.005;
-            let (cx, cy) = g.cell_of(pose[0] + r * c, pose[1] + r * s);
-            match g.get(cx, cy) {
-                Some(v) if v > 0 => break r,
-                None => break 0.0,
-                _ if r > 8.0 => break 0.0,
-                _ => {}
-            }
-        };
-        ranges.push((angle, range));
-    }
+    let ranges = (0..beams)
+        .map(|i| {
+            let angle = std::f64::consts::TAU * i as f64 / beams as f64;
+            (angle, ray_range(g, pose, angle))
+        })
+        .collect();
     ScanSpec { stamp_ns, ranges }
+}
+
+/// The range along the beam at `angle` from `pose`, marched in 5 mm steps to the first
+/// occupied cell (0: no return, past 8 m or the grid).
+pub fn ray_range(g: &Grid, pose: [f64; 3], angle: f64) -> f64 {
+    let (s, c) = (pose[2] + angle).sin_cos();
+    let mut r = 0.0;
+    loop {
+        r += 0.005;
+        let (cx, cy) = g.cell_of(pose[0] + r * c, pose[1] + r * s);
+        match g.get(cx, cy) {
+            Some(v) if v > 0 => return r,
+            None => return 0.0,
+            _ if r > 8.0 => return 0.0,
+            _ => {}
+        }
+    }
 }
 
 /// The same range on `beams` beams evenly round the robot.

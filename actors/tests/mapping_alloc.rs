@@ -3,7 +3,7 @@
 //! carry bad and max-range beams; and `wire::to_wire` publishes in place.
 
 use mbot_actors::mapping::{wire, Mapper, MapperConfig, TimedPose};
-use mbot_runtime::msg::{LidarScan, OccupancyGrid, MAX_GRID_CELLS, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::{LidarScan, OccupancyGrid, MAX_SCAN_BEAMS};
 use mbot_testkit::{count_allocations, CountingAlloc};
 
 #[global_allocator]
@@ -59,16 +59,7 @@ fn integrating_scans_allocates_nothing_after_construction() {
             TimedPose::new(1, 0.0, 0.0, 0.0),
         ),
     ];
-    let mut msg = Box::new(OccupancyGrid {
-        stamp_ns: 0,
-        origin_x_m: 0.0,
-        origin_y_m: 0.0,
-        resolution_m: 0.0,
-        width: 0,
-        height: 0,
-        _reserved: 0,
-        cells: [0; MAX_GRID_CELLS],
-    });
+    let mut msg = OccupancyGrid::boxed_filled(0);
     let mut hits = 0;
     let (_, counts) = count_allocations(|| {
         for round in 0..20 {

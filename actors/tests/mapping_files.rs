@@ -3,7 +3,7 @@
 
 use mbot_actors::mapping::wire;
 use mbot_maps::{course_map, map_server, pgm, Grid, MapFileError};
-use mbot_runtime::msg::{OccupancyGrid, MAX_GRID_CELLS};
+use mbot_runtime::msg::OccupancyGrid;
 use mbot_testkit::temp_dir;
 use std::path::PathBuf;
 
@@ -89,16 +89,7 @@ fn the_course_map_files_round_trip_byte_for_byte() {
             path.display()
         );
         // And through the wire (all the course's maps fit in 400 x 400).
-        let mut msg = Box::new(OccupancyGrid {
-            stamp_ns: 0,
-            origin_x_m: 0.0,
-            origin_y_m: 0.0,
-            resolution_m: 0.0,
-            width: 0,
-            height: 0,
-            _reserved: 0,
-            cells: [0; MAX_GRID_CELLS],
-        });
+        let mut msg = OccupancyGrid::boxed_filled(0);
         wire::to_wire(&g, 1, &mut msg).unwrap();
         assert_eq!(wire::from_wire(&msg).unwrap(), g);
         println!(

@@ -134,16 +134,7 @@ mod tests {
     use super::*;
 
     fn blank() -> Box<OccupancyGrid> {
-        Box::new(OccupancyGrid {
-            stamp_ns: 0,
-            origin_x_m: 0.0,
-            origin_y_m: 0.0,
-            resolution_m: 0.0,
-            width: 0,
-            height: 0,
-            _reserved: 0,
-            cells: [7; MAX_GRID_CELLS],
-        })
+        OccupancyGrid::boxed_filled(7)
     }
 
     #[test]

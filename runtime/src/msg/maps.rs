@@ -25,6 +25,22 @@ pub struct OccupancyGrid {
 }
 assert_no_padding!(OccupancyGrid, 32 + MAX_GRID_CELLS);
 
+impl OccupancyGrid {
+    /// An empty grid (no cells, every slot `fill`), on the heap (it is 160 KiB).
+    pub fn boxed_filled(fill: i8) -> Box<Self> {
+        Box::new(Self {
+            stamp_ns: 0,
+            origin_x_m: 0.0,
+            origin_y_m: 0.0,
+            resolution_m: 0.0,
+            width: 0,
+            height: 0,
+            _reserved: 0,
+            cells: [fill; MAX_GRID_CELLS],
+        })
+    }
+}
+
 /// One weighted pose hypothesis.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]

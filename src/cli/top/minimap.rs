@@ -169,16 +169,8 @@ pub(crate) mod tests {
 
     /// A `width` x `height` grid at `resolution_m`, every cell `fill`.
     pub(crate) fn grid(width: u32, height: u32, resolution_m: f32, fill: i8) -> Box<OccupancyGrid> {
-        let mut g = Box::new(OccupancyGrid {
-            stamp_ns: 1,
-            origin_x_m: 0.0,
-            origin_y_m: 0.0,
-            resolution_m,
-            width,
-            height,
-            _reserved: 0,
-            cells: [0; MAX_GRID_CELLS],
-        });
+        let mut g = OccupancyGrid::boxed_filled(0);
+        (g.stamp_ns, g.resolution_m, g.width, g.height) = (1, resolution_m, width, height);
         g.cells[..(width * height) as usize].fill(fill);
         g
     }

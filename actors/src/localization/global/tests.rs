@@ -50,19 +50,7 @@ fn scan(g: &Grid, pose: [f64; 3]) -> Box<LidarScan> {
     scan.beam_count = 180;
     for i in 0..180 {
         let a = wrap_angle(f64::from(i as u32 * 2).to_radians());
-        let (s, c) = (pose[2] + a).sin_cos();
-        let mut r = 0.0;
-        let range = loop {
-            r += 0.005;
-            let (cx, cy) = g.cell_of(pose[0] + r * c, pose[1] + r * s);
-            match g.get(cx, cy) {
-                Some(v) if v > 0 => break r,
-                None => break 0.0,
-                _ if r > 8.0 => break 0.0,
-                _ => {}
-            }
-        };
-        scan.range_m[i] = range as f32;
+        scan.range_m[i] = crate::test_scenes::ray_range(g, pose, a) as f32;
         scan.angle_rad[i] = a as f32;
     }
     scan
