@@ -3,20 +3,14 @@
 
 use mbot_actors::mapping::{Mapper, MapperConfig, TimedPose};
 use mbot_maps::Grid;
-use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::LidarScan;
 use std::collections::BTreeSet;
 use std::f64::consts::{FRAC_PI_2, TAU};
 
 fn empty_scan(stamp_ns: u64) -> Box<LidarScan> {
-    Box::new(LidarScan {
-        stamp_ns,
-        beam_count: 0,
-        _reserved: 0,
-        range_m: [0.0; MAX_SCAN_BEAMS],
-        angle_rad: [0.0; MAX_SCAN_BEAMS],
-        time_offset_ns: [0; MAX_SCAN_BEAMS],
-        intensity: [0.0; MAX_SCAN_BEAMS],
-    })
+    let mut scan = LidarScan::boxed_empty();
+    scan.stamp_ns = stamp_ns;
+    scan
 }
 
 fn scan_of(beams: &[(f32, f32)]) -> Box<LidarScan> {

@@ -6,15 +6,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, Args)]
 pub struct SimExploreArgs {
-    /// A built-in world (`--list` prints them).
-    #[arg(long, conflicts_with = "world_file")]
-    pub world: Option<String>,
-    /// A map_server YAML (+ PGM) of a connected indoor space.
-    #[arg(long)]
-    pub world_file: Option<PathBuf>,
-    /// Print the built-in worlds, one name a line.
-    #[arg(long)]
-    pub list: bool,
+    #[command(flatten)]
+    pub world: super::WorldArgs,
     /// Start pose `x,y,theta` in the world's frame (default: the origin in a built-in world,
     /// the free cell farthest from walls in a world file).
     #[arg(long)]
@@ -42,8 +35,8 @@ pub struct SimExploreArgs {
 impl SimExploreArgs {
     fn params(&self) -> anyhow::Result<Params> {
         Ok(Params {
-            world: self.world.clone(),
-            world_file: self.world_file.clone(),
+            world: self.world.name.clone(),
+            world_file: self.world.file.clone(),
             start: self.start.as_deref().map(parse_start).transpose()?,
             seed: self.seed,
             max_sim_s: self.max_sim_s,
@@ -56,7 +49,7 @@ impl SimExploreArgs {
 }
 
 pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
-    if args.list {
+    if args.world.list {
         for w in EXPLORE_WORLDS {
             println!("{w}");
         }

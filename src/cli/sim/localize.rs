@@ -16,13 +16,9 @@ pub enum MethodArg {
 
 #[derive(Debug, Args)]
 pub struct SimLocalizeArgs {
-    #[arg(long, conflicts_with = "world_file")]
-    pub world: Option<String>,
-    /// A map_server YAML (+ PGM) of a connected indoor space: the world and the given map.
-    #[arg(long)]
-    pub world_file: Option<PathBuf>,
-    #[arg(long)]
-    pub list: bool,
+    /// The world, which is also the map the robot is given.
+    #[command(flatten)]
+    pub world: super::WorldArgs,
     #[arg(long, default_value_t = 10)]
     pub trials: usize,
     #[arg(long, default_value_t = 1)]
@@ -63,8 +59,8 @@ pub struct SimLocalizeArgs {
 impl SimLocalizeArgs {
     fn params(&self) -> Params {
         Params {
-            world: self.world.clone(),
-            world_file: self.world_file.clone(),
+            world: self.world.name.clone(),
+            world_file: self.world.file.clone(),
             trials: self.trials,
             seed: self.seed,
             method: match self.method {
@@ -84,7 +80,7 @@ impl SimLocalizeArgs {
 }
 
 pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
-    if args.list {
+    if args.world.list {
         for (w, _) in LOCALIZE_WORLDS {
             println!("{w}");
         }

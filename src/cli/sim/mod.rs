@@ -6,7 +6,22 @@ pub mod localize;
 pub mod slam;
 pub mod square;
 
-use clap::Subcommand;
+use clap::{Args, Subcommand};
+use std::path::PathBuf;
+
+/// Which world a scenario runs in.
+#[derive(Debug, Args)]
+pub struct WorldArgs {
+    /// A built-in world (`--list` prints them).
+    #[arg(long = "world", id = "world", conflicts_with = "world_file")]
+    pub name: Option<String>,
+    /// A map_server YAML (+ PGM) of a connected indoor space.
+    #[arg(long = "world-file", id = "world_file")]
+    pub file: Option<PathBuf>,
+    /// Print the built-in worlds, one name a line.
+    #[arg(long)]
+    pub list: bool,
+}
 
 #[derive(Debug, Subcommand)]
 pub enum SimCommand {
