@@ -106,14 +106,8 @@ impl Actor for GlobalLocalizerActor {
             GlobalState::Ambiguous => LocalizationState::Ambiguous,
         };
         if state == LocalizationState::Converged {
-            let [x, y, theta] = report.estimate;
-            self.pose_out.publish(&Pose2D {
-                stamp_ns: scan.stamp_ns,
-                x_m: x,
-                y_m: y,
-                theta_rad: theta,
-                utime_ref_ns: start.stamp_ns,
-            })?;
+            let pose = Pose2D::at(scan.stamp_ns, report.estimate, start.stamp_ns);
+            self.pose_out.publish(&pose)?;
         }
         self.status_out.publish(&LocalizationStatus {
             stamp_ns: scan.stamp_ns,

@@ -83,14 +83,8 @@ impl Actor for SlamActor {
             return Ok(());
         };
         let step = self.slam.process(&scan, start, end);
-        let [x, y, theta] = step.pose;
-        self.pose_out.publish(&Pose2D {
-            stamp_ns: scan.stamp_ns,
-            x_m: x,
-            y_m: y,
-            theta_rad: theta,
-            utime_ref_ns: start.stamp_ns,
-        })?;
+        let pose = Pose2D::at(scan.stamp_ns, step.pose, start.stamp_ns);
+        self.pose_out.publish(&pose)?;
         let filter = self.slam.filter();
         self.particles_out
             .publish_with(|out| filter.write_particles(scan.stamp_ns, out))?;

@@ -68,6 +68,19 @@ pub struct Pose2D {
 }
 assert_no_padding!(Pose2D, 40);
 
+impl Pose2D {
+    /// The pose `[x, y, theta]` at `stamp_ns`, computed from the odometry of `utime_ref_ns`.
+    pub fn at(stamp_ns: u64, [x_m, y_m, theta_rad]: [f64; 3], utime_ref_ns: u64) -> Self {
+        Self {
+            stamp_ns,
+            x_m,
+            y_m,
+            theta_rad,
+            utime_ref_ns,
+        }
+    }
+}
+
 /// Waypoints for the motion controller.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
