@@ -11,41 +11,12 @@ use std::process::{Child, Stdio};
 use std::time::Duration;
 
 mod common;
-use common::{mbot_command as mbot, signal, text, wait_exit, wait_until_listed};
+mod live;
+use common::{mbot_command as mbot, signal, text, wait_exit};
 use mbot_testkit::temp_dir;
 
 fn robot(tag: &str) -> String {
     format!("r{}-{tag}", std::process::id())
-}
-
-/// A daemon of the demo schedule on the simulator; stopped (SIGTERM) when dropped.
-struct Daemon(Child);
-
-impl Daemon {
-    fn start(robot: &str) -> Self {
-        let child = mbot()
-            .args([
-                "daemon",
-                "--schedule",
-                "schedules/demo.toml",
-                "--robot-name",
-                robot,
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("daemon starts");
-        let d = Self(child);
-        wait_until_listed(robot);
-        d
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        signal(&self.0, libc::SIGTERM);
-        let _ = wait_exit(&mut self.0, Duration::from_secs(10));
-    }
 }
 
 /// Starts `mbot record` and waits until it says it is recording.
@@ -113,7 +84,7 @@ const DEMO_TOPICS: [&str; 8] = [
 fn a_recorded_daemon_reads_back_and_replays_onto_the_topics_bit_for_bit() {
     let dir = temp_dir("daemon");
     let (name, echo_name) = (robot("rec"), robot("echo"));
-    let daemon = Daemon::start(&name);
+    let daemon = live::Daemon::start("schedules/demo.toml", &name);
     let file = dir.join("demo.mcap");
     let topics = DEMO_TOPICS.join(",");
     let out = mbot()
@@ -263,7 +234,7 @@ fn a_recorded_daemon_reads_back_and_replays_onto_the_topics_bit_for_bit() {
 fn sigterm_finishes_the_file_and_a_sigkilled_one_reads_up_to_its_last_flush() {
     let dir = temp_dir("signals");
     let name = robot("sig");
-    let daemon = Daemon::start(&name);
+    let daemon = live::Daemon::start("schedules/demo.toml", &name);
     let (clean, killed) = (dir.join("clean.mcap"), dir.join("killed.mcap"));
     let args =
         |file: &Path| ["--robot-name", &name, "--out", file.to_str().unwrap()].map(String::from);

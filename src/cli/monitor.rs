@@ -131,8 +131,8 @@ fn echo(args: &EchoArgs, zenoh: &ZenohArgs) -> anyhow::Result<()> {
     let bus = Bus::new(attached.transport, &robot, &monitor_role("echo"))?;
     let mut subscriber = (info.open)(&bus)?;
     let listener = (info.open_listener)(&bus)?;
-    let timeout = super::duration_flag("--timeout-s", Some(args.timeout_s.max(1e-9)))?
-        .unwrap_or_default();
+    let timeout =
+        super::duration_flag("--timeout-s", Some(args.timeout_s.max(1e-9)))?.unwrap_or_default();
     let mut last = Instant::now();
     let mut seen = 0u64;
     let mut line = String::new();
@@ -174,8 +174,8 @@ fn stats(args: &StatsArgs, zenoh: &ZenohArgs) -> anyhow::Result<()> {
     let subscriber = bus.subscriber(topics::EXECUTOR_STATS)?;
     let listener = bus.listener(topics::EXECUTOR_STATS)?;
     let live = !args.json && std::io::stdout().is_terminal();
-    let timeout = super::duration_flag("--timeout-s", Some(args.timeout_s.max(1e-9)))?
-        .unwrap_or_default();
+    let timeout =
+        super::duration_flag("--timeout-s", Some(args.timeout_s.max(1e-9)))?.unwrap_or_default();
     let mut latest: BTreeMap<String, ExecutorStats> = BTreeMap::new();
     let mut last = Instant::now();
     let mut seen = 0u64;
