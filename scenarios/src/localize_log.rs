@@ -20,7 +20,7 @@ use mbot_drivers::lcm_log::{
     fill_scan_timed, resolve_log_path, scan_period_and_span_ns, LogSource, Message,
 };
 use mbot_maps::{course_map, map_server, Grid};
-use mbot_runtime::config::{locate_key, Validate};
+use mbot_runtime::config::{ConfigError, Validate};
 use mbot_runtime::geometry::relative_to;
 use mbot_runtime::msg::LidarScan;
 use serde::Serialize;
@@ -107,10 +107,9 @@ fn load_config(params: &Params) -> Result<GlobalConfig> {
                 .with_context(|| format!("reading {}", path.display()))?;
             let config: GlobalConfig = mbot_runtime::config::parse_toml(path, &text)
                 .with_context(|| "the localizer config".to_string())?;
-            if let Err(e) = config.validate() {
-                let line = locate_key(&text, "", &e.key).unwrap_or(1);
-                invalid!("{}:{line}: {e}", path.display());
-            }
+            config
+                .validate()
+                .map_err(|e| ConfigError::invalid_at(path, &text, "", e))?;
             config
         }
         None => GlobalConfig::default(),

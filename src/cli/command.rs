@@ -30,14 +30,7 @@ pub struct TargetArgs {
 
 impl TargetArgs {
     pub fn timeout(&self) -> anyhow::Result<Duration> {
-        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
-            bail!(
-                "--timeout-s must be a positive number of seconds, got {}",
-                self.timeout_s
-            );
-        }
-        Duration::try_from_secs_f64(self.timeout_s)
-            .map_err(|_| anyhow::anyhow!("--timeout-s {} is too long to wait for", self.timeout_s))
+        Ok(super::duration_flag("--timeout-s", Some(self.timeout_s))?.unwrap_or_default())
     }
 }
 

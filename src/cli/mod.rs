@@ -28,8 +28,6 @@ use anyhow::{bail, Context};
 pub use mbot_scenarios::{progress, registry};
 use std::time::{Duration, Instant};
 
-/// Prints a report as one JSON object, its keys in order (as `serde_json::json!` printed
-/// them before the reports were types).
 /// Loads a robot config and reads every section a crate of the stack owns, so a bad value
 /// anywhere in it is refused with its line before anything starts.
 pub fn load_robot(path: &std::path::Path) -> anyhow::Result<mbot_runtime::RobotConfig> {
@@ -54,6 +52,8 @@ pub fn duration_flag(flag: &str, seconds: Option<f64>) -> anyhow::Result<Option<
     }
 }
 
+/// Prints a report as one JSON object, its keys in order (as `serde_json::json!` printed
+/// them before the reports were types).
 pub fn print_json(report: &impl serde::Serialize) -> anyhow::Result<()> {
     println!("{}", serde_json::to_value(report)?);
     Ok(())

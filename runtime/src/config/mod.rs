@@ -48,6 +48,22 @@ impl ConfigError {
         }
     }
 
+    /// A refusal found after parsing, at the line of its key in `[table]` of `text` (the
+    /// top level when `table` is empty).
+    pub fn invalid_at(path: &Path, text: &str, table: &str, e: Invalid) -> Self {
+        let key = if table.is_empty() {
+            e.key
+        } else {
+            format!("{table}.{}", e.key)
+        };
+        ConfigError::Invalid {
+            path: path.to_path_buf(),
+            line: locate_key(text, "", &key).unwrap_or(1),
+            key,
+            message: e.message,
+        }
+    }
+
     /// The 1-based line the error is on, if any.
     pub fn line(&self) -> Option<usize> {
         match self {

@@ -2,7 +2,7 @@
 //! Every default is the seed report's value (wheelbase, Tables I-III).
 
 use super::check::{finite, positive};
-use super::{find_key_line, load_toml, locate_key, parse_toml, ConfigError, Invalid, Validate};
+use super::{load_toml, parse_toml, ConfigError, Invalid, Validate};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -196,20 +196,7 @@ impl RobotConfig {
     }
 
     fn validate(&self, path: &Path, text: &str) -> Result<(), ConfigError> {
-        let located = |table: &str, e: Invalid| {
-            let (key, line) = if table.is_empty() {
-                (e.key.clone(), find_key_line(text, "", &e.key))
-            } else {
-                let line = locate_key(text, table, &e.key).unwrap_or(1);
-                (format!("{table}.{}", e.key), line)
-            };
-            ConfigError::Invalid {
-                path: path.to_path_buf(),
-                line,
-                key,
-                message: e.message,
-            }
-        };
+        let located = |table: &str, e: Invalid| ConfigError::invalid_at(path, text, table, e);
         if let Err(e) = crate::bus::validate_name(&self.name) {
             return Err(located("", Invalid::new("name", e.to_string())));
         }

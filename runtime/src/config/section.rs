@@ -5,7 +5,7 @@
 //! with [`RobotConfig::section`]: unknown keys are refused and every error names the file,
 //! line and key, exactly as for the sections the runtime reads itself.
 
-use super::{locate_key, parse_error, ConfigError, Invalid, RobotConfig, Validate};
+use super::{parse_error, ConfigError, RobotConfig, Validate};
 use serde::de::{DeserializeOwned, DeserializeSeed, IgnoredAny, MapAccess, Visitor};
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
@@ -31,7 +31,7 @@ impl RobotConfig {
         let value: T = parse_toml_at(&path, &text, &[T::NAME])?.unwrap_or_default();
         value
             .validate()
-            .map_err(|e| located(&path, &text, T::NAME, e))?;
+            .map_err(|e| ConfigError::invalid_at(&path, &text, T::NAME, e))?;
         Ok(Some(value))
     }
 
@@ -52,15 +52,6 @@ impl RobotConfig {
         doc.insert(name.to_string(), toml::Value::Table(table.clone()));
         let path = PathBuf::from(format!("robot config '{}'", self.name));
         (path, toml::to_string(&doc).unwrap_or_default())
-    }
-}
-
-fn located(path: &Path, text: &str, table: &str, e: Invalid) -> ConfigError {
-    ConfigError::Invalid {
-        path: path.to_path_buf(),
-        line: locate_key(text, table, &e.key).unwrap_or(1),
-        key: format!("{table}.{}", e.key),
-        message: e.message,
     }
 }
 
@@ -124,6 +115,7 @@ impl<'de, T: DeserializeOwned> Visitor<'de> for At<'_, T> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::Invalid;
     use super::*;
     use serde::Deserialize;
 

@@ -62,14 +62,10 @@ impl BareTimer {
     /// Stops the timer and says what it saw.
     pub fn stop(self) -> BareTimerRun {
         self.stop.store(true, Ordering::Relaxed);
-        self.thread.join().unwrap_or(BareTimerRun {
-            ticks: 0,
-            missed: 0,
-            late_p50_ns: 0,
-            late_p99_ns: 0,
-            late_max_ns: 0,
-            fifo: false,
-        })
+        // A panicked timer thread is not a run that missed nothing: pass the panic on.
+        self.thread
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
     }
 }
 
