@@ -9,7 +9,7 @@ mod common;
 mod live;
 
 use bridging::{loopback_endpoint, BridgeProcess};
-use live::{fails, ok, robot, run, text, Daemon, ONE_DAEMON_AT_A_TIME};
+use live::{fails, ok, one_daemon_at_a_time, robot, run, text, Daemon};
 use std::time::Duration;
 
 /// Runs a command that must succeed; returns all it printed.
@@ -23,15 +23,9 @@ fn printed(args: &[&str]) -> String {
     text(&out.stdout)
 }
 
-fn lock() -> std::sync::MutexGuard<'static, ()> {
-    ONE_DAEMON_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-}
-
 #[test]
 fn a_remote_monitor_lists_echoes_stats_tops_and_records_what_a_local_one_does() {
-    let _one = lock();
+    let _one = one_daemon_at_a_time();
     let name = robot("zmon");
     let daemon = Daemon::start("schedules/slam.toml", &name);
     let at = loopback_endpoint();
@@ -157,7 +151,7 @@ fn a_remote_monitor_lists_echoes_stats_tops_and_records_what_a_local_one_does() 
 
 #[test]
 fn two_robots_bridged_to_one_monitor_show_both_apart() {
-    let _one = lock();
+    let _one = one_daemon_at_a_time();
     let (one, two) = (robot("zfa"), robot("zfb"));
     let d1 = Daemon::start("schedules/control.toml", &one);
     let d2 = Daemon::start("schedules/control.toml", &two);
@@ -196,7 +190,7 @@ fn two_robots_bridged_to_one_monitor_show_both_apart() {
 
 #[test]
 fn commands_through_the_bridge_reach_the_robot_only_when_let_in() {
-    let _one = lock();
+    let _one = one_daemon_at_a_time();
     let name = robot("zcmd");
     let _daemon = Daemon::start("schedules/navigate.toml", &name);
     let at = loopback_endpoint();
@@ -224,7 +218,7 @@ fn commands_through_the_bridge_reach_the_robot_only_when_let_in() {
 
 #[test]
 fn the_bridge_benchmark_measures_latency_and_throughput() {
-    let _one = lock();
+    let _one = one_daemon_at_a_time();
     let out = printed(&[
         "bench",
         "bridge",

@@ -14,7 +14,7 @@ mod common;
 mod live;
 
 use bridging::BridgeProcess;
-use live::{robot, text, Daemon, ONE_DAEMON_AT_A_TIME};
+use live::{one_daemon_at_a_time, robot, text, Daemon};
 use mbot_runtime::executor::bare_timer::BareTimer;
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -126,9 +126,7 @@ fn count_between(arrivals: &Arrivals, from: Instant, to: Instant) -> usize {
 
 #[test]
 fn a_cut_link_is_reconnected_the_stream_resumes_and_the_daemon_keeps_its_deadlines() {
-    let _one = ONE_DAEMON_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
+    let _one = one_daemon_at_a_time();
     let name = robot("znet");
     let hosts = TwoHosts::make();
     let config = std::env::temp_dir().join(format!("{name}.toml"));

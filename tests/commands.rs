@@ -9,19 +9,19 @@ mod common;
 mod live;
 
 use live::{
-    distance, fails, mbot, moved, ok, robot, run, test_bus, text, turn, wait_for, Daemon, Watch,
-    ONE_DAEMON_AT_A_TIME,
+    distance, fails, mbot, moved, ok, one_daemon_at_a_time, robot, run, test_bus, text, turn,
+    wait_for, Daemon, Watch,
 };
-use mbot_runtime::msg::{Command, CommandKind, ExplorationState, LocalizationState};
+use mbot_runtime::msg::{
+    Command, CommandKind, ExplorationState, ExplorationStatus, LocalizationState,
+};
 use mbot_runtime::topics;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 #[test]
 fn a_goal_is_driven_to_and_a_stop_halts_the_next_one_short() {
-    let _one = ONE_DAEMON_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
+    let _one = one_daemon_at_a_time();
     let name = robot("goal");
     let _daemon = Daemon::start("schedules/navigate.toml", &name);
     let watch = Watch::new(&name);
@@ -80,9 +80,7 @@ fn a_goal_is_driven_to_and_a_stop_halts_the_next_one_short() {
 
 #[test]
 fn a_drive_moves_the_robot_and_the_deadman_stops_it_and_commands_nothing_takes_fail() {
-    let _one = ONE_DAEMON_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
+    let _one = one_daemon_at_a_time();
     let name = robot("drive");
     let _daemon = Daemon::start("schedules/control.toml", &name);
     let watch = Watch::new(&name);
@@ -116,19 +114,7 @@ fn a_drive_moves_the_robot_and_the_deadman_stops_it_and_commands_nothing_takes_f
     );
 
     // A sender killed mid-drive sends no zero: the deadman stops the robot.
-    let mut sender = mbot()
-        .args([
-            "drive",
-            "0.15",
-            "0",
-            "--duration-s",
-            "20",
-            "--robot-name",
-            &name,
-        ])
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut sender = spawn_drive(&name, "0.15", Stdio::null());
     std::thread::sleep(Duration::from_millis(1500));
     let moving = watch.truth();
     assert!(
@@ -152,19 +138,7 @@ fn a_drive_moves_the_robot_and_the_deadman_stops_it_and_commands_nothing_takes_f
     );
 
     // Ctrl-C ends a drive early, with its zero.
-    let sender = mbot()
-        .args([
-            "drive",
-            "0.1",
-            "0",
-            "--duration-s",
-            "20",
-            "--robot-name",
-            &name,
-        ])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let sender = spawn_drive(&name, "0.1", Stdio::piped());
     std::thread::sleep(Duration::from_millis(1000));
     // SAFETY: plain kill(2) on our own child's pid.
     assert_eq!(unsafe { libc::kill(sender.id() as i32, libc::SIGINT) }, 0);
@@ -200,9 +174,7 @@ fn a_drive_moves_the_robot_and_the_deadman_stops_it_and_commands_nothing_takes_f
 
 #[test]
 fn exploration_pauses_and_resumes_and_ignores_a_command_sent_before_it_started() {
-    let _one = ONE_DAEMON_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
+    let _one = one_daemon_at_a_time();
     let name = robot("explore");
     // A pause sent before the daemon runs, its sender still attached: not for this daemon.
     let early = test_bus(&name, "early");
@@ -234,34 +206,16 @@ fn exploration_pauses_and_resumes_and_ignores_a_command_sent_before_it_started()
         line,
         format!("exploration paused on robot '{name}'; it stands until `mbot explore start`")
     );
-    let paused = wait_for(
-        &watch.exploration,
-        "exploration",
-        Duration::from_secs(2),
-        |s| s.is_paused(),
-    )
-    .unwrap();
+    let paused = exploration_within_2_s(&watch, |s| s.is_paused());
     assert_eq!(paused.state(), Some(ExplorationState::ExploringMap));
     let stood = watch.until_still(0.003, Duration::from_millis(500), Duration::from_secs(4));
     std::thread::sleep(Duration::from_secs(2));
     assert!(distance(watch.truth(), stood) < 0.01, "moved while paused");
-    assert!(wait_for(
-        &watch.exploration,
-        "exploration",
-        Duration::from_secs(2),
-        |s| s.is_paused()
-    )
-    .is_ok());
+    exploration_within_2_s(&watch, |s| s.is_paused());
 
     let line = ok(&["explore", "start", "--robot-name", &name]);
     assert_eq!(line, format!("exploration resumed on robot '{name}'"));
-    let resumed = wait_for(
-        &watch.exploration,
-        "exploration",
-        Duration::from_secs(2),
-        |s| !s.is_paused(),
-    )
-    .unwrap();
+    let resumed = exploration_within_2_s(&watch, |s| !s.is_paused());
     assert_eq!(resumed.state(), Some(ExplorationState::ExploringMap));
     let t0 = Instant::now();
     while !moved(stood, watch.truth()) {
@@ -275,21 +229,44 @@ fn exploration_pauses_and_resumes_and_ignores_a_command_sent_before_it_started()
         line,
         format!("robot '{name}' stopped (by motion_control, explorer)")
     );
-    assert!(wait_for(
+    exploration_within_2_s(&watch, |s| s.is_paused());
+    drop(early_sender);
+}
+
+/// A drive of `v_mps` for 20 s, left running.
+fn spawn_drive(name: &str, v_mps: &str, stdout: Stdio) -> std::process::Child {
+    mbot()
+        .args([
+            "drive",
+            v_mps,
+            "0",
+            "--duration-s",
+            "20",
+            "--robot-name",
+            name,
+        ])
+        .stdout(stdout)
+        .spawn()
+        .unwrap()
+}
+
+/// The first exploration status within 2 s that `holds`.
+fn exploration_within_2_s(
+    watch: &Watch,
+    holds: impl Fn(&ExplorationStatus) -> bool,
+) -> ExplorationStatus {
+    wait_for(
         &watch.exploration,
         "exploration",
         Duration::from_secs(2),
-        |s| s.is_paused()
+        holds,
     )
-    .is_ok());
-    drop(early_sender);
+    .unwrap()
 }
 
 #[test]
 fn the_localizer_starts_over_on_command() {
-    let _one = ONE_DAEMON_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
+    let _one = one_daemon_at_a_time();
     let name = robot("localize");
     let _daemon = Daemon::start("schedules/localize.toml", &name);
     let watch = Watch::new(&name);

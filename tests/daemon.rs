@@ -7,23 +7,14 @@ use std::process::{Child, Output, Stdio};
 use std::time::Duration;
 
 mod common;
-use common::{mbot_command as mbot, signal, text, wait_exit};
+use common::{daemon_command, mbot_command as mbot, signal, text, wait_exit};
 
 fn robot(tag: &str) -> String {
     format!("d{}-{tag}", std::process::id())
 }
 
 fn start_daemon(robot: &str) -> Child {
-    mbot()
-        .args([
-            "daemon",
-            "--schedule",
-            "schedules/demo.toml",
-            "--robot",
-            "configs/robots/sim.toml",
-            "--robot-name",
-            robot,
-        ])
+    daemon_command("schedules/demo.toml", robot)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use viewer::*;
 
 mod common;
-use common::{mbot_command as mbot, text, wait_exit};
+use common::{daemon_command, mbot_command as mbot, text, wait_exit};
 
 fn robot(tag: &str) -> String {
     format!("f{}-{tag}", std::process::id())
@@ -42,18 +42,8 @@ impl Drop for Daemon {
 }
 
 fn start_daemon(robot: &str, port: u16) -> Daemon {
-    let child = mbot()
-        .args([
-            "daemon",
-            "--schedule",
-            "schedules/slam.toml",
-            "--robot",
-            "configs/robots/sim.toml",
-            "--robot-name",
-            robot,
-            "--foxglove",
-            &format!("127.0.0.1:{port}"),
-        ])
+    let child = daemon_command("schedules/slam.toml", robot)
+        .args(["--foxglove", &format!("127.0.0.1:{port}")])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -3,15 +3,16 @@
 //! meanwhile; the interactive screen on a pseudo-terminal, given back in cooked mode on q and
 //! on Ctrl-C; the daemon stopping under it; and no daemon at all.
 
+use mbot_testkit::pty::Pty;
 use std::io::{BufRead, BufReader, Read};
-use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::os::fd::{AsRawFd, OwnedFd};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{mbot_command as mbot, text, wait_exit};
+use common::{daemon_command, mbot_command as mbot, text, wait_exit};
 
 const COLS: usize = 100;
 const ROWS: usize = 30;
@@ -23,16 +24,7 @@ fn robot(tag: &str) -> String {
 }
 
 fn start_slam_daemon(robot: &str) -> Child {
-    mbot()
-        .args([
-            "daemon",
-            "--schedule",
-            "schedules/slam.toml",
-            "--robot",
-            "configs/robots/sim.toml",
-            "--robot-name",
-            robot,
-        ])
+    daemon_command("schedules/slam.toml", robot)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -234,30 +226,6 @@ fn top_without_a_daemon_says_so() {
     assert!(err.contains("--size") && err.contains("'100by30'"), "{err}");
 }
 
-/// A pseudo-terminal pair, `cols` x `rows`.
-fn open_pty(cols: u16, rows: u16) -> (OwnedFd, OwnedFd) {
-    let (mut master, mut slave) = (-1, -1);
-    let size = libc::winsize {
-        ws_row: rows,
-        ws_col: cols,
-        ws_xpixel: 0,
-        ws_ypixel: 0,
-    };
-    // SAFETY: openpty writes two descriptors; the name and termios are optional (null).
-    let rc = unsafe {
-        libc::openpty(
-            &mut master,
-            &mut slave,
-            std::ptr::null_mut(),
-            std::ptr::null(),
-            &size,
-        )
-    };
-    assert_eq!(rc, 0, "openpty: {}", std::io::Error::last_os_error());
-    // SAFETY: both descriptors were just opened and are owned by nothing else.
-    unsafe { (OwnedFd::from_raw_fd(master), OwnedFd::from_raw_fd(slave)) }
-}
-
 fn local_modes(fd: &OwnedFd) -> libc::tcflag_t {
     // SAFETY: tcgetattr fills a zeroed termios for a valid terminal descriptor.
     unsafe {
@@ -301,7 +269,7 @@ fn drain_master(
 /// The screen in raw mode on a real pseudo-terminal, quit with `key`: the terminal is left
 /// in the modes it had (canonical input, echo) and the alternate screen is left.
 fn quit_interactive_top(robot: &str, key: u8) {
-    let (master, slave) = open_pty(COLS as u16, ROWS as u16);
+    let Pty { master, slave } = Pty::open(COLS as u16, ROWS as u16).unwrap();
     let cooked = local_modes(&slave);
     assert_ne!(cooked & libc::ICANON, 0);
     let stop = Arc::new(AtomicBool::new(false));

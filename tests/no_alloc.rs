@@ -32,15 +32,7 @@ fn the_control_chain_allocates_nothing_but_iceoryx2s_per_loan_handle() {
     result.unwrap();
     let totals = lockstep.stop();
     assert_eq!(totals[0].total_ticks, 1100);
-    assert_eq!(
-        counts.other, 0,
-        "{counts:?}: allocations of our own on the control path"
-    );
-    assert_eq!(
-        counts.loan_sized, counts.loan_sized_freed,
-        "every loan handle is freed in its tick"
-    );
-    let loans = counts.loan_sized;
+    let loans = counts.assert_only_loans("on the control path");
     // Ten loans a tick: encoders, IMU, scan (loaned, not sent), true pose, odometry, pose,
     // wheel speeds, command, set points, PWM; plus the stats windows.
     assert!((10_000..=10_100).contains(&loans), "{loans} loan handles");
@@ -103,11 +95,7 @@ fn teleoperation_and_commands_on_the_control_chain_allocate_nothing_of_their_own
         Ok::<_, Box<dyn std::error::Error>>(())
     });
     result.unwrap();
-    assert_eq!(
-        counts.other, 0,
-        "{counts:?}: allocations of our own on the control path"
-    );
-    assert_eq!(counts.loan_sized, counts.loan_sized_freed);
+    counts.assert_only_loans("on the control path");
     // Both stops were answered, and the drives drove.
     let mut answered = Vec::new();
     while let Some(a) = acks.receive().unwrap() {

@@ -4,8 +4,8 @@ mod common;
 mod worlds;
 
 use mbot_maps::map_server;
+use mbot_scenarios::pictures::TRUTH_RGB;
 use mbot_testkit::temp_dir;
-use mbot_testkit::Picture;
 use std::path::Path;
 use std::process::Output;
 use worlds::house;
@@ -37,28 +37,9 @@ fn explore(world: &[&str], dir: &Path, extra: &[&str]) -> serde_json::Value {
     );
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let grid = map_server::load(&prefix.with_extension("yaml")).unwrap();
-    // The map with the driven path (blue) at 3 pixels a cell; SLAM's error over time (red)
-    // and the odometry's (orange), position in the upper panel, heading in the lower.
-    let (map_png, error_png) = (prefix.with_extension("png"), dir.join("map-error.png"));
-    let names = [&map_png, &error_png].map(|p| p.display().to_string());
-    assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
-    let map = Picture::read(&map_png);
-    assert_eq!(
-        (map.width as usize, map.height as usize),
-        (grid.width() * 3, grid.height() * 3)
-    );
+    let map = common::check_mapping_pictures(&r, &prefix, &grid);
     // In the arena the robot sees every wall from the start and hardly moves: a dot.
-    assert!(map.count([40, 80, 220]) >= 4);
-    let errors = Picture::read(&error_png);
-    assert_eq!((errors.width, errors.height), (900, 600));
-    for half in [0..300, 300..600] {
-        for rgb in [[220, 40, 40], [240, 150, 20]] {
-            assert!(
-                errors.count_in_rows(rgb, half.clone()) > 300,
-                "{rgb:?} {half:?}"
-            );
-        }
-    }
+    assert!(map.count(TRUTH_RGB) >= 4);
     r
 }
 

@@ -2,9 +2,8 @@
 //! against the simulator's ground truth.
 
 mod common;
-use mbot_testkit::Picture;
 // The pictures' colours, as the scenarios draw them.
-use mbot_scenarios::pictures::{ESTIMATE_RGB, ODOMETRY_RGB, TRUTH_RGB};
+use mbot_scenarios::pictures::{ESTIMATE_RGB, TRUTH_RGB};
 
 fn sim_slam(prefix: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     let out = common::mbot_command()
@@ -42,27 +41,9 @@ fn slam_in_the_loop_tracks_the_obstacles_world_within_3_cm_and_3_hundredths_of_a
     assert!(f("max_err_theta") < 0.06, "{r}");
     let grid = mbot_maps::map_server::load(&prefix.with_extension("yaml")).unwrap();
     assert!(grid.cells().iter().filter(|&&c| c > 0).count() > 500);
-    // The map with both paths, 3 pixels a cell; the error over time of SLAM and of the
-    // odometry, position (upper panel) and heading (lower).
-    let (map_png, error_png) = (prefix.with_extension("png"), dir.join("map-error.png"));
-    let names = [&map_png, &error_png].map(|p| p.display().to_string());
-    assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
-    let map = Picture::read(&map_png);
-    assert_eq!(
-        (map.width as usize, map.height as usize),
-        (grid.width() * 3, grid.height() * 3)
-    );
+    // The map with both paths drawn.
+    let map = common::check_mapping_pictures(&r, &prefix, &grid);
     assert!(map.count(TRUTH_RGB) > 100 && map.count(ESTIMATE_RGB) > 100);
-    let errors = Picture::read(&error_png);
-    assert_eq!((errors.width, errors.height), (900, 600));
-    for half in [0..300, 300..600] {
-        for rgb in [ESTIMATE_RGB, ODOMETRY_RGB] {
-            assert!(
-                errors.count_in_rows(rgb, half.clone()) > 300,
-                "{rgb:?} {half:?}"
-            );
-        }
-    }
     // The same seed drives the same run.
     let again = sim_slam(&dir.join("again"), &[]);
     for k in ["rmse_x", "rmse_y", "rmse_theta", "scans"] {

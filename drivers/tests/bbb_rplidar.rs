@@ -6,10 +6,10 @@ use mbot_drivers::bbb::rplidar::protocol::{Command, Descriptor, Node, NodeParser
 use mbot_drivers::bbb::rplidar::{RpLidar, ScanStream, TtyPort};
 use mbot_drivers::bbb::MonotonicClock;
 use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
+use mbot_testkit::pty::Pty;
 use proptest::prelude::*;
 use std::io::{Read, Write};
-use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
-use std::path::PathBuf;
+use std::os::fd::AsRawFd;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -147,40 +147,6 @@ fn revolution(k: usize) -> Vec<Node> {
         .collect()
 }
 
-struct Pty {
-    master: std::fs::File,
-    /// Held open so the master never sees a hang-up between the driver's opens.
-    _slave: OwnedFd,
-    slave_path: PathBuf,
-}
-
-fn open_pty() -> Pty {
-    let (mut master, mut slave) = (-1, -1);
-    // SAFETY: two ints to receive descriptors; no name, termios or window size.
-    let rc = unsafe {
-        libc::openpty(
-            &mut master,
-            &mut slave,
-            std::ptr::null_mut(),
-            std::ptr::null(),
-            std::ptr::null(),
-        )
-    };
-    assert_eq!(rc, 0, "openpty: {}", std::io::Error::last_os_error());
-    let mut name = [0 as libc::c_char; 128];
-    // SAFETY: `name` is a buffer of its length for ttyname_r to fill.
-    let rc = unsafe { libc::ttyname_r(slave, name.as_mut_ptr(), name.len()) };
-    assert_eq!(rc, 0, "ttyname_r");
-    // SAFETY: ttyname_r wrote a NUL-terminated string.
-    let path = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) };
-    Pty {
-        // SAFETY: openpty gave us both descriptors; each is owned once.
-        master: unsafe { std::fs::File::from_raw_fd(master) },
-        _slave: unsafe { OwnedFd::from_raw_fd(slave) },
-        slave_path: PathBuf::from(path.to_str().expect("a UTF-8 pty name")),
-    }
-}
-
 /// Reads requests from the master until `want`, within `timeout`; returns every
 /// request seen.
 fn await_request(
@@ -273,11 +239,11 @@ fn play_lidar(mut master: std::fs::File) -> (Vec<u8>, bool) {
 
 #[test]
 fn a_pseudo_terminal_lidar_with_faults_delivers_whole_revolutions() {
-    let pty = open_pty();
-    let master = pty.master.try_clone().unwrap();
+    let pty = Pty::open(80, 24).unwrap();
+    let master = std::fs::File::from(pty.master.try_clone().unwrap());
     let lidar_side = std::thread::spawn(move || play_lidar(master));
     let config = BbbLidarConfig {
-        port: pty.slave_path.clone(),
+        port: pty.slave_path().unwrap(),
         // A pseudo-terminal has no modem lines.
         motor_dtr: false,
         ..BbbLidarConfig::default()
@@ -340,15 +306,12 @@ fn a_pseudo_terminal_lidar_with_faults_delivers_whole_revolutions() {
 /// port is opened with HUPCL cleared, and stays so after it is closed.
 #[test]
 fn the_serial_port_keeps_dtr_after_close_hupcl_cleared() {
-    let pty = open_pty();
+    let pty = Pty::open(80, 24).unwrap();
     let cflag = || {
         // SAFETY: all-zero is a valid termios for tcgetattr to overwrite.
         let mut t: libc::termios = unsafe { std::mem::zeroed() };
         // SAFETY: the slave is an open terminal; `t` a termios to fill.
-        assert_eq!(
-            unsafe { libc::tcgetattr(pty._slave.as_raw_fd(), &mut t) },
-            0
-        );
+        assert_eq!(unsafe { libc::tcgetattr(pty.slave.as_raw_fd(), &mut t) }, 0);
         t.c_cflag
     };
     // A USB serial port starts with the kernel's tty_std_termios (drivers/tty/tty_io.c:
@@ -356,15 +319,12 @@ fn the_serial_port_keeps_dtr_after_close_hupcl_cleared() {
     // SAFETY: all-zero is a valid termios for tcgetattr to overwrite; the slave is open.
     unsafe {
         let mut t: libc::termios = std::mem::zeroed();
-        assert_eq!(libc::tcgetattr(pty._slave.as_raw_fd(), &mut t), 0);
+        assert_eq!(libc::tcgetattr(pty.slave.as_raw_fd(), &mut t), 0);
         t.c_cflag |= libc::HUPCL;
-        assert_eq!(
-            libc::tcsetattr(pty._slave.as_raw_fd(), libc::TCSANOW, &t),
-            0
-        );
+        assert_eq!(libc::tcsetattr(pty.slave.as_raw_fd(), libc::TCSANOW, &t), 0);
     }
     assert_ne!(cflag() & libc::HUPCL, 0, "HUPCL set as a ttyUSB starts");
-    let port = TtyPort::open(&pty.slave_path, 115_200).unwrap();
+    let port = TtyPort::open(&pty.slave_path().unwrap(), 115_200).unwrap();
     assert_eq!(cflag() & libc::HUPCL, 0, "HUPCL still set while open");
     drop(port);
     assert_eq!(cflag() & libc::HUPCL, 0, "HUPCL set again at close");

@@ -37,15 +37,7 @@ fn lcm_log_ticks_allocate_nothing_but_iceoryx2s_per_loan_handle() {
     let (result, counts) = count_allocations(|| lockstep.run_until(12_000_000_000));
     result.unwrap();
     lockstep.stop();
-    assert_eq!(
-        counts.other, 0,
-        "{counts:?}: allocations of our own while replaying"
-    );
-    assert_eq!(
-        counts.loan_sized, counts.loan_sized_freed,
-        "every loan handle is freed in its tick"
-    );
-    let loans = counts.loan_sized;
+    let loans = counts.assert_only_loans("while replaying");
     // 10 s of the log: ~50 scans, ~980 true poses, ~500 odometry, ~250 encoders and IMU.
     assert!((1500..2500).contains(&loans), "{loans} loans");
 }

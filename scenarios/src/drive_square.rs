@@ -3,7 +3,7 @@
 
 use crate::error::{invalid, Context, Result};
 use crate::evaluation::{distance_to_polyline, errors_over_time, Trajectory};
-use crate::harness::{self, RunWatch, Scenario};
+use crate::harness::{self, RunEnd, RunWatch, Scenario};
 use crate::pictures::{self, ErrorTrack};
 use mbot_runtime::geometry::relative_to;
 use mbot_runtime::msg::MAX_PATH_POSES;
@@ -99,10 +99,7 @@ struct Driven {
     truth: Trajectory,
     odometry: Trajectory,
     speed: SpeedError,
-    finished: bool,
-    collisions: u64,
-    sim_s: f64,
-    wall_s: f64,
+    end: RunEnd,
 }
 
 pub fn run(params: &Params) -> Result<Report> {
@@ -135,7 +132,7 @@ fn drive(
     let odometry_sub = bus.subscriber(topics::ODOMETRY)?;
     let setpoints = bus.subscriber(topics::WHEEL_SPEED_CMD)?;
     let measured = bus.subscriber(topics::WHEEL_SPEEDS)?;
-    let mut watch = RunWatch::new(&bus)?;
+    let watch = RunWatch::new(&bus)?;
     let paths = bus.publisher(topics::PATH)?;
 
     let wall = Instant::now();
@@ -154,34 +151,19 @@ fn drive(
 
     let (mut truth, mut odometry) = (Trajectory::default(), Trajectory::default());
     let mut speed = SpeedError::default();
-    let limit_ns = (params.max_sim_s * 1e9) as u64;
-    let finished = loop {
-        let t = lockstep.step()?;
+    let end = harness::run_until_rest(lockstep, watch, params.max_sim_s, wall, || {
         while let Some(p) = truth_sub.receive()? {
             let pose = relative_to(start, [p.x_m, p.y_m, p.theta_rad]);
             truth.push(p.stamp_ns as f64 * 1e-9, pose);
         }
         harness::receive_poses(&odometry_sub, &mut odometry)?;
-        add_speed_error(&setpoints, &measured, &mut speed)?;
-        // Done when the controller has been idle for a second after driving.
-        if watch.poll()? {
-            break true;
-        }
-        if t >= limit_ns {
-            break false;
-        }
-    };
-    let sim_s = lockstep.clock().now_ns() as f64 * 1e-9;
-    let wall_s = wall.elapsed().as_secs_f64();
-    lockstep.stop();
+        add_speed_error(&setpoints, &measured, &mut speed)
+    })?;
     Ok(Driven {
         truth,
         odometry,
         speed,
-        finished,
-        collisions: watch.collisions,
-        sim_s,
-        wall_s,
+        end,
     })
 }
 
@@ -223,23 +205,15 @@ fn report(params: &Params, corners: &[[f64; 2]; 5], run: Driven) -> Result<Repor
     pictures::save_error_plot(
         &error_png,
         &[
-            ErrorTrack {
-                name: "cross-track",
-                rows: &cross_track,
-                rgb: pictures::REFERENCE_RGB,
-            },
-            ErrorTrack {
-                name: "odometry",
-                rows: &odometry_errors,
-                rgb: pictures::ODOMETRY_RGB,
-            },
+            ErrorTrack::new("cross-track", &cross_track, pictures::REFERENCE_RGB),
+            ErrorTrack::new("odometry", &odometry_errors, pictures::ODOMETRY_RGB),
         ],
         &[],
     )?;
     Ok(Report {
-        collisions: run.collisions,
+        collisions: run.end.collisions,
         final_error_m: end_truth[0].hypot(end_truth[1]),
-        finished: run.finished,
+        finished: run.end.finished,
         loops: params.loops,
         max_cross_track_m,
         mode: params.mode.as_str().to_string(),
@@ -252,8 +226,8 @@ fn report(params: &Params, corners: &[[f64; 2]; 5], run: Driven) -> Result<Repor
         plot: params.plot.display().to_string(),
         seed: params.seed,
         side_m: params.side_m,
-        sim_time_s: run.sim_s,
-        wall_time_s: run.wall_s,
+        sim_time_s: run.end.sim_s,
+        wall_time_s: run.end.wall_s,
         wheel_speed_rmse_mps: run.speed.rmse_mps(),
     })
 }

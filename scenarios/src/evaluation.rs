@@ -174,6 +174,30 @@ pub struct ErrorStats {
     pub final_theta_rad: f64,
 }
 
+/// A pose estimate's errors per axis, as the SLAM reports print them (m, m, rad).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct AxisErrors {
+    pub max_err_theta: f64,
+    pub max_err_x: f64,
+    pub max_err_y: f64,
+    pub rmse_theta: f64,
+    pub rmse_x: f64,
+    pub rmse_y: f64,
+}
+
+impl From<&ErrorStats> for AxisErrors {
+    fn from(s: &ErrorStats) -> Self {
+        Self {
+            max_err_theta: s.max_axis[2],
+            max_err_x: s.max_axis[0],
+            max_err_y: s.max_axis[1],
+            rmse_theta: s.rmse_theta_rad,
+            rmse_x: s.rmse_x_m,
+            rmse_y: s.rmse_y_m,
+        }
+    }
+}
+
 /// Compares `estimate` with `truth` (already on the same clock and frame) at each of the
 /// estimate's times that the truth covers.
 pub fn compare(estimate: &Trajectory, truth: &Trajectory) -> Option<ErrorStats> {

@@ -7,10 +7,13 @@ use crate::evaluation::Trajectory;
 use mbot_drivers::DriverKind;
 use mbot_runtime::bus::Bus;
 use mbot_runtime::executor::lockstep::Lockstep;
-use mbot_runtime::msg::{Path as PathMsg, Pose2D, RuntimeEvent, RuntimeEventKind, Twist};
+use mbot_runtime::msg::{
+    ExecutorStats, Path as PathMsg, Pose2D, RuntimeEvent, RuntimeEventKind, Twist,
+};
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, ActorRegistry, Publisher, RobotConfig, Schedule, Subscriber};
 use std::path::Path;
+use std::time::Instant;
 
 /// A schedule ready to run in lockstep.
 pub struct Scenario {
@@ -185,6 +188,48 @@ impl RunWatch {
         }
         Ok(self.still_ticks >= 50)
     }
+}
+
+/// How a run that drove a path ended.
+pub struct RunEnd {
+    /// Whether the robot came to rest before the time limit.
+    pub finished: bool,
+    pub collisions: u64,
+    pub sim_s: f64,
+    pub wall_s: f64,
+    pub totals: Vec<ExecutorStats>,
+}
+
+/// Steps `lockstep` until the robot rests a second after driving (see [`RunWatch`]) or its
+/// clock reaches `max_sim_s`, calling `each_step` after every step; then stops the run.
+/// The wall time counts from `wall`.
+pub fn run_until_rest(
+    mut lockstep: Lockstep,
+    mut watch: RunWatch,
+    max_sim_s: f64,
+    wall: Instant,
+    mut each_step: impl FnMut() -> Result<()>,
+) -> Result<RunEnd> {
+    let limit_ns = (max_sim_s * 1e9) as u64;
+    let finished = loop {
+        let t = lockstep.step()?;
+        each_step()?;
+        if watch.poll()? {
+            break true;
+        }
+        if t >= limit_ns {
+            break false;
+        }
+    };
+    let sim_s = lockstep.clock().now_ns() as f64 * 1e-9;
+    let wall_s = wall.elapsed().as_secs_f64();
+    Ok(RunEnd {
+        finished,
+        collisions: watch.collisions,
+        sim_s,
+        wall_s,
+        totals: lockstep.stop(),
+    })
 }
 
 /// Appends every pose that arrived on `sub` to `track`, on the simulator's clock.

@@ -75,16 +75,8 @@ impl LocalizationTrack {
             outputs::save_error_plot(
                 &error_png,
                 &[
-                    ErrorTrack {
-                        name: "particle mean",
-                        rows: &self.search_errors,
-                        rgb: outputs::SEARCH_RGB,
-                    },
-                    ErrorTrack {
-                        name: "estimate",
-                        rows: &self.estimate_errors,
-                        rgb: outputs::ESTIMATE_RGB,
-                    },
+                    ErrorTrack::new("particle mean", &self.search_errors, outputs::SEARCH_RGB),
+                    ErrorTrack::new("estimate", &self.estimate_errors, outputs::ESTIMATE_RGB),
                 ],
                 &self.marks,
             )?;

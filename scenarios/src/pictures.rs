@@ -23,6 +23,28 @@ pub const KIDNAPPED_RGB: [u8; 3] = [0, 0, 0];
 /// The size of the error-over-time pictures.
 pub const ERROR_PICTURE_PX: (usize, usize) = (900, 600);
 
+/// The files a mapping run wrote, as its report names them: the map's YAML, its picture,
+/// and every picture (the map's first).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct MapFiles {
+    pub map: String,
+    pub picture: String,
+    pub pictures: Vec<String>,
+}
+
+impl MapFiles {
+    pub fn new(yaml: &Path, picture: &Path, others: &[&Path]) -> Self {
+        let picture = picture.display().to_string();
+        let mut pictures = vec![picture.clone()];
+        pictures.extend(others.iter().map(|p| p.display().to_string()));
+        Self {
+            map: yaml.display().to_string(),
+            picture,
+            pictures,
+        }
+    }
+}
+
 /// Writes `grid` as PREFIX.yaml + PREFIX.pgm and a picture PREFIX.png with `paths` (points,
 /// colour) drawn on it; returns the YAML's and the picture's paths.
 pub fn save_map(
@@ -63,6 +85,12 @@ pub struct ErrorTrack<'a> {
     pub name: &'a str,
     pub rows: &'a [[f64; 3]],
     pub rgb: [u8; 3],
+}
+
+impl<'a> ErrorTrack<'a> {
+    pub fn new(name: &'a str, rows: &'a [[f64; 3]], rgb: [u8; 3]) -> Self {
+        Self { name, rows, rgb }
+    }
 }
 
 /// `rows` with a NaN row wherever two are more than 3 times the track's median spacing
@@ -187,11 +215,7 @@ mod tests {
     #[test]
     fn an_error_plot_without_any_error_is_refused() {
         let nan = [[0.0, f64::NAN, f64::NAN]];
-        let tracks = [ErrorTrack {
-            name: "slam",
-            rows: &nan,
-            rgb: ESTIMATE_RGB,
-        }];
+        let tracks = [ErrorTrack::new("slam", &nan, ESTIMATE_RGB)];
         let path = std::env::temp_dir().join(format!("mbot-no-error-{}.png", std::process::id()));
         let err = save_error_plot(&path, &tracks, &[]).unwrap_err();
         assert!(err.to_string().contains("no error to plot"), "{err}");

@@ -283,16 +283,8 @@ fn report(
     pictures::save_error_plot(
         &error_png,
         &[
-            ErrorTrack {
-                name: "odometry",
-                rows: &odometry_errors,
-                rgb: pictures::ODOMETRY_RGB,
-            },
-            ErrorTrack {
-                name: "SLAM",
-                rows: &slam_errors,
-                rgb: pictures::ESTIMATE_RGB,
-            },
+            ErrorTrack::new("odometry", &odometry_errors, pictures::ODOMETRY_RGB),
+            ErrorTrack::new("SLAM", &slam_errors, pictures::ESTIMATE_RGB),
         ],
         &[],
     )?;

@@ -2,9 +2,9 @@
 //! scored against the simulator's ground truth.
 
 use crate::error::{invalid, Context, Result};
-use crate::evaluation::{compare, errors_over_time};
-use crate::harness::{self, insert_path, PoseTracks, RunWatch, Scenario};
-use crate::pictures::{self, ErrorTrack};
+use crate::evaluation::{compare, errors_over_time, AxisErrors};
+use crate::harness::{self, insert_path, PoseTracks, RunEnd, RunWatch, Scenario};
+use crate::pictures::{self, ErrorTrack, MapFiles};
 use mbot_actors::localization::SensorConfig;
 use mbot_actors::mapping::wire;
 use mbot_maps::Grid;
@@ -49,20 +49,15 @@ pub struct Report {
     pub collisions: u64,
     pub final_err_xy: f64,
     pub finished: bool,
-    pub map: String,
-    pub max_err_theta: f64,
-    pub max_err_x: f64,
-    pub max_err_y: f64,
+    #[serde(flatten)]
+    pub files: MapFiles,
+    #[serde(flatten)]
+    pub errors: AxisErrors,
     pub mean_update_ms: f64,
     pub odometry_rmse_xy: Option<f64>,
     pub p99_update_ms: f64,
     pub particles: usize,
-    pub picture: String,
-    pub pictures: Vec<String>,
     pub realtime_factor: f64,
-    pub rmse_theta: f64,
-    pub rmse_x: f64,
-    pub rmse_y: f64,
     pub scans: u64,
     pub seed: u64,
     pub sim_time_s: f64,
@@ -145,11 +140,7 @@ struct Driven {
     grid: Option<Grid>,
     beams: usize,
     scans_seen: usize,
-    finished: bool,
-    collisions: u64,
-    sim_s: f64,
-    wall_s: f64,
-    totals: Vec<mbot_runtime::msg::ExecutorStats>,
+    end: RunEnd,
 }
 
 fn drive(scenario: &Scenario, params: &Params, waypoints: usize) -> Result<Driven> {
@@ -157,7 +148,7 @@ fn drive(scenario: &Scenario, params: &Params, waypoints: usize) -> Result<Drive
     let mut tracks = PoseTracks::new(&bus)?;
     let scans_sub = bus.subscriber(topics::SCAN)?;
     let maps = bus.subscriber(topics::MAP)?;
-    let mut watch = RunWatch::new(&bus)?;
+    let watch = RunWatch::new(&bus)?;
     let paths = bus.publisher(topics::PATH)?;
 
     let wall = Instant::now();
@@ -165,10 +156,8 @@ fn drive(scenario: &Scenario, params: &Params, waypoints: usize) -> Result<Drive
     harness::send_path(&paths, waypoints, params.route.iter().copied().cycle())?;
     let (mut beams, mut scans_seen) = (0usize, 0usize);
     let mut grid: Option<Grid> = None;
-    let limit_ns = (params.max_sim_s * 1e9) as u64;
     let sensor = SensorConfig::default();
-    let finished = loop {
-        let t = lockstep.step()?;
+    let end = harness::run_until_rest(lockstep, watch, params.max_sim_s, wall, || {
         tracks.receive()?;
         while let Some(s) = scans_sub.receive()? {
             beams += scored_beams(&s, &sensor);
@@ -177,26 +166,14 @@ fn drive(scenario: &Scenario, params: &Params, waypoints: usize) -> Result<Drive
         if let Some(m) = maps.latest()? {
             grid = Some(wire::from_wire(&m)?);
         }
-        if watch.poll()? {
-            break true;
-        }
-        if t >= limit_ns {
-            break false;
-        }
-    };
-    let sim_s = lockstep.clock().now_ns() as f64 * 1e-9;
-    let wall_s = wall.elapsed().as_secs_f64();
-    let totals = lockstep.stop();
+        Ok(())
+    })?;
     Ok(Driven {
         tracks,
         grid,
         beams,
         scans_seen,
-        finished,
-        collisions: watch.collisions,
-        sim_s,
-        wall_s,
-        totals,
+        end,
     })
 }
 
@@ -212,6 +189,7 @@ pub fn run(params: &Params) -> Result<Report> {
 
 fn report(params: &Params, run: Driven) -> Result<Report> {
     let slam = run
+        .end
         .totals
         .iter()
         .find(|t| t.name() == "slam")
@@ -245,42 +223,26 @@ fn report(params: &Params, run: Driven) -> Result<Report> {
     pictures::save_error_plot(
         &error_png,
         &[
-            ErrorTrack {
-                name: "SLAM",
-                rows: &slam_errors,
-                rgb: pictures::ESTIMATE_RGB,
-            },
-            ErrorTrack {
-                name: "odometry",
-                rows: &odometry_errors,
-                rgb: pictures::ODOMETRY_RGB,
-            },
+            ErrorTrack::new("SLAM", &slam_errors, pictures::ESTIMATE_RGB),
+            ErrorTrack::new("odometry", &odometry_errors, pictures::ODOMETRY_RGB),
         ],
         &[],
     )?;
-    let max = stats.max_axis;
     Ok(Report {
         beams: run.beams as f64 / run.scans_seen.max(1) as f64,
-        collisions: run.collisions,
+        collisions: run.end.collisions,
         final_err_xy: stats.final_xy_m,
-        finished: run.finished,
-        map: yaml.display().to_string(),
-        max_err_theta: max[2],
-        max_err_x: max[0],
-        max_err_y: max[1],
+        finished: run.end.finished,
+        files: MapFiles::new(&yaml, &png, &[&error_png]),
+        errors: AxisErrors::from(&stats),
         mean_update_ms: slam.run_total_ns as f64 / updates.max(1) as f64 * 1e-6,
         odometry_rmse_xy: odometry_stats.map(|s| s.rmse_xy_m),
         p99_update_ms: slam.run_p99_ns as f64 * 1e-6,
         particles: params.particles,
-        picture: png.display().to_string(),
-        pictures: vec![png.display().to_string(), error_png.display().to_string()],
-        realtime_factor: run.sim_s / run.wall_s.max(1e-9),
-        rmse_theta: stats.rmse_theta_rad,
-        rmse_x: stats.rmse_x_m,
-        rmse_y: stats.rmse_y_m,
+        realtime_factor: run.end.sim_s / run.end.wall_s.max(1e-9),
         scans: updates,
         seed: params.seed,
-        sim_time_s: run.sim_s,
+        sim_time_s: run.end.sim_s,
         world: params.world.clone(),
     })
 }

@@ -3,10 +3,10 @@
 
 use crate::error::{invalid, Context, Result};
 use crate::evaluation::{
-    compare_within, errors_over_time, estimate_clock_offset, ErrorStats, Trajectory,
+    compare_within, errors_over_time, estimate_clock_offset, AxisErrors, ErrorStats, Trajectory,
 };
 use crate::harness::{insert_path, parse_setting, receive_poses};
-use crate::pictures::{self, ErrorTrack};
+use crate::pictures::{self, ErrorTrack, MapFiles};
 use mbot_actors::localization::SensorConfig;
 use mbot_actors::mapping::wire;
 use mbot_drivers::lcm_log::{resolve_log_path, LogSource, Message};
@@ -43,19 +43,14 @@ pub struct Report {
     pub course_rmse_y: Option<f64>,
     pub course_scored_poses: Option<usize>,
     pub log: String,
-    pub map: String,
-    pub max_err_theta: f64,
-    pub max_err_x: f64,
-    pub max_err_y: f64,
+    #[serde(flatten)]
+    pub files: MapFiles,
+    #[serde(flatten)]
+    pub errors: AxisErrors,
     pub mean_update_ms: f64,
     pub p99_update_ms: f64,
     pub particles: usize,
-    pub picture: String,
-    pub pictures: Vec<String>,
     pub realtime_factor: f64,
-    pub rmse_theta: f64,
-    pub rmse_x: f64,
-    pub rmse_y: f64,
     pub scans: u64,
     pub scored_poses: usize,
     /// The course's SLAM_POSE scored as ours is, if the log has it.
@@ -250,19 +245,12 @@ pub fn run(params: &Params) -> Result<Report> {
         course_rmse_y: course_stats.map(|s| s.rmse_y_m),
         course_scored_poses: course_stats.map(|s| s.samples),
         log: path.display().to_string(),
-        map: yaml.display().to_string(),
-        max_err_theta: ours.max_axis[2],
-        max_err_x: ours.max_axis[0],
-        max_err_y: ours.max_axis[1],
+        files: MapFiles::new(&yaml, &png, &[&error_png]),
+        errors: AxisErrors::from(&ours),
         mean_update_ms: run.mean_update_ms,
         p99_update_ms: run.worst_p99_ns as f64 * 1e-6,
         particles: params.particles,
-        picture: png.display().to_string(),
-        pictures: vec![png.display().to_string(), error_png.display().to_string()],
         realtime_factor: source.duration_ns() as f64 * 1e-9 / run.wall_s.max(1e-9),
-        rmse_theta: ours.rmse_theta_rad,
-        rmse_x: ours.rmse_x_m,
-        rmse_y: ours.rmse_y_m,
         scans: run.scans,
         scored_poses: ours.samples,
         course: course_stats,

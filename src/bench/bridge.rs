@@ -206,33 +206,40 @@ fn wait_until_crossed(poses: &Publisher<Pose2D>, pose_seen: &Deliveries) -> Resu
 
 /// `--seconds` of poses at `--pose-rate-hz`; how many were published.
 fn publish_poses(args: &BridgeBenchArgs, poses: &Publisher<Pose2D>) -> Result<u64> {
-    let period_ns = (1e9 / args.pose_rate_hz) as u64;
-    let count = (args.seconds * args.pose_rate_hz) as u64;
-    let start = monotonic_ns();
-    for i in 0..count {
-        sleep_until_ns(start + i * period_ns);
+    paced(args.seconds, args.pose_rate_hz, |i| {
         poses.publish(&Pose2D {
             stamp_ns: monotonic_ns(),
             x_m: i as f64,
             ..Pose2D::default()
-        })?;
-    }
-    Ok(count)
+        })
+    })
 }
 
 /// `--scan-seconds` of scans at `--scan-rate-hz`; how many were published.
 fn publish_scans(args: &BridgeBenchArgs, scans: &Publisher<LidarScan>) -> Result<u64> {
-    let scan_period_ns = (1e9 / args.scan_rate_hz) as u64;
-    let scan_count = (args.scan_seconds * args.scan_rate_hz) as u64;
-    let start = monotonic_ns();
-    for i in 0..scan_count {
-        sleep_until_ns(start + i * scan_period_ns);
+    paced(args.scan_seconds, args.scan_rate_hz, |_| {
         scans.publish_with(|s: &mut LidarScan| {
             s.stamp_ns = monotonic_ns();
             s.beam_count = 360;
-        })?;
+        })
+    })
+}
+
+/// Calls `publish` with 0, 1, ... at `rate_hz` for `seconds`, each call on its due time
+/// (late ones at once, never skipped); how many calls were made.
+fn paced<E: Into<anyhow::Error>>(
+    seconds: f64,
+    rate_hz: f64,
+    mut publish: impl FnMut(u64) -> std::result::Result<(), E>,
+) -> Result<u64> {
+    let period_ns = (1e9 / rate_hz) as u64;
+    let count = (seconds * rate_hz) as u64;
+    let start = monotonic_ns();
+    for i in 0..count {
+        sleep_until_ns(start + i * period_ns);
+        publish(i).map_err(Into::into)?;
     }
-    Ok(scan_count)
+    Ok(count)
 }
 
 /// Frames per second from the first one's stamp to the last one's delivery.

@@ -32,6 +32,19 @@ struct Arrival {
     received_ns: u64,
 }
 
+impl Arrival {
+    /// A sample with header `(seq, sent_ns)`, received now.
+    fn now(header: (u64, u64)) -> Self {
+        let received_ns = monotonic_ns();
+        let (seq, sent_ns) = header;
+        Self {
+            seq,
+            sent_ns,
+            received_ns,
+        }
+    }
+}
+
 trait Receiver {
     /// The oldest queued sample, if any.
     fn try_receive(&self) -> Result<Option<Arrival>>;
@@ -65,15 +78,10 @@ impl<T: BenchType> OursReceiver<T> {
 
 impl<T: BenchType> Receiver for OursReceiver<T> {
     fn try_receive(&self) -> Result<Option<Arrival>> {
-        Ok(self.subscriber.receive()?.map(|sample| {
-            let received_ns = monotonic_ns();
-            let (seq, sent_ns) = sample.header();
-            Arrival {
-                seq,
-                sent_ns,
-                received_ns,
-            }
-        }))
+        Ok(self
+            .subscriber
+            .receive()?
+            .map(|sample| Arrival::now(sample.header())))
     }
 
     fn wait(&self, timeout: Duration) -> Result<()> {
@@ -123,15 +131,7 @@ impl<T: BenchType> Receiver for RawReceiver<T> {
             .subscriber
             .receive()
             .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?;
-        Ok(sample.map(|sample| {
-            let received_ns = monotonic_ns();
-            let (seq, sent_ns) = sample.payload().header();
-            Arrival {
-                seq,
-                sent_ns,
-                received_ns,
-            }
-        }))
+        Ok(sample.map(|sample| Arrival::now(sample.payload().header())))
     }
 
     fn wait(&self, timeout: Duration) -> Result<()> {

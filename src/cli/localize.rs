@@ -78,11 +78,7 @@ pub fn run(args: &LocalizeArgs) -> anyhow::Result<()> {
         trace: args.trace.clone(),
         picture_out: args.picture_out.clone(),
     })?;
-    if args.json {
-        return super::print_json(&report);
-    }
-    print_text(&report);
-    Ok(())
+    super::print_report(&report, args.json, print_text)
 }
 
 fn print_text(r: &Report) {

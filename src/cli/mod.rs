@@ -52,10 +52,18 @@ pub fn duration_flag(flag: &str, seconds: Option<f64>) -> anyhow::Result<Option<
     }
 }
 
-/// Prints a report as one JSON object, its keys in order (as `serde_json::json!` printed
-/// them before the reports were types).
-pub fn print_json(report: &impl serde::Serialize) -> anyhow::Result<()> {
-    println!("{}", serde_json::to_value(report)?);
+/// A scenario's report: with `--json` one JSON object, its keys in the order of the
+/// report's fields; else `text` prints it for people.
+pub fn print_report<R: serde::Serialize>(
+    report: &R,
+    json: bool,
+    text: impl FnOnce(&R),
+) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_value(report)?);
+    } else {
+        text(report);
+    }
     Ok(())
 }
 

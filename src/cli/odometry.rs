@@ -46,11 +46,7 @@ pub fn run(args: &OdometryArgs) -> anyhow::Result<()> {
         gyro_threshold_radps: args.gyro_threshold_radps,
         plot: args.plot.clone(),
     })?;
-    if args.json {
-        return super::print_json(&report);
-    }
-    print_text(&report, args.wheelbase_m);
-    Ok(())
+    super::print_report(&report, args.json, |r| print_text(r, args.wheelbase_m))
 }
 
 fn print_text(r: &Report, wheelbase_m: f64) {

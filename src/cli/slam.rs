@@ -1,6 +1,7 @@
 //! `mbot slam --log FILE`: arguments and printing of [`mbot_scenarios::slam_log`].
 
 use clap::Args;
+use mbot_scenarios::pictures::MapFiles;
 use mbot_scenarios::slam_log::{self, Params, Report, MAX_TRUTH_GAP_S};
 use std::path::PathBuf;
 
@@ -37,11 +38,7 @@ pub fn run(args: &SlamArgs) -> anyhow::Result<()> {
         scan_times: args.scan_times.clone(),
         settings: args.settings.clone(),
     })?;
-    if args.json {
-        return super::print_json(&report);
-    }
-    print_text(&report);
-    Ok(())
+    super::print_report(&report, args.json, print_text)
 }
 
 fn print_text(r: &Report) {
@@ -55,7 +52,13 @@ fn print_text(r: &Report) {
     );
     println!(
         "{:<10} {:>8.4} {:>8.4} {:>10.4} {:>9.4} {:>9.4} {:>10.4}",
-        "ours", r.rmse_x, r.rmse_y, r.rmse_theta, r.max_err_x, r.max_err_y, r.max_err_theta
+        "ours",
+        r.errors.rmse_x,
+        r.errors.rmse_y,
+        r.errors.rmse_theta,
+        r.errors.max_err_x,
+        r.errors.max_err_y,
+        r.errors.max_err_theta
     );
     if let Some(s) = &r.course {
         let m = s.max_axis;
@@ -72,12 +75,17 @@ fn print_text(r: &Report) {
         "update: mean {:.3} ms, worst window p99 {:.3} ms; {:.0}x real time",
         r.mean_update_ms, r.p99_update_ms, r.realtime_factor
     );
+    print_files(
+        &r.files,
+        "red SLAM, purple the course's SLAM_POSE, orange the log's odometry",
+    );
+}
+
+/// The files of a SLAM run: the map, its picture, and the error picture (`errors` its legend).
+pub fn print_files(files: &MapFiles, errors: &str) {
     println!(
         "map: {} (+ .pgm), picture: {} (blue truth, red SLAM)",
-        r.map, r.pictures[0]
+        files.map, files.pictures[0]
     );
-    println!(
-        "error over time: {} (red SLAM, purple the course's SLAM_POSE, orange the log's odometry)",
-        r.pictures[1]
-    );
+    println!("error over time: {} ({errors})", files.pictures[1]);
 }

@@ -15,6 +15,9 @@
 //! [`Picture`] reads a PNG that a command wrote back into pixels, so a test can check its
 //! size and what it shows.
 //!
+//! [`pty::Pty`] opens a pseudo-terminal pair: a serial port for a driver, a screen for a
+//! full-screen monitor.
+//!
 //! [`Harness`] runs an actor as a function of time and inputs: built by its registry
 //! factory with parameters from TOML text, fed hand-built messages, ticked on a clock the
 //! test moves, its outputs read back. A process-local bus and a simulated clock suffice,
@@ -37,6 +40,7 @@
 
 pub mod harness;
 mod picture;
+pub mod pty;
 pub use harness::{Harness, HarnessBuilder, HarnessError};
 pub use picture::Picture;
 
@@ -56,6 +60,20 @@ pub struct AllocCounts {
     pub loan_sized_freed: u64,
     /// Every other allocation or reallocation.
     pub other: u64,
+}
+
+impl AllocCounts {
+    /// Fails the test unless the stretch allocated nothing of its own (`what` names it) and
+    /// freed every loan handle it took within it; returns how many loans it took.
+    #[track_caller]
+    pub fn assert_only_loans(&self, what: &str) -> u64 {
+        assert_eq!(self.other, 0, "{self:?}: allocations of our own {what}");
+        assert_eq!(
+            self.loan_sized, self.loan_sized_freed,
+            "{self:?}: every loan handle is freed in its tick"
+        );
+        self.loan_sized
+    }
 }
 
 thread_local! {

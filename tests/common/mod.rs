@@ -18,6 +18,46 @@ pub fn mbot_command() -> Command {
     c
 }
 
+/// `mbot daemon` of `schedule` on the simulator (the default robot config), its topics
+/// under `robot_name`; the caller adds flags and starts it.
+pub fn daemon_command(schedule: &str, robot_name: &str) -> Command {
+    let mut c = mbot_command();
+    c.args(["daemon", "--schedule", schedule, "--robot-name", robot_name]);
+    c
+}
+
+/// A mapping run's two pictures, as its report `r` names them: PREFIX.png, the map `grid`
+/// at 3 pixels a cell, and PREFIX-error.png, 900x600, with SLAM's error over time (red)
+/// and the odometry's (orange) in both panels (position above, heading below). Returns
+/// the map picture for the caller's own checks.
+pub fn check_mapping_pictures(
+    r: &serde_json::Value,
+    prefix: &std::path::Path,
+    grid: &mbot_maps::Grid,
+) -> mbot_testkit::Picture {
+    use mbot_scenarios::pictures::{error_picture_path, ESTIMATE_RGB, ODOMETRY_RGB};
+    use mbot_testkit::Picture;
+    let (map_png, error_png) = (prefix.with_extension("png"), error_picture_path(prefix));
+    let names = [&map_png, &error_png].map(|p| p.display().to_string());
+    assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
+    let map = Picture::read(&map_png);
+    assert_eq!(
+        (map.width as usize, map.height as usize),
+        (grid.width() * 3, grid.height() * 3)
+    );
+    let errors = Picture::read(&error_png);
+    assert_eq!((errors.width, errors.height), (900, 600));
+    for half in [0..300, 300..600] {
+        for rgb in [ESTIMATE_RGB, ODOMETRY_RGB] {
+            assert!(
+                errors.count_in_rows(rgb, half.clone()) > 300,
+                "{rgb:?} {half:?}"
+            );
+        }
+    }
+    map
+}
+
 /// Runs `mbot ARGS` to its end.
 pub fn mbot(args: &[&str]) -> Output {
     mbot_command().args(args).output().expect("mbot runs")

@@ -7,12 +7,20 @@ use mbot_runtime::bus::{Bus, Subscriber, Transport};
 use mbot_runtime::msg::{ExplorationStatus, LocalizationStatus, Pose2D};
 use mbot_runtime::topics;
 use std::process::{Child, Output, Stdio};
-use std::sync::Mutex;
+use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 /// The daemons run in real time on a machine of few cores: one at a time, so none misses
 /// its deadlines for another test's sake.
-pub static ONE_DAEMON_AT_A_TIME: Mutex<()> = Mutex::new(());
+static ONE_DAEMON_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+/// Held for as long as a test runs its daemons (a test that failed while holding it does
+/// not stop the next one).
+pub fn one_daemon_at_a_time() -> MutexGuard<'static, ()> {
+    ONE_DAEMON_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+}
 
 pub use super::common::mbot_command as mbot;
 use super::common::wait_until_listed;
@@ -30,8 +38,7 @@ pub struct Daemon(Child);
 
 impl Daemon {
     pub fn start(schedule: &str, robot: &str) -> Self {
-        let child = mbot()
-            .args(["daemon", "--schedule", schedule, "--robot-name", robot])
+        let child = super::common::daemon_command(schedule, robot)
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()

@@ -37,20 +37,6 @@ pub trait I2cOpener {
     ) -> Result<Box<dyn I2cDevice>, BbbError>;
 }
 
-impl<F> I2cOpener for F
-where
-    F: FnMut(&Path, u8, bool) -> Result<Box<dyn I2cDevice>, BbbError>,
-{
-    fn open(
-        &mut self,
-        bus: &Path,
-        address: u8,
-        force: bool,
-    ) -> Result<Box<dyn I2cDevice>, BbbError> {
-        self(bus, address, force)
-    }
-}
-
 /// The real buses under a root.
 #[derive(Debug, Clone)]
 pub struct LinuxI2cBuses {

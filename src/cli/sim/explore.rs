@@ -56,11 +56,7 @@ pub fn run(args: &SimExploreArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let report = sim_explore::run(&args.params()?)?;
-    if args.json {
-        return super::super::print_json(&report);
-    }
-    print_text(&report);
-    Ok(())
+    super::super::print_report(&report, args.json, print_text)
 }
 
 fn print_text(r: &Report) {

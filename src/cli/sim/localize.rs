@@ -99,11 +99,7 @@ pub fn run(args: &SimLocalizeArgs) -> anyhow::Result<()> {
     });
     progress.finish_and_clear();
     let report = report?;
-    if args.json {
-        return super::super::print_json(&report);
-    }
-    print_text(&report, args.kidnap);
-    Ok(())
+    super::super::print_report(&report, args.json, |r| print_text(r, args.kidnap))
 }
 
 fn print_text(r: &Report, kidnap: bool) {

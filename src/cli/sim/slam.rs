@@ -61,11 +61,7 @@ impl SimSlamArgs {
 pub fn run(args: &SimSlamArgs) -> anyhow::Result<()> {
     let params = args.params()?;
     let report = sim_slam::run(&params)?;
-    if args.json {
-        return super::super::print_json(&report);
-    }
-    print_text(&report, params.waypoints());
-    Ok(())
+    super::super::print_report(&report, args.json, |r| print_text(r, params.waypoints()))
 }
 
 fn print_text(r: &Report, waypoints: usize) {
@@ -81,7 +77,7 @@ fn print_text(r: &Report, waypoints: usize) {
     );
     println!(
         "SLAM against ground truth: rmse x {:.4} m, y {:.4} m, theta {:.4} rad; max {:.3} m, {:.3} m, {:.3} rad",
-        r.rmse_x, r.rmse_y, r.rmse_theta, r.max_err_x, r.max_err_y, r.max_err_theta
+        r.errors.rmse_x, r.errors.rmse_y, r.errors.rmse_theta, r.errors.max_err_x, r.errors.max_err_y, r.errors.max_err_theta
     );
     if let Some(o) = r.odometry_rmse_xy {
         println!("odometry alone: rmse xy {o:.4} m");
@@ -91,12 +87,5 @@ fn print_text(r: &Report, waypoints: usize) {
         "update: mean {:.3} ms, p99 {:.3} ms; simulated {:.1} s at {:.0}x real time",
         r.mean_update_ms, r.p99_update_ms, r.sim_time_s, r.realtime_factor
     );
-    println!(
-        "map: {} (+ .pgm), picture: {} (blue truth, red SLAM)",
-        r.map, r.pictures[0]
-    );
-    println!(
-        "error over time: {} (red SLAM, orange odometry alone)",
-        r.pictures[1]
-    );
+    crate::cli::slam::print_files(&r.files, "red SLAM, orange odometry alone");
 }

@@ -66,11 +66,7 @@ impl DriveSquareArgs {
 
 pub fn run(args: &DriveSquareArgs) -> anyhow::Result<()> {
     let report = drive_square::run(&args.params())?;
-    if args.json {
-        return super::super::print_json(&report);
-    }
-    print_text(&report);
-    Ok(())
+    super::super::print_report(&report, args.json, print_text)
 }
 
 fn print_text(r: &Report) {

@@ -15,6 +15,15 @@ fn panel<'a>(unit: &'a str, series: Vec<Series<'a>>) -> Panel<'a> {
     }
 }
 
+fn series<'a>(name: &'a str, points: &'a [[f64; 2]], rgb: Rgb) -> Series<'a> {
+    Series { name, points, rgb }
+}
+
+/// One panel in metres with one series, no marks.
+fn one_line(s: Series<'_>) -> TimePlot<'_> {
+    plot(vec![panel("m", vec![s])], vec![])
+}
+
 /// Columns of `c` in `row`.
 fn cols_of(r: &Raster, row: usize, c: Rgb) -> Vec<usize> {
     (0..r.size().0)
@@ -25,17 +34,7 @@ fn cols_of(r: &Raster, row: usize, c: Rgb) -> Vec<usize> {
 #[test]
 fn a_constant_series_is_a_horizontal_line_at_its_value_across_the_time_axis() {
     let points = [[0.0, 0.5], [10.0, 0.5]];
-    let p = plot(
-        vec![panel(
-            "m",
-            vec![Series {
-                name: "a",
-                points: &points,
-                rgb: RED,
-            }],
-        )],
-        vec![],
-    );
+    let p = one_line(series("a", &points, RED));
     let r = render(&p, 400, 300).unwrap();
     // Axis 0..0.5 with include_zero: the value 0.5 is the top of the range, the frame's
     // top row; the line is drawn under the frame, just below it.
@@ -60,22 +59,8 @@ fn every_point_lies_inside_its_panel_and_lines_break_at_nan() {
     let b = [[0.0, -1.0], [f64::INFINITY, 5.0], [4.0, 0.2]];
     let p = plot(
         vec![
-            panel(
-                "m",
-                vec![Series {
-                    name: "a",
-                    points: &a,
-                    rgb: RED,
-                }],
-            ),
-            panel(
-                "rad",
-                vec![Series {
-                    name: "b",
-                    points: &b,
-                    rgb: BLUE,
-                }],
-            ),
+            panel("m", vec![series("a", &a, RED)]),
+            panel("rad", vec![series("b", &b, BLUE)]),
         ],
         vec![Mark {
             t_s: 6.0,
@@ -124,34 +109,13 @@ fn empty_or_unplottable_series_are_named_in_the_error() {
     let p = plot(
         vec![panel(
             "m",
-            vec![
-                Series {
-                    name: "fine",
-                    points: &good,
-                    rgb: RED,
-                },
-                Series {
-                    name: "odometry",
-                    points: &nan,
-                    rgb: BLUE,
-                },
-            ],
+            vec![series("fine", &good, RED), series("odometry", &nan, BLUE)],
         )],
         vec![],
     );
     let err = render(&p, 400, 300).unwrap_err();
     assert!(err.to_string().contains("odometry"), "{err}");
-    let p = plot(
-        vec![panel(
-            "m",
-            vec![Series {
-                name: "none",
-                points: &[],
-                rgb: RED,
-            }],
-        )],
-        vec![],
-    );
+    let p = one_line(series("none", &[], RED));
     assert!(render(&p, 400, 300)
         .unwrap_err()
         .to_string()
@@ -163,11 +127,7 @@ fn empty_or_unplottable_series_are_named_in_the_error() {
 #[test]
 fn a_picture_too_small_or_a_unit_without_glyphs_is_an_error() {
     let points = [[0.0, 1.0], [1.0, 2.0]];
-    let s = vec![Series {
-        name: "a",
-        points: &points,
-        rgb: RED,
-    }];
+    let s = vec![series("a", &points, RED)];
     let err = render(&plot(vec![panel("m", s.clone())], vec![]), 60, 40).unwrap_err();
     assert!(err.to_string().contains("60x40"), "{err}");
     let err = render(&plot(vec![panel("Metres", s)], vec![]), 400, 300).unwrap_err();
@@ -177,17 +137,7 @@ fn a_picture_too_small_or_a_unit_without_glyphs_is_an_error() {
 #[test]
 fn tick_labels_are_drawn_in_the_margins() {
     let points = [[0.0, 0.0], [100.0, 40.0]];
-    let p = plot(
-        vec![panel(
-            "m",
-            vec![Series {
-                name: "a",
-                points: &points,
-                rgb: RED,
-            }],
-        )],
-        vec![],
-    );
+    let p = one_line(series("a", &points, RED));
     let r = render(&p, 500, 300).unwrap();
     let (w, h) = r.size();
     let area = &layout(&p, 500, 300).unwrap().areas[0];
@@ -213,17 +163,7 @@ fn tick_labels_are_drawn_in_the_margins() {
 #[test]
 fn a_saved_plot_is_a_png_of_the_asked_size() {
     let points = [[0.0, 0.0], [1.0, 1.0]];
-    let p = plot(
-        vec![panel(
-            "m",
-            vec![Series {
-                name: "a",
-                points: &points,
-                rgb: RED,
-            }],
-        )],
-        vec![],
-    );
+    let p = one_line(series("a", &points, RED));
     let dir = std::env::temp_dir().join(format!("mbot-viz-plot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("p.png");
