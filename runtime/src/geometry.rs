@@ -8,6 +8,9 @@
 use core::f64::consts::{PI, TAU};
 
 /// `a` wrapped to (-pi, pi].
+// Inline across crates: the particle filter wraps every particle's heading on every
+// update, and a call per particle costs it several percent at 10,000 particles.
+#[inline]
 pub fn wrap_angle(a: f64) -> f64 {
     if a > -PI && a <= PI {
         return a;
@@ -21,12 +24,14 @@ pub fn wrap_angle(a: f64) -> f64 {
 }
 
 /// The signed turn from `from_rad` to `to_rad` the short way round, in (-pi, pi].
+#[inline]
 pub fn shortest_arc(from_rad: f64, to_rad: f64) -> f64 {
     wrap_angle(to_rad - from_rad)
 }
 
 /// The pose `p` = [x, y, theta] expressed in the frame of `origin`: a run that started at
 /// `origin` starts at zero.
+#[inline]
 pub fn relative_to(origin: [f64; 3], p: [f64; 3]) -> [f64; 3] {
     let (dx, dy) = (p[0] - origin[0], p[1] - origin[1]);
     let (s, c) = origin[2].sin_cos();
