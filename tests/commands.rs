@@ -327,12 +327,12 @@ fn without_a_daemon_every_command_says_so_and_bad_numbers_are_refused() {
     }
     let err = fails(&["drive", "nan", "0", "--robot-name", &name]);
     assert!(
-        err.contains("drive V must be a finite number, got NaN"),
+        err.contains("invalid value 'nan' for '<V>': must be a finite number"),
         "{err}"
     );
     let err = fails(&["goal", "1", "inf", "--robot-name", &name]);
     assert!(
-        err.contains("goal y must be a finite number, got inf"),
+        err.contains("invalid value 'inf' for '<Y>': must be a finite number"),
         "{err}"
     );
     let err = fails(&[
@@ -345,7 +345,7 @@ fn without_a_daemon_every_command_says_so_and_bad_numbers_are_refused() {
         &name,
     ]);
     assert!(
-        err.contains("--duration-s must be a positive number"),
+        err.contains("invalid value '-1' for '--duration-s <DURATION_S>': must be a positive number of seconds"),
         "{err}"
     );
 }

@@ -82,7 +82,8 @@ impl Bridge {
         let (ready_tx, ready_rx) = mpsc::sync_channel(1);
         let limits = TapLimits {
             queue_bytes: options.config.queue_bytes,
-            bulk_period_ns: (1e9 / options.config.bulk_rate_hz) as u64,
+            // Validated with the config.
+            bulk_period_ns: options.config.bulk_period_ns().unwrap_or(500_000_000),
         };
         {
             let (robot, topics, shared) = (robot.clone(), topics.clone(), shared.clone());

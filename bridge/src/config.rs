@@ -80,6 +80,13 @@ pub struct BridgeAuthConfig {
     pub dictionary_file: Option<PathBuf>,
 }
 
+impl BridgeConfig {
+    /// How often the bulk topics are forwarded, as a period.
+    pub fn bulk_period_ns(&self) -> Result<u64, mbot_runtime::config::Invalid> {
+        mbot_runtime::duration::period_ns_from_hz("bulk_rate_hz", self.bulk_rate_hz)
+    }
+}
+
 impl Validate for BridgeConfig {
     /// Checks what Zenoh would only refuse later, or not at all.
     fn validate(&self) -> Result<(), Invalid> {
@@ -103,9 +110,8 @@ impl Validate for BridgeConfig {
                 "the queue needs at least 1 sample and queue_bytes at least 1 MiB".into(),
             );
         }
-        if !(self.bulk_rate_hz.is_finite() && self.bulk_rate_hz > 0.0) {
-            let message = format!("must be a positive rate, got {}", self.bulk_rate_hz);
-            return bad("bulk_rate_hz", message);
+        if let Err(e) = self.bulk_period_ns() {
+            return bad("bulk_rate_hz", e.message);
         }
         if let Some(tls) = &self.tls {
             if tls.listen_certificate.is_some() != tls.listen_private_key.is_some() {

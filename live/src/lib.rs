@@ -97,14 +97,8 @@ impl LiveConfig {
             reason,
         };
         let interval = |setting_name: &str, hz: f64| {
-            if hz > 0.0 && hz.is_finite() {
-                Ok((1e9 / hz) as u64)
-            } else {
-                Err(setting(
-                    setting_name,
-                    format!("a rate must be a positive number of Hz, got {hz}"),
-                ))
-            }
+            mbot_runtime::duration::period_ns_from_hz(setting_name, hz)
+                .map_err(|e| setting(setting_name, e.message))
         };
         let index = |setting_name: &str, topic: &str| {
             let codec = mbot_record::codec::find(topic)

@@ -2,7 +2,7 @@
 
 use crate::bus::{Bus, BusError};
 use crate::clock::Clock;
-use crate::config::{locate_key, unknown_field, RobotConfig, Validate};
+use crate::config::{locate_key, unknown_field, Invalid, RobotConfig, Validate};
 use crate::safety::MotorSafety;
 use std::any::Any;
 use std::collections::HashMap;
@@ -126,26 +126,32 @@ impl BuildContext<'_> {
     /// Deserializes the actor's parameters, rejecting unknown keys, and checks them. An
     /// error names the schedule file, the line and the key where the text has them.
     pub fn params<P: serde::de::DeserializeOwned + Validate>(&self) -> Result<P, ActorError> {
-        let refused = |key: Option<&str>, message: &str| {
-            let table = format!("params.{}", self.actor);
-            let line = locate_key(&self.schedule.text, &table, key.unwrap_or(""));
-            let at = match line {
-                Some(line) => format!("{}:{line}: ", self.schedule.source.display()),
-                None => format!("{}: ", self.schedule.source.display()),
-            };
-            let key = key.map(|k| format!("key '{k}': ")).unwrap_or_default();
-            ActorError::Params {
-                actor: self.actor.to_string(),
-                reason: format!("{at}{key}{message}"),
-            }
-        };
         let p = P::deserialize(toml::Value::Table(self.params.clone())).map_err(|e| {
             let key = unknown_field(e.message());
-            refused(key.as_deref(), e.message())
+            self.refusal(key.as_deref(), e.message())
         })?;
-        p.validate()
-            .map_err(|e| refused(Some(&e.key), &e.message))?;
+        p.validate().map_err(|e| self.refused(e))?;
         Ok(p)
+    }
+
+    /// A parameter of this actor refused after [`Self::params`] read it (a value checked
+    /// where it is converted, such as a duration), with the schedule's file and line.
+    pub fn refused(&self, e: Invalid) -> ActorError {
+        self.refusal(Some(&e.key), &e.message)
+    }
+
+    fn refusal(&self, key: Option<&str>, message: &str) -> ActorError {
+        let table = format!("params.{}", self.actor);
+        let line = locate_key(&self.schedule.text, &table, key.unwrap_or(""));
+        let at = match line {
+            Some(line) => format!("{}:{line}: ", self.schedule.source.display()),
+            None => format!("{}: ", self.schedule.source.display()),
+        };
+        let key = key.map(|k| format!("key '{k}': ")).unwrap_or_default();
+        ActorError::Params {
+            actor: self.actor.to_string(),
+            reason: format!("{at}{key}{message}"),
+        }
     }
 }
 

@@ -27,6 +27,7 @@ pub mod bus;
 pub mod clock;
 pub mod config;
 pub mod discovery;
+pub mod duration;
 pub mod executor;
 pub mod geometry;
 pub mod msg;

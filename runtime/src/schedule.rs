@@ -76,7 +76,10 @@ pub enum TriggerSpec {
 impl TriggerSpec {
     pub fn period_ns(&self) -> u64 {
         match self {
-            TriggerSpec::FixedRate { rate_hz } => (1e9 / rate_hz).round() as u64,
+            // Loading refused rates outside (0, 10000] Hz: this never falls back.
+            TriggerSpec::FixedRate { rate_hz } => {
+                crate::duration::period_ns_from_hz("rate_hz", *rate_hz).unwrap_or(0)
+            }
             _ => 0,
         }
     }

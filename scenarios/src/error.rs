@@ -68,6 +68,12 @@ impl<T> Context<T> for Option<T> {
     }
 }
 
+impl From<mbot_runtime::config::Invalid> for ScenarioError {
+    fn from(e: mbot_runtime::config::Invalid) -> Self {
+        ScenarioError::Invalid(format!("{}: {}", e.key, e.message))
+    }
+}
+
 /// Refuses parameters: `Err(ScenarioError::Invalid(format!(...)))`.
 macro_rules! invalid {
     ($($arg:tt)*) => {

@@ -6,6 +6,7 @@ use crate::error::{invalid, Context, Result};
 use crate::evaluation::Trajectory;
 use mbot_drivers::DriverKind;
 use mbot_runtime::bus::Bus;
+use mbot_runtime::duration::{ns_from_s, positive_ns_from_s};
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::msg::{
     ExecutorStats, Path as PathMsg, Pose2D, RuntimeEvent, RuntimeEventKind, Twist,
@@ -127,7 +128,7 @@ pub fn insert_path(table: &mut toml::Table, path: &[String], value: toml::Value)
 /// odometry learns the gyro's bias then, as a robot does when it starts.
 pub fn settle(lockstep: &mut Lockstep, settle_s: f64) -> Result<()> {
     lockstep.step()?;
-    lockstep.run_until((settle_s.max(0.0) * 1e9) as u64)?;
+    lockstep.run_until(ns_from_s("settle_s", settle_s)?)?;
     Ok(())
 }
 
@@ -210,7 +211,7 @@ pub fn run_until_rest(
     wall: Instant,
     mut each_step: impl FnMut() -> Result<()>,
 ) -> Result<RunEnd> {
-    let limit_ns = (max_sim_s * 1e9) as u64;
+    let limit_ns = positive_ns_from_s("max_sim_s", max_sim_s)?;
     let finished = loop {
         let t = lockstep.step()?;
         each_step()?;

@@ -198,7 +198,7 @@ fn explore(scenario: &Scenario, params: &Params) -> Result<Explored> {
     let status = bus.subscriber(topics::EXPLORATION)?;
     let mut watch = RunWatch::new(&bus)?;
     let wall = Instant::now();
-    let limit_ns = (params.max_sim_s * 1e9) as u64;
+    let limit_ns = mbot_runtime::duration::positive_ns_from_s("max_sim_s", params.max_sim_s)?;
     let mut grid = None::<Grid>;
     let mut state = ExplorationState::Initializing;
     let (mut targets, mut frontiers) = (0u32, 0u32);

@@ -15,6 +15,7 @@ use mbot_bridge::BridgeConfig;
 use mbot_bridge::{keys, wire};
 use mbot_runtime::bus::{Bus, Publisher, Transport};
 use mbot_runtime::clock::{monotonic_ns, sleep_until_ns};
+use mbot_runtime::duration::period_ns_from_hz;
 use mbot_runtime::msg::{LidarScan, Pose2D};
 use mbot_runtime::stats::percentile;
 use mbot_runtime::topics;
@@ -232,7 +233,7 @@ fn paced<E: Into<anyhow::Error>>(
     rate_hz: f64,
     mut publish: impl FnMut(u64) -> std::result::Result<(), E>,
 ) -> Result<u64> {
-    let period_ns = (1e9 / rate_hz) as u64;
+    let period_ns = period_ns_from_hz("rate", rate_hz)?;
     let count = (seconds * rate_hz) as u64;
     let start = monotonic_ns();
     for i in 0..count {
@@ -262,9 +263,10 @@ fn median_u(mut v: Vec<u64>) -> u64 {
 }
 
 pub fn run(args: &BridgeBenchArgs) -> Result<()> {
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    if !(positive(args.seconds) && positive(args.scan_seconds)) || args.rounds == 0 {
-        bail!("--seconds, --scan-seconds and --rounds must be positive");
+    super::bench_seconds("--seconds", args.seconds)?;
+    super::bench_seconds("--scan-seconds", args.scan_seconds)?;
+    if args.rounds == 0 {
+        bail!("--rounds must be at least 1");
     }
     if !(1.0..=10_000.0).contains(&args.pose_rate_hz)
         || !(1.0..=20_000.0).contains(&args.scan_rate_hz)

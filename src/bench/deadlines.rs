@@ -12,6 +12,7 @@ use clap::Args;
 use mbot_drivers::DriverKind;
 use mbot_runtime::bus::{Bus, Subscriber, Transport};
 use mbot_runtime::clock::monotonic_ns;
+use mbot_runtime::duration::saturating_ns_from_s;
 use mbot_runtime::executor::threaded::{ThreadedConfig, ThreadedRun};
 use mbot_runtime::msg::ExecutorStats;
 use mbot_runtime::safety::MotorSafety;
@@ -131,7 +132,7 @@ fn sample_while_running(
     windows: &mut Vec<ExecutorStats>,
 ) -> Result<u64> {
     let mut rss_max_bytes = 0;
-    let end_ns = monotonic_ns() + (seconds * 1e9) as u64;
+    let end_ns = monotonic_ns() + saturating_ns_from_s(seconds);
     while monotonic_ns() < end_ns && !run.any_finished() {
         std::thread::sleep(Duration::from_millis(100));
         rss_max_bytes =
@@ -200,10 +201,8 @@ fn median(mut v: Vec<u64>) -> u64 {
 }
 
 pub fn run(args: &DeadlinesArgs) -> Result<()> {
-    anyhow::ensure!(
-        args.seconds > 0.0 && args.rounds > 0,
-        "--seconds and --rounds must be positive"
-    );
+    super::bench_seconds("--seconds", args.seconds)?;
+    anyhow::ensure!(args.rounds > 0, "--rounds must be at least 1");
     let (runs, bare) = measure_rounds(args)?;
     let (with, alone) = (summary(&runs, true), summary(&runs, false));
     let bare = bare_summary(&bare);

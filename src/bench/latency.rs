@@ -7,7 +7,7 @@ use super::pm_qos::PmQos;
 use super::scheduler::{self, SchedResult};
 use super::summary::ratio;
 use super::wire::{Impl, Mode};
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::Args;
 use serde_json::{json, Value};
 
@@ -59,9 +59,7 @@ struct Conditions {
 }
 
 pub fn run(args: &LatencyArgs) -> Result<()> {
-    if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 3600.0) {
-        bail!("--seconds must be in (0, 3600], got {}", args.seconds);
-    }
+    super::bench_seconds("--seconds", args.seconds)?;
     let pm_qos = if args.allow_deep_idle {
         PmQos::none()
     } else {

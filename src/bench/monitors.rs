@@ -12,6 +12,7 @@ use super::monitor_procs::{
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use mbot_runtime::bus::{Bus, Subscriber, Transport};
+use mbot_runtime::duration::saturating_ns_from_s;
 use mbot_runtime::msg::ExecutorStats;
 use mbot_runtime::topics;
 use serde_json::{json, Value};
@@ -125,8 +126,9 @@ fn collect_windows(
         windows_wanted as u64,
         "telemetry windows",
     );
-    let limit = Duration::try_from_secs_f64(WINDOW_S * (windows_wanted as f64 + 2.0) + 10.0)
-        .unwrap_or(Duration::MAX);
+    let limit = Duration::from_nanos(saturating_ns_from_s(
+        WINDOW_S * (windows_wanted as f64 + 2.0) + 10.0,
+    ));
     while windows.len() < windows_wanted {
         if t0.elapsed() > limit {
             bail!(
@@ -205,8 +207,9 @@ fn figures_json(f: &Figures, seconds: f64) -> Value {
     })
 }
 pub fn run(args: &MonitorsArgs) -> Result<()> {
+    super::bench_seconds("--seconds", args.seconds)?;
     anyhow::ensure!(
-        args.seconds >= WINDOW_S && args.seconds.is_finite(),
+        args.seconds >= WINDOW_S,
         "--seconds must be at least {WINDOW_S} (one telemetry window)"
     );
     let loaded = measure(args, args.monitors, "m")?;

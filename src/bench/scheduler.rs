@@ -7,6 +7,7 @@ use anyhow::{anyhow, Context, Result};
 use mbot_runtime::actor::{Actor, ActorError, ActorRegistry, BuildContext, TickContext};
 use mbot_runtime::bus::{Bus, Transport};
 use mbot_runtime::clock::monotonic_ns;
+use mbot_runtime::duration::saturating_ns_from_s;
 use mbot_runtime::executor::threaded::{ThreadedConfig, ThreadedRun};
 use mbot_runtime::msg::ExecutorStats;
 use mbot_runtime::rt;
@@ -230,7 +231,7 @@ fn sample_while_running(
     seconds: f64,
     windows: &mut Vec<ExecutorStats>,
 ) -> Result<()> {
-    let end_ns = monotonic_ns() + (seconds * 1e9) as u64;
+    let end_ns = monotonic_ns() + saturating_ns_from_s(seconds);
     while monotonic_ns() < end_ns && !run.any_finished() {
         let left = Duration::from_nanos(end_ns.saturating_sub(monotonic_ns()));
         std::thread::sleep(left.min(DRAIN_PERIOD));

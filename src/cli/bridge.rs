@@ -4,6 +4,7 @@
 //! and stopping or losing it changes nothing on the robot. Read-only unless the robot's
 //! operator lets commands in, each by name.
 
+use crate::cli::values;
 use anyhow::{bail, Context};
 use clap::Args;
 use mbot_bridge::{commands, Bridge, BridgeOptions};
@@ -34,7 +35,7 @@ pub struct BridgeArgs {
     #[arg(long, value_delimiter = ',')]
     pub allow_commands: Option<Vec<String>>,
     /// Stop after this many seconds (default: at SIGINT or SIGTERM).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::seconds)]
     pub duration_s: Option<f64>,
 }
 

@@ -7,6 +7,7 @@
 //! a recorder or monitor reading the topic from elsewhere answers nothing.
 
 use super::{find_daemon, monitor_role, RunningDaemon};
+use crate::cli::values;
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
 use mbot_runtime::bus::{Bus, Transport};
@@ -22,7 +23,7 @@ pub struct TargetArgs {
     #[arg(long = "robot-name", visible_alias = "robot")]
     pub robot_name: Option<String>,
     /// Give up when the robot has not answered within this long.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true, value_parser = values::seconds)]
     pub timeout_s: f64,
     #[command(flatten)]
     pub zenoh: super::attach::ZenohArgs,

@@ -1,10 +1,12 @@
 //! `mbot daemon`: runs a schedule, in real time on threads or in lockstep on a simulated clock.
 
+use crate::cli::values;
 use anyhow::{bail, Context};
 use clap::Args;
 use mbot_drivers::DriverKind;
 use mbot_runtime::bus::{Bus, Transport};
 use mbot_runtime::clock::{Clock, SimClock};
+use mbot_runtime::duration::{deadline_from_s, positive_ns_from_s};
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::executor::threaded::{ThreadedConfig, ThreadedRun};
 use mbot_runtime::executor::RunContext;
@@ -31,7 +33,7 @@ pub struct DaemonArgs {
     #[arg(long)]
     pub lockstep: bool,
     /// Stop after this many seconds (simulated in lockstep, where it defaults to 60).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::seconds)]
     pub duration_s: Option<f64>,
     /// Seed of every random generator of the run.
     #[arg(long, default_value_t = 1)]
@@ -59,10 +61,8 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
         robot.name = name.clone();
     }
     let schedule = Schedule::load(&args.schedule, &registry)?;
-    if let Some(d) = args.duration_s {
-        if !(d > 0.0 && d.is_finite()) {
-            bail!("--duration-s must be a positive number of seconds, got {d}");
-        }
+    if let (true, Some(d)) = (args.lockstep, args.duration_s) {
+        values::sim_seconds(&d.to_string()).map_err(|e| anyhow::anyhow!("--duration-s: {e}"))?;
     }
 
     let cleaned = discovery::cleanup_dead_nodes().context("cleaning up after dead processes")?;
@@ -108,7 +108,7 @@ fn run_lockstep(
     bus: &Bus,
     safety: MotorSafety,
 ) -> anyhow::Result<Vec<ExecutorStats>> {
-    let duration_ns = (args.duration_s.unwrap_or(60.0) * 1e9) as u64;
+    let duration_ns = positive_ns_from_s("--duration-s", args.duration_s.unwrap_or(60.0))?;
     let clock = SimClock::new(0);
     let run = RunContext {
         schedule,
@@ -180,8 +180,8 @@ fn run_threaded(
     tracing::info!(robot = %name, pid = std::process::id(), "daemon running; SIGINT or SIGTERM stops it");
     let deadline = args
         .duration_s
-        // A duration too long for the clock is no deadline at all: it runs until stopped.
-        .and_then(|d| Instant::now().checked_add(Duration::try_from_secs_f64(d).ok()?));
+        .map(|d| deadline_from_s("--duration-s", d))
+        .transpose()?;
     while !shutdown::requested()
         && !threads.any_finished()
         && deadline.is_none_or(|d| Instant::now() < d)

@@ -5,26 +5,28 @@
 
 use super::command::readers_in_daemon;
 use super::{find_daemon, monitor_role};
+use crate::cli::values;
 use anyhow::bail;
 use clap::Args;
 use mbot_runtime::bus::{Bus, Transport};
 use mbot_runtime::clock::{monotonic_ns, sleep_until_ns};
+use mbot_runtime::duration::{period_ns_from_hz, positive_ns_from_s};
 use mbot_runtime::msg::TeleopTwist;
 use mbot_runtime::{shutdown, topics};
 
 #[derive(Debug, Args)]
 pub struct DriveArgs {
     /// Forward speed, m/s.
-    #[arg(value_name = "V", allow_negative_numbers = true)]
+    #[arg(value_name = "V", allow_negative_numbers = true, value_parser = values::finite)]
     pub v_mps: f64,
     /// Turn rate, rad/s (positive turns left).
-    #[arg(value_name = "W", allow_negative_numbers = true)]
+    #[arg(value_name = "W", allow_negative_numbers = true, value_parser = values::finite)]
     pub w_radps: f64,
     /// Drive this long, then stop.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = values::seconds)]
     pub duration_s: f64,
     /// Commands per second; several within the robot's deadman.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true, value_parser = values::rate_hz)]
     pub rate_hz: f64,
     /// The robot's name (default: the only robot with a running daemon).
     #[arg(long = "robot-name", visible_alias = "robot")]
@@ -38,18 +40,8 @@ pub struct DriveArgs {
 const LINGER_PERIODS: u64 = 2;
 
 pub fn run(args: &DriveArgs) -> anyhow::Result<()> {
-    for (what, v) in [("V", args.v_mps), ("W", args.w_radps)] {
-        if !v.is_finite() {
-            bail!("drive {what} must be a finite number, got {v}");
-        }
-    }
-    if !(args.duration_s.is_finite() && args.duration_s > 0.0) {
-        bail!(
-            "--duration-s must be a positive number of seconds, got {}",
-            args.duration_s
-        );
-    }
-    if !(args.rate_hz.is_finite() && (1.0..=1000.0).contains(&args.rate_hz)) {
+    // Faster than the deadman needs is only load on the robot.
+    if !(1.0..=1000.0).contains(&args.rate_hz) {
         bail!("--rate-hz must be between 1 and 1000, got {}", args.rate_hz);
     }
     let sender = Sender::open(args)?;
@@ -65,9 +57,10 @@ pub fn run(args: &DriveArgs) -> anyhow::Result<()> {
             _reserved: 0,
         })
     };
-    let period_ns = (1e9 / args.rate_hz) as u64;
+    // Both checked as they were parsed.
+    let period_ns = period_ns_from_hz("--rate-hz", args.rate_hz)?;
     let start_ns = monotonic_ns();
-    let end_ns = start_ns + (args.duration_s * 1e9) as u64;
+    let end_ns = start_ns + positive_ns_from_s("--duration-s", args.duration_s)?;
     let mut sent = 0u64;
     let mut next_ns = start_ns;
     while next_ns < end_ns && !shutdown::requested() {

@@ -3,6 +3,7 @@
 
 use super::command::{readers_in_daemon, TargetArgs};
 use super::{find_daemon, monitor_role};
+use crate::cli::values;
 use anyhow::bail;
 use clap::Args;
 use mbot_runtime::bus::{Bus, Transport};
@@ -14,14 +15,14 @@ use std::time::Instant;
 #[derive(Debug, Args)]
 pub struct GoalArgs {
     /// Where to go: x in the map frame, metres.
-    #[arg(value_name = "X", allow_negative_numbers = true)]
+    #[arg(value_name = "X", allow_negative_numbers = true, value_parser = values::finite)]
     pub x_m: f64,
     /// Where to go: y in the map frame, metres.
-    #[arg(value_name = "Y", allow_negative_numbers = true)]
+    #[arg(value_name = "Y", allow_negative_numbers = true, value_parser = values::finite)]
     pub y_m: f64,
     /// Heading at the goal, radians: carried on the goal; the planner and the motion
     /// controller reach the position only.
-    #[arg(value_name = "THETA", allow_negative_numbers = true)]
+    #[arg(value_name = "THETA", allow_negative_numbers = true, value_parser = values::finite)]
     pub theta_rad: Option<f64>,
     #[command(flatten)]
     pub target: TargetArgs,
@@ -32,11 +33,6 @@ const THERE_M: f64 = 0.1;
 
 pub fn run(args: &GoalArgs) -> anyhow::Result<()> {
     let theta_rad = args.theta_rad.unwrap_or(0.0);
-    for (what, v) in [("x", args.x_m), ("y", args.y_m), ("theta", theta_rad)] {
-        if !v.is_finite() {
-            bail!("goal {what} must be a finite number, got {v}");
-        }
-    }
     let timeout = args.target.timeout()?;
     let goal_at = |stamp_ns| Pose2D {
         stamp_ns,

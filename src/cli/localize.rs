@@ -3,6 +3,7 @@
 //! Without `--log`, `mbot localize` asks a running daemon's localizer to start over (see
 //! [`super::command`]).
 
+use crate::cli::values;
 use clap::{Args, ValueEnum};
 use mbot_actors::localization::GlobalMethod;
 use mbot_scenarios::localize_log::{self, Params, Report};
@@ -30,7 +31,7 @@ pub struct LocalizeArgs {
     #[arg(long = "robot-name", visible_alias = "robot", conflicts_with = "log")]
     pub robot_name: Option<String>,
     /// Without --log: give up when the robot has not answered within this long.
-    #[arg(long, default_value_t = 3.0, conflicts_with = "log")]
+    #[arg(long, default_value_t = 3.0, conflicts_with = "log", allow_negative_numbers = true, value_parser = values::seconds)]
     pub timeout_s: f64,
     /// Reach the robot through its bridge (without --log).
     #[command(flatten)]

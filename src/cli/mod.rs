@@ -9,6 +9,7 @@ pub mod command;
 pub mod daemon;
 pub mod daemon_record;
 pub mod drive;
+pub mod error_text;
 pub mod goal;
 pub mod hw;
 pub mod hw_motion;
@@ -23,10 +24,11 @@ pub mod replay;
 pub mod sim;
 pub mod slam;
 pub mod top;
+pub mod values;
 
 use anyhow::{bail, Context};
 pub use mbot_scenarios::{progress, registry};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Loads a robot config and reads every section a crate of the stack owns, so a bad value
 /// anywhere in it is refused with its line before anything starts.
@@ -38,18 +40,11 @@ pub fn load_robot(path: &std::path::Path) -> anyhow::Result<mbot_runtime::RobotC
     Ok(robot)
 }
 
-/// A `--duration-s` style flag as a duration: positive, finite, and short enough for the
-/// clock (so a huge value is refused instead of overflowing later).
+/// A `--duration-s` style flag (checked as it was parsed) as a duration.
 pub fn duration_flag(flag: &str, seconds: Option<f64>) -> anyhow::Result<Option<Duration>> {
-    match seconds {
-        None => Ok(None),
-        Some(s) if s > 0.0 && s.is_finite() => Duration::try_from_secs_f64(s)
-            .ok()
-            .filter(|d| Instant::now().checked_add(*d).is_some())
-            .map(Some)
-            .ok_or_else(|| anyhow::anyhow!("{flag} {s} is too long to wait for")),
-        Some(s) => bail!("{flag} must be a positive number of seconds, got {s}"),
-    }
+    Ok(seconds
+        .map(|s| mbot_runtime::duration::duration_from_s(flag, s))
+        .transpose()?)
 }
 
 /// A scenario's report: with `--json` one JSON object, its keys in the order of the

@@ -3,6 +3,7 @@
 
 use super::attach::{attach, ZenohArgs};
 use super::monitor_role;
+use crate::cli::values;
 use anyhow::Context;
 use clap::Args;
 use mbot_record::replay::{RECORDING_METADATA, ROBOT_CONFIG_METADATA, SCHEDULE_METADATA};
@@ -26,7 +27,7 @@ pub struct RecordArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Stop after this many seconds (default: at SIGINT or SIGTERM, or when the daemon stops).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::seconds)]
     pub duration_s: Option<f64>,
     /// The robot config the daemon runs with, stored in the file (the daemon does not
     /// publish its config).

@@ -4,6 +4,7 @@
 //! (by default the recorded one) that consume them, with `--check` comparing what those
 //! executors publish with what they published when it was recorded.
 
+use crate::cli::values;
 use anyhow::{bail, Context};
 use clap::Args;
 use mbot_record::check::{CheckReport, TopicCheck};
@@ -11,6 +12,7 @@ use mbot_record::replay::{replay_topics, ROBOT_CONFIG_METADATA, SCHEDULE_METADAT
 use mbot_record::{codec, Recording, TopicCodec};
 use mbot_runtime::bus::{Bus, Transport};
 use mbot_runtime::clock::{monotonic_ns, sleep_until_ns};
+use mbot_runtime::duration::{period_ns_from_hz, positive_ns_from_s, MAX_DURATION_S};
 use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::schedule::{ExecutorSpec, FailurePolicy, TriggerSpec};
@@ -26,7 +28,7 @@ pub struct ReplayArgs {
     #[arg(long, value_delimiter = ',')]
     pub topics: Vec<String>,
     /// Publish at the recorded pace times this factor (2 is twice as fast).
-    #[arg(long, default_value_t = 1.0, conflicts_with = "lockstep")]
+    #[arg(long, default_value_t = 1.0, conflicts_with = "lockstep", allow_negative_numbers = true, value_parser = values::replay_speed)]
     pub speed: f64,
     /// Run in simulated time in this process, with executors of a schedule on the replay.
     #[arg(long)]
@@ -49,10 +51,10 @@ pub struct ReplayArgs {
     pub seed: Option<u64>,
     /// Lockstep: the replay executor's rate; a sample is published at the first tick at or
     /// after its recorded time.
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true, value_parser = values::rate_hz)]
     pub rate_hz: f64,
     /// Lockstep: simulated seconds to run (default: the recording's length).
-    #[arg(long, requires = "lockstep")]
+    #[arg(long, requires = "lockstep", allow_negative_numbers = true, value_parser = values::sim_seconds)]
     pub duration_s: Option<f64>,
     /// Lockstep: compare what the run publishes on these topics with the recording, sample
     /// by sample, bit for bit; fail when any differs.
@@ -92,8 +94,13 @@ fn real_time(
     recording: &Recording,
     topics: &[&'static TopicCodec],
 ) -> anyhow::Result<()> {
-    if !(args.speed > 0.0 && args.speed.is_finite()) {
-        bail!("--speed must be a positive factor, got {}", args.speed);
+    let wall_s = recording.duration_ns() as f64 * 1e-9 / args.speed;
+    if wall_s > MAX_DURATION_S {
+        bail!(
+            "--speed {}: this recording would take {wall_s:.0} s to replay, more than the \
+             {MAX_DURATION_S} s (366 days) any run may last",
+            args.speed
+        );
     }
     let robot = recorded_robot(args, recording)?;
     mbot_runtime::bus::validate_name(&robot)?;
@@ -248,9 +255,6 @@ fn lockstep(
     recording: &Recording,
     topics: &[&'static TopicCodec],
 ) -> anyhow::Result<()> {
-    if !(args.rate_hz > 0.0 && args.rate_hz.is_finite()) {
-        bail!("--rate-hz must be positive, got {}", args.rate_hz);
-    }
     let registry = super::registry(mbot_drivers::DriverKind::Sim);
     let mut schedule = replay_schedule(args, recording, &registry)?;
     add_replay_executor(&mut schedule, args, topics);
@@ -276,9 +280,9 @@ fn lockstep(
     for &c in &checked {
         checks.push(TopicCheck::open(recording, c, &bus)?);
     }
-    let period_ns = (1e9 / args.rate_hz) as u64;
+    let period_ns = period_ns_from_hz("--rate-hz", args.rate_hz)?;
     let end_ns = match args.duration_s {
-        Some(s) => (s * 1e9) as u64,
+        Some(s) => positive_ns_from_s("--duration-s", s)?,
         // The first tick is the replay's time zero; one more lets the last sample's consumers run.
         None => recording.duration_ns() + 2 * period_ns,
     };

@@ -8,8 +8,8 @@ use super::wheel::{WheelController, WheelMode};
 use crate::command::CommandInbox;
 use crate::odometry::{compose_delta, OdometryHistory};
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
-use mbot_runtime::config::check::positive;
 use mbot_runtime::config::{Invalid, Validate};
+use mbot_runtime::duration::positive_ns_from_s;
 use mbot_runtime::msg::{CommandKind, MotorPwm, Path, Pose2D, TeleopTwist, Twist, WheelSpeeds};
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
@@ -78,7 +78,7 @@ pub fn build_motion_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, Ac
     let m = &m;
     Ok(Box::new(MotionControl {
         controller: MotionController::new(m),
-        teleop: Teleop::new(m.teleop_timeout_s, m.max_speed_mps, m.max_turn_radps),
+        teleop: Teleop::new(m.teleop_timeout_ns(), m.max_speed_mps, m.max_turn_radps),
         commands: CommandInbox::new(ctx.bus, ctx.actor)?,
         teleop_in: ctx.bus.subscriber(topics::TELEOP)?,
         paths: ctx.bus.subscriber(topics::PATH)?,
@@ -171,14 +171,15 @@ pub fn build_velocity_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, 
     }
     impl Validate for Params {
         fn validate(&self) -> Result<(), Invalid> {
-            positive("command_timeout_s", self.command_timeout_s)
+            positive_ns_from_s("command_timeout_s", self.command_timeout_s).map(drop)
         }
     }
     let p: Params = ctx.params()?;
     let wheelbase_m = ctx.robot.geometry.wheelbase_m;
     Ok(Box::new(VelocityControl {
         controller: VelocityController::new(&ctx.robot.section()?, wheelbase_m, NOMINAL_DT_S),
-        timeout_ns: (p.command_timeout_s * 1e9) as u64,
+        timeout_ns: positive_ns_from_s("command_timeout_s", p.command_timeout_s)
+            .map_err(|e| ctx.refused(e))?,
         commands: ctx.bus.subscriber(topics::CMD_VEL)?,
         measured: ctx.bus.subscriber(topics::WHEEL_SPEEDS)?,
         wheelbase_m,

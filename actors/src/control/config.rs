@@ -5,6 +5,7 @@
 
 use mbot_runtime::config::check::{non_negative, positive};
 use mbot_runtime::config::{Invalid, RobotSection, Validate};
+use mbot_runtime::duration::{positive_ns_from_s, saturating_ns_from_s};
 use serde::Deserialize;
 
 /// Table II.
@@ -125,6 +126,13 @@ impl Validate for VelocityConfig {
     }
 }
 
+impl MotionConfig {
+    /// The teleop deadman, as validated.
+    pub fn teleop_timeout_ns(&self) -> u64 {
+        saturating_ns_from_s(self.teleop_timeout_s)
+    }
+}
+
 impl Validate for MotionConfig {
     fn validate(&self) -> Result<(), Invalid> {
         for (key, v) in [
@@ -136,10 +144,10 @@ impl Validate for MotionConfig {
             ("arrive_radius_m", self.arrive_radius_m),
             ("final_arrive_radius_m", self.final_arrive_radius_m),
             ("turn_tolerance_rad", self.turn_tolerance_rad),
-            ("teleop_timeout_s", self.teleop_timeout_s),
         ] {
             positive(key, v)?;
         }
+        positive_ns_from_s("teleop_timeout_s", self.teleop_timeout_s)?;
         non_negative("min_speed_mps", self.min_speed_mps)?;
         if self.min_speed_mps > self.max_speed_mps {
             let message = format!(

@@ -35,10 +35,10 @@ pub struct Teleop {
 }
 
 impl Teleop {
-    /// A deadman of `timeout_s`, clamping commands to the robot's speed and turn limits.
-    pub fn new(timeout_s: f64, max_v_mps: f64, max_w_radps: f64) -> Self {
+    /// A deadman of `timeout_ns`, clamping commands to the robot's speed and turn limits.
+    pub fn new(timeout_ns: u64, max_v_mps: f64, max_w_radps: f64) -> Self {
         Self {
-            timeout_ns: (timeout_s * 1e9) as u64,
+            timeout_ns,
             max_v_mps,
             max_w_radps,
             command: None,
@@ -120,7 +120,7 @@ mod tests {
     const MS: u64 = 1_000_000;
 
     fn teleop() -> Teleop {
-        Teleop::new(0.5, 0.25, 1.5)
+        Teleop::new(500_000_000, 0.25, 1.5)
     }
 
     #[test]

@@ -53,8 +53,25 @@ impl FilterConfig {
     }
 }
 
+/// The most particles a filter may hold. Each costs about 60 bytes of state, and an update
+/// scores every one against the scan: at this many an update takes seconds, which no
+/// robot waits for. A larger filter needs this constant raised and a rebuild.
+pub const MAX_FILTER_PARTICLES: usize = 1_000_000;
+
 impl Validate for FilterConfig {
     fn validate(&self) -> Result<(), Invalid> {
+        if self.capacity() > MAX_FILTER_PARTICLES {
+            let message = format!(
+                "at most {MAX_FILTER_PARTICLES} particles (MAX_FILTER_PARTICLES), got {}",
+                self.capacity()
+            );
+            let key = if self.max_particles.is_some() {
+                "max_particles"
+            } else {
+                "particles"
+            };
+            return Err(Invalid::new(key, message));
+        }
         if self.particles == 0 || self.capacity() < self.particles {
             let message = format!(
                 "must be at least 1 and at most max_particles ({}), got {}",

@@ -19,6 +19,7 @@ pub use actor::build_wander;
 
 use crate::localization::Rng;
 use mbot_runtime::config::{Invalid, Validate};
+use mbot_runtime::duration::saturating_ns_from_s;
 use mbot_runtime::msg::LidarScan;
 
 mod ahead;
@@ -138,7 +139,7 @@ impl Wander {
 
     fn draw_ns(&mut self, range: [f64; 2]) -> u64 {
         let s = range[0] + (range[1] - range[0]) * self.rng.uniform();
-        (s * 1e9) as u64
+        saturating_ns_from_s(s)
     }
 
     fn spin(&mut self, now_ns: u64) -> Phase {

@@ -1,6 +1,7 @@
 //! The gyro and the bumps that kick the heading.
 
 use super::config::{BumpConfig, GyroConfig};
+use mbot_runtime::duration::saturating_ns_from_s;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Exp, Normal};
@@ -60,7 +61,7 @@ impl Bumps {
         let mut times_ns: Vec<u64> = config
             .times_s
             .iter()
-            .map(|t| (t * 1e9).round() as u64)
+            .map(|&t| saturating_ns_from_s(t))
             .collect();
         times_ns.sort_unstable();
         let mut bumps = Self {
@@ -69,7 +70,7 @@ impl Bumps {
             next_random_ns: u64::MAX,
             random: (config.rate_hz > 0.0).then(|| Exp::new(config.rate_hz).expect("checked rate")),
             kick_rad: config.kick_rad,
-            duration_ns: ((config.duration_s * 1e9).round() as u64).max(1),
+            duration_ns: saturating_ns_from_s(config.duration_s).max(1),
             rng: StdRng::seed_from_u64(seed),
             active_until_ns: 0,
             rate_radps: 0.0,
@@ -81,7 +82,9 @@ impl Bumps {
 
     fn draw_gap(&mut self, from_ns: u64) -> u64 {
         match &self.random {
-            Some(exp) => from_ns.saturating_add((exp.sample(&mut self.rng) * 1e9) as u64 + 1),
+            Some(exp) => {
+                from_ns.saturating_add(saturating_ns_from_s(exp.sample(&mut self.rng)) + 1)
+            }
             None => u64::MAX,
         }
     }

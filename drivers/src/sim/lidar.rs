@@ -9,6 +9,7 @@
 
 use super::config::LidarConfig;
 use super::world::World;
+use mbot_runtime::duration::period_ns_from_hz;
 use mbot_runtime::msg::{LidarScan, MAX_SCAN_BEAMS};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -39,7 +40,8 @@ pub(crate) struct LidarModel {
 impl LidarModel {
     pub fn new(config: &LidarConfig, seed: u64) -> Self {
         let beams = config.beams as usize;
-        let period_ns = (1e9 / config.rate_hz).round() as u64;
+        // The config refused rates outside its range: this never falls back.
+        let period_ns = period_ns_from_hz("lidar.rate_hz", config.rate_hz).unwrap_or(u64::MAX);
         Self {
             beams,
             period_ns,

@@ -52,6 +52,7 @@ use crate::hardware::{
 use imu::{Bumps, Gyro};
 use lidar::LidarModel;
 use mbot_runtime::config::{Invalid, Validate};
+use mbot_runtime::duration::period_ns_from_hz;
 use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 use mbot_runtime::RobotConfig;
@@ -146,7 +147,8 @@ impl SimRobot {
                 g.meters_per_tick() * m.left_wheel_scale,
                 g.meters_per_tick() * m.right_wheel_scale,
             ],
-            step_ns: (1e9 / config.physics.rate_hz).round() as u64,
+            // The config refused rates outside [1000, 100000] Hz.
+            step_ns: period_ns_from_hz("physics.rate_hz", config.physics.rate_hz).unwrap_or(1_000),
             start_ns: None,
             now_ns: 0,
             pose: [x, y, wrap_angle(theta)],

@@ -76,9 +76,10 @@ pub fn measure(
     priority: Option<i32>,
     core: Option<usize>,
 ) -> BareTimerRun {
-    let ticks = (seconds * 1e9 / period_ns as f64).ceil() as usize + 1;
+    let duration_ns = crate::duration::saturating_ns_from_s(seconds);
+    let ticks = duration_ns.div_ceil(period_ns.max(1)) as usize + 1;
     let timer = BareTimer::start(period_ns, priority, core, ticks);
-    std::thread::sleep(std::time::Duration::try_from_secs_f64(seconds).unwrap_or_default());
+    std::thread::sleep(std::time::Duration::from_nanos(duration_ns));
     timer.stop()
 }
 

@@ -142,7 +142,8 @@ impl Executor {
             TriggerSpec::OnDemand => TriggerKind::OnDemand,
         };
         let period_ns = spec.trigger.period_ns();
-        let stats_period_ns = (run.schedule.stats_period_s * 1e9) as u64;
+        // Loading refused periods outside (0, 60] s.
+        let stats_period_ns = crate::duration::saturating_ns_from_s(run.schedule.stats_period_s);
         Ok(Self {
             name: spec.name.clone(),
             trigger: spec.trigger.clone(),

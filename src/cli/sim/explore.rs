@@ -1,5 +1,6 @@
 //! `mbot sim explore`: arguments and printing of [`mbot_scenarios::sim_explore`].
 
+use crate::cli::values;
 use clap::Args;
 use mbot_scenarios::sim_explore::{self, parse_start, Params, Report, EXPLORE_WORLDS};
 use std::path::PathBuf;
@@ -15,7 +16,7 @@ pub struct SimExploreArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Give up after this much simulated time.
-    #[arg(long, default_value_t = 3600.0)]
+    #[arg(long, default_value_t = 3600.0, allow_negative_numbers = true, value_parser = values::sim_seconds)]
     pub max_sim_s: f64,
     #[arg(long, default_value = "schedules/explore.toml")]
     pub schedule: PathBuf,

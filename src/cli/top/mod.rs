@@ -19,10 +19,12 @@ mod view_tests;
 
 use super::attach::{attach, Attached, ZenohArgs};
 use super::monitor_role;
+use crate::cli::values;
 use anyhow::{bail, Context};
 use clap::Args;
 use mbot_runtime::bus::Bus;
 use mbot_runtime::clock::monotonic_ns;
+use mbot_runtime::duration::positive_ns_from_s;
 use mbot_runtime::shutdown;
 use model::{DaemonProcess, Model};
 use source::Source;
@@ -44,7 +46,7 @@ pub struct TopArgs {
     #[arg(long, default_value = "100x30", value_parser = parse_size)]
     pub size: FrameSize,
     /// Rates are counted over this sliding window.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true, value_parser = values::seconds)]
     pub window_s: f64,
 }
 
@@ -91,12 +93,6 @@ struct Session {
 
 impl Session {
     fn attach(args: &TopArgs, zenoh: &ZenohArgs) -> anyhow::Result<Self> {
-        if !(args.window_s.is_finite() && args.window_s > 0.0) {
-            bail!(
-                "--window-s {}: expected a positive number of seconds",
-                args.window_s
-            );
-        }
         let attached = attach(args.robot.as_deref(), "--robot", zenoh)?;
         let robot = attached.robot.clone();
         mbot_runtime::bus::validate_name(&robot)?;
@@ -109,7 +105,12 @@ impl Session {
         }
         let bus = Bus::new(attached.transport, &robot, &monitor_role("top"))?;
         let now_ns = monotonic_ns();
-        let mut model = Model::new(&robot, daemon, now_ns, (args.window_s * 1e9) as u64);
+        let mut model = Model::new(
+            &robot,
+            daemon,
+            now_ns,
+            positive_ns_from_s("--window-s", args.window_s)?,
+        );
         let source = Source::attach(&bus, &mut model, now_ns)
             .with_context(|| format!("subscribing to the topics of robot '{robot}'"))?;
         Ok(Self {

@@ -14,6 +14,7 @@ use crate::planning::{Planner, PlannerConfig};
 use mbot_maps::Grid;
 use mbot_runtime::config::check::{non_negative, positive};
 use mbot_runtime::config::{Invalid, Validate};
+use mbot_runtime::duration::saturating_ns_from_s;
 use mbot_runtime::msg::ExplorationState;
 use serde::Deserialize;
 
@@ -327,7 +328,7 @@ impl Explorer {
         let allowed_s = self.config.timeout_base_s + self.config.timeout_s_per_m * way_m;
         self.target = Some(Target {
             goal,
-            deadline_ns: now_ns.saturating_add((allowed_s * 1e9) as u64),
+            deadline_ns: now_ns.saturating_add(saturating_ns_from_s(allowed_s)),
             last_request_ns: now_ns,
         });
     }
