@@ -97,3 +97,35 @@ fn a_truncated_log_is_refused_with_its_byte_offset_and_draws_nothing() {
     assert!(!plot.exists() && !dir.join("odometry-error.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_log_whose_odometry_turns_nan_halfway_is_refused_at_that_event() {
+    // The staff's square log with one ODOMETRY message, halfway, given a NaN x.
+    let bytes = std::fs::read(common::square_log()).unwrap();
+    let odometry: Vec<_> = mbot_drivers::lcm_log::LogReader::new(&bytes)
+        .filter_map(Result::ok)
+        .filter(|e| e.channel == "ODOMETRY")
+        .map(|e| (e.offset, e.data_offset()))
+        .collect();
+    let (event_at, data_at) = odometry[odometry.len() / 2];
+    // odometry_t: fingerprint (8), utime (8), then x.
+    let x_at = data_at as usize + 16;
+    let mut broken = bytes.clone();
+    broken[x_at..x_at + 4].copy_from_slice(&f32::NAN.to_be_bytes());
+    let dir = mbot_testkit::temp_dir("odometry-nan");
+    let log = dir.join("nan.log");
+    std::fs::write(&log, &broken).unwrap();
+    let out = common::mbot_command()
+        .args(["odometry", "--log", log.to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(out.stdout.is_empty(), "no figures from a broken log");
+    let err = common::text(&out.stderr);
+    assert!(
+        err.contains(&format!("event at byte {event_at} on channel 'ODOMETRY'"))
+            && err.contains("x is NaN, not a finite number"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -92,12 +92,8 @@ pub fn parse(bytes: &[u8]) -> Result<Grid, CourseMapError> {
     let origin = [real(0)?, real(1)?];
     let (width, height) = (count(2)?, count(3)?);
     let resolution = real(4)?;
-    if resolution <= 0.0 {
-        return Err(err(
-            1,
-            fields[4].1,
-            "meters_per_cell must be positive".into(),
-        ));
+    if let Some(why) = crate::grid::resolution_refusal(resolution) {
+        return Err(err(1, fields[4].1, format!("meters_per_cell {why}")));
     }
     let n = width
         .checked_mul(height)

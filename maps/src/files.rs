@@ -55,6 +55,42 @@ pub(crate) fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> MapFileErr
     }
 }
 
+/// How much of a PGM file is read to find its header: comments and all, a header is far
+/// shorter.
+const PGM_HEADER_READ_BYTES: u64 = 64 * 1024;
+
+/// A PGM file's bytes, its header checked before the rest is read: an image too large,
+/// or a file larger than its header allows, is refused without reading it.
+pub(crate) fn read_pgm(path: &Path) -> Result<Vec<u8>, MapFileError> {
+    use std::io::Read;
+    let pgm_error = |e: crate::pgm::PgmError| MapFileError::Pgm {
+        path: path.to_path_buf(),
+        offset: e.offset,
+        message: e.message,
+    };
+    let file = std::fs::File::open(path).map_err(io_error(path))?;
+    let len = file.metadata().map_err(io_error(path))?.len();
+    let mut head = Vec::new();
+    (&file)
+        .take(PGM_HEADER_READ_BYTES)
+        .read_to_end(&mut head)
+        .map_err(io_error(path))?;
+    let header = crate::pgm::parse_header(&head).map_err(pgm_error)?;
+    let most = header.max_file_bytes() as u64;
+    if len > most {
+        return Err(pgm_error(crate::pgm::PgmError {
+            offset: most as usize,
+            message: format!(
+                "the file is {len} bytes, but a {} x {} image ends by byte {most}",
+                header.width, header.height
+            ),
+        }));
+    }
+    let mut bytes = head;
+    (&file).read_to_end(&mut bytes).map_err(io_error(path))?;
+    Ok(bytes)
+}
+
 pub(crate) fn read(path: &Path) -> Result<Vec<u8>, MapFileError> {
     std::fs::read(path).map_err(io_error(path))
 }

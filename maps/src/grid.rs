@@ -1,6 +1,20 @@
 //! The occupancy grid: int8 log-odds per cell (> 0 occupied, 0 unknown, < 0 free), as the
 //! course's maps. Cell (0, 0) has its corner at `origin`; rows run along y, y = 0 first.
 
+/// The finest and coarsest cell a map file may declare, in metres: a millimetre, ten metres.
+/// Outside them a file is a mistake (a resolution in cm, 1e6 for 1e-6), not a map.
+pub const MIN_RESOLUTION_M: f64 = 0.001;
+pub const MAX_RESOLUTION_M: f64 = 10.0;
+
+/// Why a map file's resolution cannot be used, if it cannot.
+pub fn resolution_refusal(resolution_m: f64) -> Option<String> {
+    (!(MIN_RESOLUTION_M..=MAX_RESOLUTION_M).contains(&resolution_m)).then(|| {
+        format!(
+            "must be between {MIN_RESOLUTION_M} and {MAX_RESOLUTION_M} m a cell, got {resolution_m}"
+        )
+    })
+}
+
 /// A log-odds occupancy grid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {

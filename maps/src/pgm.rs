@@ -81,8 +81,41 @@ impl Cursor<'_> {
     }
 }
 
-/// Decodes a P2 or P5 greymap.
-pub fn parse(bytes: &[u8]) -> Result<Pgm, PgmError> {
+/// What a greymap's header says: enough to know, before reading the pixels, how large the
+/// image is and how many bytes it may take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Header {
+    /// `P2` (numbers in text) rather than `P5` (bytes).
+    pub plain: bool,
+    pub width: usize,
+    pub height: usize,
+    pub maxval: u16,
+    /// Where the pixels start: after maxval (and, in `P5`, its one whitespace byte).
+    pub data_start: usize,
+}
+
+/// The most bytes a plain (`P2`) pixel may take: five digits and three blanks.
+const PLAIN_BYTES_PER_PIXEL_MAX: usize = 8;
+
+impl Header {
+    pub fn pixels(&self) -> usize {
+        self.width * self.height
+    }
+
+    /// The largest file this header can begin: the exact size of a `P5` image, a generous
+    /// bound for a `P2` one.
+    pub fn max_file_bytes(&self) -> usize {
+        let per_pixel = match (self.plain, self.maxval > 255) {
+            (true, _) => PLAIN_BYTES_PER_PIXEL_MAX,
+            (false, true) => 2,
+            (false, false) => 1,
+        };
+        self.data_start + self.pixels() * per_pixel
+    }
+}
+
+/// Reads a greymap's header from the file's first bytes (all of it is not needed).
+pub fn parse_header(bytes: &[u8]) -> Result<Header, PgmError> {
     let plain = match bytes.get(..2) {
         Some(b"P2") => true,
         Some(b"P5") => false,
@@ -108,15 +141,15 @@ pub fn parse(bytes: &[u8]) -> Result<Pgm, PgmError> {
     if height == 0 {
         return Err(err(at, "the height must be positive"));
     }
-    let count = width
+    if width
         .checked_mul(height)
-        .filter(|&n| n <= MAX_PIXELS as u64)
-        .ok_or_else(|| {
-            err(
-                at,
-                format!("{width} x {height} is more than {MAX_PIXELS} pixels"),
-            )
-        })? as usize;
+        .is_none_or(|n| n > MAX_PIXELS as u64)
+    {
+        return Err(err(
+            at,
+            format!("{width} x {height} is more than {MAX_PIXELS} pixels"),
+        ));
+    }
     let (maxval, at) = c.number("maxval")?;
     if !(1..=65535).contains(&maxval) {
         return Err(err(
@@ -124,7 +157,38 @@ pub fn parse(bytes: &[u8]) -> Result<Pgm, PgmError> {
             format!("maxval must be in 1..=65535, got {maxval}"),
         ));
     }
-    let maxval = maxval as u16;
+    let data_start = if plain {
+        c.pos
+    } else {
+        // Exactly one whitespace byte separates maxval from the samples.
+        if !bytes.get(c.pos).is_some_and(u8::is_ascii_whitespace) {
+            return Err(err(c.pos, "expected one whitespace byte after maxval"));
+        }
+        c.pos + 1
+    };
+    Ok(Header {
+        plain,
+        width: width as usize,
+        height: height as usize,
+        maxval: maxval as u16,
+        data_start,
+    })
+}
+
+/// Decodes a P2 or P5 greymap.
+pub fn parse(bytes: &[u8]) -> Result<Pgm, PgmError> {
+    let Header {
+        plain,
+        width,
+        height,
+        maxval,
+        data_start,
+    } = parse_header(bytes)?;
+    let count = width * height;
+    let mut c = Cursor {
+        bytes,
+        pos: data_start,
+    };
     let too_bright =
         |v: u64, at: usize| err(at, format!("pixel value {v} exceeds maxval {maxval}"));
     let mut pixels = Vec::with_capacity(count.min(bytes.len().saturating_sub(c.pos)));
@@ -148,11 +212,7 @@ pub fn parse(bytes: &[u8]) -> Result<Pgm, PgmError> {
             return Err(err(c.pos, "unexpected data after the last pixel"));
         }
     } else {
-        // Exactly one whitespace byte separates maxval from the samples.
-        if !bytes.get(c.pos).is_some_and(u8::is_ascii_whitespace) {
-            return Err(err(c.pos, "expected one whitespace byte after maxval"));
-        }
-        let start = c.pos + 1;
+        let start = data_start;
         let size = if maxval > 255 { 2 } else { 1 };
         let body = &bytes[start..];
         let available = body.len() / size;
@@ -173,10 +233,22 @@ pub fn parse(bytes: &[u8]) -> Result<Pgm, PgmError> {
             }
             pixels.push(v);
         }
+        let end = start + count * size;
+        if end < bytes.len() {
+            // Netpbm allows images one after another; a map is one image, so more is a
+            // width or height that does not match the data.
+            return Err(err(
+                end,
+                format!(
+                    "{} bytes after the last of the {width} x {height} pixels",
+                    bytes.len() - end
+                ),
+            ));
+        }
     }
     Ok(Pgm {
-        width: width as usize,
-        height: height as usize,
+        width,
+        height,
         maxval,
         pixels,
     })

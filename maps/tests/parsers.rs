@@ -103,3 +103,70 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_pgm_with_more_data_than_its_header_declares_is_refused_before_it_is_read() {
+    // Netpbm allows images one after another (netpbm's pgm(5)); a map is one image, so the
+    // extra bytes mean a width or height that does not match the data.
+    let dir = mbot_testkit::temp_dir("maps-pgm-twice");
+    let mut image = mbot_maps::pgm::write_raw(4, 3, "test", &[254; 12]);
+    image.extend_from_slice(&[254; 12]);
+    std::fs::write(dir.join("m.pgm"), &image).unwrap();
+    std::fs::write(
+        dir.join("m.yaml"),
+        "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n",
+    )
+    .unwrap();
+    let e = mbot_maps::map_server::load(&dir.join("m.yaml")).unwrap_err();
+    let text = e.to_string();
+    let header = image.len() - 24;
+    assert!(
+        text.contains(&format!("byte {}", header + 12))
+            && text.contains("a 4 x 3 image ends by byte"),
+        "{text}"
+    );
+    // The parser alone says the same of the bytes.
+    let e = mbot_maps::pgm::parse(&image).unwrap_err();
+    assert_eq!(e.offset, header + 12);
+    assert!(e.message.contains("12 bytes after the last"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_huge_pgm_is_refused_from_its_header_without_reading_the_pixels() {
+    // A header that declares 10000 x 40000 pixels, then a few bytes: the size check comes
+    // from the header, so even a file of that size would not be read.
+    let dir = mbot_testkit::temp_dir("maps-pgm-huge");
+    std::fs::write(dir.join("m.pgm"), b"P5\n10000 40000\n255\n\x00\x00").unwrap();
+    std::fs::write(
+        dir.join("m.yaml"),
+        "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n",
+    )
+    .unwrap();
+    let e = mbot_maps::map_server::load(&dir.join("m.yaml")).unwrap_err();
+    assert!(
+        e.to_string().contains("is more than 16777216 pixels"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn resolutions_outside_a_millimetre_to_ten_metres_are_refused_in_both_formats() {
+    for bad in ["1e6", "0.0001", "0", "-0.05"] {
+        let yaml = format!("image: m.pgm\nresolution: {bad}\norigin: [0, 0, 0]\n");
+        let e = mbot_maps::map_server::parse_yaml(&yaml).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("resolution"), "{bad}");
+        assert!(
+            e.message.contains("between 0.001 and 10"),
+            "{bad}: {}",
+            e.message
+        );
+        let course = format!("0 0 2 1 {bad}\n0 0\n");
+        let e = mbot_maps::course_map::parse(course.as_bytes()).unwrap_err();
+        assert!(
+            e.message.contains("meters_per_cell must be between"),
+            "{bad}: {e}"
+        );
+    }
+}

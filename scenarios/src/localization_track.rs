@@ -53,7 +53,7 @@ impl LocalizationTrack {
     pub fn save(&self, grid: &Grid, prefix: &Path) -> Result<Vec<PathBuf>> {
         let map_png = prefix.with_extension("png");
         // A localized estimate lies on the truth: drawn alike, one would hide the other.
-        let image = picture::render(grid, 3, &[]);
+        let image = picture::render(grid, outputs::px_per_cell(grid), &[]);
         let mut raster =
             mbot_viz::Raster::from_rgb(image.width, image.height, image.pixels.clone())?;
         let px = |p: [f64; 2]| image.to_px(p[0], p[1]);

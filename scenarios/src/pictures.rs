@@ -20,6 +20,17 @@ pub const REFERENCE_RGB: [u8; 3] = [30, 160, 60];
 pub const CONVERGED_RGB: [u8; 3] = [30, 160, 60];
 pub const KIDNAPPED_RGB: [u8; 3] = [0, 0, 0];
 
+/// The longest side a map picture may have, in pixels. A map is drawn 3 pixels a cell,
+/// fewer for a map too large for that (down to 1): a 4096-cell map at 3 would be a 450 MB
+/// image in memory.
+pub const MAX_MAP_PICTURE_PX: usize = 3000;
+
+/// Pixels a cell for a picture of `grid`: 3, or as many as fit in [`MAX_MAP_PICTURE_PX`].
+pub fn px_per_cell(grid: &Grid) -> usize {
+    let side = grid.width().max(grid.height()).max(1);
+    (MAX_MAP_PICTURE_PX / side).clamp(1, 3)
+}
+
 /// The size of the error-over-time pictures.
 pub const ERROR_PICTURE_PX: (usize, usize) = (900, 600);
 
@@ -65,7 +76,7 @@ pub fn save_map_picture(grid: &Grid, png: &Path, paths: &[(&[[f64; 2]], [u8; 3])
         .iter()
         .map(|&(points, rgb)| picture::Trajectory { points, rgb })
         .collect();
-    let image = picture::render(grid, 3, &lines);
+    let image = picture::render(grid, px_per_cell(grid), &lines);
     mbot_viz::save_rgb_png(png, image.width, image.height, &image.pixels)?;
     Ok(())
 }
@@ -179,6 +190,17 @@ pub fn save_error_plot(path: &Path, tracks: &[ErrorTrack], marks: &[(f64, [u8; 3
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn maps_are_drawn_3_pixels_a_cell_unless_too_large_for_that() {
+        let px = |w, h| px_per_cell(&Grid::new(w, h, 0.05, [0.0; 2]));
+        assert_eq!(px(400, 400), 3);
+        assert_eq!(px(1000, 10), 3);
+        assert_eq!(px(1001, 10), 2);
+        assert_eq!(px(10, 1500), 2);
+        assert_eq!(px(4096, 4096), 1);
+        assert_eq!(px(1, 1), 3);
+    }
 
     #[test]
     fn the_error_picture_sits_beside_the_prefix() {

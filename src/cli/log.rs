@@ -7,7 +7,7 @@
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use mbot_drivers::lcm_log::{summarize, LogSummary};
+use mbot_drivers::lcm_log::{summarize, LogError, LogSummary};
 use std::fmt::Write;
 use std::path::PathBuf;
 
@@ -45,6 +45,7 @@ pub fn info(args: &LogInfoArgs) -> anyhow::Result<()> {
         print!("{}", summary_table(&file, bytes.len(), &summary));
     }
     match summary.error {
+        Some(e @ LogError::NoEvents { .. }) => Err(e).with_context(|| file),
         Some(e) => Err(e).with_context(|| format!("{file} is truncated or corrupt")),
         None => Ok(()),
     }

@@ -48,6 +48,9 @@ pub enum LogError {
         at: u64,
         reason: DecodeError,
     },
+    /// Nothing in the file is an LCM event: no sync word (0xEDA1DA01) starts one.
+    #[error("no LCM event in {bytes} bytes: not an LCM log{}", if *.mcap { " (it is an MCAP recording: `mbot replay` reads those)" } else { "" })]
+    NoEvents { bytes: u64, mcap: bool },
 }
 
 fn channel_suffix(channel: &Option<String>) -> String {
@@ -61,7 +64,7 @@ impl LogError {
     /// The byte offset of the event the error is about (0 for I/O errors).
     pub fn offset(&self) -> u64 {
         match self {
-            LogError::Io { .. } => 0,
+            LogError::Io { .. } | LogError::NoEvents { .. } => 0,
             LogError::TruncatedHeader { offset, .. }
             | LogError::TruncatedEvent { offset, .. }
             | LogError::ChannelLength { offset, .. }
@@ -100,6 +103,13 @@ pub enum DecodeError {
         value: i64,
         pos: usize,
     },
+    #[error("{field} is {value}, not a finite number")]
+    NotFinite {
+        field: &'static str,
+        /// `NaN`, `inf` or `-inf`.
+        value: &'static str,
+        pos: usize,
+    },
     #[error("{extra} bytes left over after the last field")]
     Trailing { extra: usize, pos: usize },
     #[error("fingerprint {found:#018x} is not {expected:#018x}")]
@@ -115,7 +125,8 @@ impl DecodeError {
             DecodeError::Short { pos, .. }
             | DecodeError::Length { pos, .. }
             | DecodeError::Trailing { pos, .. }
-            | DecodeError::Text { pos, .. } => *pos,
+            | DecodeError::Text { pos, .. }
+            | DecodeError::NotFinite { pos, .. } => *pos,
             DecodeError::Fingerprint { .. } => 0,
         }
     }

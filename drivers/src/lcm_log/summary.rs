@@ -106,6 +106,12 @@ pub fn summarize(bytes: &[u8]) -> LogSummary {
         last = last.max(event.utime_us);
     }
     summary.skipped_bytes = reader.skipped_bytes();
+    if summary.events == 0 && summary.error.is_none() {
+        summary.error = Some(LogError::NoEvents {
+            bytes: bytes.len() as u64,
+            mcap: bytes.starts_with(b"\x89MCAP0\r\n"),
+        });
+    }
     let first = first.unwrap_or(0);
     summary.first_utime_us = first;
     summary.duration_s = if summary.events > 0 {
@@ -135,6 +141,36 @@ fn secs_between(from_us: i64, to_us: i64) -> f64 {
 mod tests {
     use super::super::reader::write_event;
     use super::*;
+
+    #[test]
+    fn a_file_without_one_event_is_no_log_and_an_mcap_file_is_named_as_such() {
+        // A seeded xorshift: bytes that hold no sync word run to run.
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let noise: Vec<u8> = (0..4096)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                x as u8
+            })
+            .collect();
+        for (bytes, mcap) in [
+            (noise, false),
+            (Vec::new(), false),
+            // The MCAP magic (mcap.dev specification, "Magic"): 0x89 "MCAP0" \r \n.
+            (b"\x89MCAP0\r\n\x01\x00".to_vec(), true),
+        ] {
+            let s = summarize(&bytes);
+            assert_eq!(s.events, 0);
+            assert_eq!(
+                s.error,
+                Some(LogError::NoEvents {
+                    bytes: bytes.len() as u64,
+                    mcap
+                })
+            );
+        }
+    }
 
     #[test]
     fn counts_rates_and_types_per_channel() {

@@ -223,16 +223,20 @@ impl Message<'_> {
 }
 
 fn f32x3(c: &mut Cursor, field: &'static str) -> Result<[f32; 3], DecodeError> {
-    Ok([c.f32(field)?, c.f32(field)?, c.f32(field)?])
+    Ok([
+        c.finite_f32(field)?,
+        c.finite_f32(field)?,
+        c.finite_f32(field)?,
+    ])
 }
 
 /// Reads a nested `pose_xyt_t` (no fingerprint).
 pub(crate) fn pose_fields(c: &mut Cursor) -> Result<PoseXyt, DecodeError> {
     Ok(PoseXyt {
         utime: c.i64("utime")?,
-        x: c.f32("x")?,
-        y: c.f32("y")?,
-        theta: c.f32("theta")?,
+        x: c.finite_f32("x")?,
+        y: c.finite_f32("y")?,
+        theta: c.finite_f32("theta")?,
     })
 }
 
@@ -373,5 +377,29 @@ mod tests {
             decode(MessageType::PoseXyt, &data),
             Err(DecodeError::Short { field: "y", .. })
         ));
+    }
+
+    #[test]
+    fn a_pose_or_odometry_that_is_not_a_number_is_refused_at_its_field() {
+        for (x, text) in [
+            (f32::NAN, "NaN"),
+            (f32::INFINITY, "inf"),
+            (f32::NEG_INFINITY, "-inf"),
+        ] {
+            let mut data = MessageType::Odometry.fingerprint().to_be_bytes().to_vec();
+            data.extend(7i64.to_be_bytes());
+            for v in [0.5f32, x, 0.25] {
+                data.extend(v.to_be_bytes());
+            }
+            // 8 fingerprint + 8 utime + 4 x: y starts at byte 20 of the data.
+            assert_eq!(
+                decode(MessageType::Odometry, &data).err(),
+                Some(DecodeError::NotFinite {
+                    field: "y",
+                    value: text,
+                    pos: 20
+                })
+            );
+        }
     }
 }

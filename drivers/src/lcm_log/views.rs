@@ -73,9 +73,9 @@ pub struct GridView<'a> {
 impl<'a> GridView<'a> {
     pub(crate) fn decode(c: &mut Cursor<'a>) -> Result<Self, DecodeError> {
         let utime = c.i64("utime")?;
-        let origin_x = c.f32("origin_x")?;
-        let origin_y = c.f32("origin_y")?;
-        let meters_per_cell = c.f32("meters_per_cell")?;
+        let origin_x = c.finite_f32("origin_x")?;
+        let origin_y = c.finite_f32("origin_y")?;
+        let meters_per_cell = c.finite_f32("meters_per_cell")?;
         let (width_pos, width) = (c.pos(), c.i32("width")?);
         let (height_pos, height) = (c.pos(), c.i32("height")?);
         let num_cells = c.len_i32("num_cells", 1)?;

@@ -53,6 +53,24 @@ impl<'a> Cursor<'a> {
 
     read_be!(u64: u64, i64: i64, i32: i32, i16: i16, i8: i8, f32: f32);
 
+    /// An f32 that must be a number: a pose, rate or size that is NaN or infinite is a
+    /// broken recording, refused where it is read rather than carried into an estimate.
+    pub fn finite_f32(&mut self, field: &'static str) -> Result<f32, DecodeError> {
+        let pos = self.pos;
+        let value = self.f32(field)?;
+        let text = match value {
+            v if v.is_finite() => return Ok(v),
+            v if v.is_nan() => "NaN",
+            v if v > 0.0 => "inf",
+            _ => "-inf",
+        };
+        Err(DecodeError::NotFinite {
+            field,
+            value: text,
+            pos,
+        })
+    }
+
     /// An array length read as i32, checked against the bytes left: `elem_size` bytes per
     /// element times the length must fit, so a corrupt length never allocates or overreads.
     pub fn len_i32(&mut self, field: &'static str, elem_size: usize) -> Result<usize, DecodeError> {

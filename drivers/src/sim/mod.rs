@@ -123,6 +123,19 @@ impl SimRobot {
     ) -> Result<Self, SimError> {
         config.validate()?;
         let [x, y, theta] = config.start_pose;
+        if !world.contains(x, y) {
+            let (w, h) = (world.width(), world.height());
+            return Err(Invalid {
+                key: "start_pose".into(),
+                message: format!(
+                    "({x}, {y}) lies outside the world ({w} x {h} cells of {} m from ({}, {}))",
+                    world.resolution_m(),
+                    world.origin()[0],
+                    world.origin()[1]
+                ),
+            }
+            .into());
+        }
         if world.disc_overlaps(x, y, config.robot_radius_m) {
             return Err(Invalid {
                 key: "start_pose".into(),

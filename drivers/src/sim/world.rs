@@ -153,6 +153,16 @@ impl World {
         (gx.floor() as i64, gy.floor() as i64)
     }
 
+    /// Whether the world point (x, y) lies on the world's grid; a world without cells (the
+    /// empty floor) holds every point.
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        if self.width == 0 || self.height == 0 {
+            return true;
+        }
+        let (ix, iy) = self.cell_of(x, y);
+        ix >= 0 && iy >= 0 && (ix as usize) < self.width && (iy as usize) < self.height
+    }
+
     /// Whether the world point (x, y) lies in an occupied cell.
     pub fn is_occupied(&self, x: f64, y: f64) -> bool {
         let (ix, iy) = self.cell_of(x, y);

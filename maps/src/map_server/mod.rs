@@ -180,7 +180,7 @@ pub fn load(yaml_path: &Path) -> Result<Grid, MapFileError> {
         .parent()
         .unwrap_or(Path::new("."))
         .join(&yaml.image);
-    let image = pgm::parse(&files::read(&image_path)?).map_err(|e| MapFileError::Pgm {
+    let image = pgm::parse(&files::read_pgm(&image_path)?).map_err(|e| MapFileError::Pgm {
         path: image_path.clone(),
         offset: e.offset,
         message: e.message,

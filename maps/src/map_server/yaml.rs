@@ -110,8 +110,8 @@ pub fn parse_yaml(text: &str) -> Result<MapYaml, YamlError> {
     }
     let (_, v, line, _) = required("resolution")?;
     let resolution_m = number("resolution", v, *line)?;
-    if resolution_m <= 0.0 {
-        return Err(err(Some(*line), "resolution", "must be positive".into()));
+    if let Some(message) = crate::grid::resolution_refusal(resolution_m) {
+        return Err(err(Some(*line), "resolution", message));
     }
     let (_, v, line, items) = required("origin")?;
     let values: Vec<(&str, usize)> = if v.is_empty() {
