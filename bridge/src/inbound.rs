@@ -101,6 +101,10 @@ impl Gate {
                 command.name()
             ));
         }
+        // The same check as every other way in: no NaN or infinity reaches the robot.
+        if let Err(e) = mbot_runtime::msg::inbound::check_raw(topic_name, raw) {
+            return Verdict::Refused(format!("'{topic_name}': {e}"));
+        }
         let Some(player) = &self.players[topic] else {
             return Verdict::Refused(format!("'{topic_name}' is not open"));
         };

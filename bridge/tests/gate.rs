@@ -10,7 +10,7 @@ use mbot_bridge::{commands, wire, Bridge, BridgeOptions, Remote};
 use mbot_record::codec;
 use mbot_record::layout::as_bytes;
 use mbot_runtime::bus::{Bus, Transport};
-use mbot_runtime::msg::{CommandKind, Pose2D, Twist};
+use mbot_runtime::msg::{CommandKind, Pose2D, TeleopTwist, Twist};
 use mbot_runtime::topics;
 use std::time::{Duration, Instant};
 
@@ -106,6 +106,47 @@ fn a_command_not_let_in_is_refused_and_an_allowed_one_arrives_on_the_robot() {
     let info = remote.bridge_info(&robot, timeout).unwrap();
     assert_eq!(info["allow_commands"], serde_json::json!(["stop"]));
     assert_eq!(info["commands_refused"], 3);
+    bridge.stop().unwrap();
+}
+
+#[test]
+fn nan_and_infinite_commands_let_in_are_refused_before_they_reach_the_robot() {
+    let robot = robot_name("nan");
+    let (bridge, endpoint) = start(&robot, &["goal", "drive"]);
+    let local = Bus::new(Transport::Ipc, &robot, "robot-side").unwrap();
+    let goals_seen = local.subscriber(topics::GOAL).unwrap();
+    let drives_seen = local.subscriber(topics::TELEOP).unwrap();
+    let remote = Remote::connect(&[endpoint], &BridgeConfig::default()).unwrap();
+    let timeout = Duration::from_secs(5);
+    for x in [f64::NAN, f64::INFINITY] {
+        let err = remote
+            .send(&robot, "goal", as_bytes(&pose(x)), timeout)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("'goal': key 'x_m': must be a finite number"), "{err}");
+    }
+    let drive = TeleopTwist {
+        stamp_ns: 1,
+        v_mps: 0.1,
+        w_radps: f32::NAN,
+        session: 9,
+        _reserved: 0,
+    };
+    let err = remote
+        .send(&robot, "teleop", as_bytes(&drive), timeout)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("'teleop': key 'w_radps'"), "{err}");
+    // A good goal after them arrives, and it is the first thing that does.
+    remote
+        .send(&robot, "goal", as_bytes(&pose(1.5)), timeout)
+        .unwrap();
+    let arrived = wait_for(timeout, || goals_seen.receive().unwrap().map(|g| *g))
+        .expect("the finite goal arrives");
+    assert_eq!(arrived.x_m, 1.5);
+    assert!(goals_seen.receive().unwrap().is_none());
+    assert!(drives_seen.receive().unwrap().is_none(), "no NaN drive arrived");
+    assert_eq!(bridge.commands(), (1, 3));
     bridge.stop().unwrap();
 }
 

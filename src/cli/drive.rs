@@ -49,13 +49,16 @@ pub fn run(args: &DriveArgs) -> anyhow::Result<()> {
     shutdown::install_signal_handlers();
     let session = std::process::id();
     let send = |v_mps: f64, w_radps: f64| {
-        sender.send(&TeleopTwist {
+        let twist = TeleopTwist {
             stamp_ns: monotonic_ns(),
             v_mps: v_mps as f32,
             w_radps: w_radps as f32,
             session,
             _reserved: 0,
-        })
+        };
+        // The check every way in makes.
+        mbot_runtime::msg::inbound::check_teleop(&twist)?;
+        sender.send(&twist)
     };
     // Both checked as they were parsed.
     let period_ns = period_ns_from_hz("--rate-hz", args.rate_hz)?;

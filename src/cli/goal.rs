@@ -41,6 +41,8 @@ pub fn run(args: &GoalArgs) -> anyhow::Result<()> {
         theta_rad,
         utime_ref_ns: stamp_ns,
     };
+    // The check every way in makes.
+    mbot_runtime::msg::inbound::check_goal(&goal_at(0))?;
     let sent = send(args, &goal_at, timeout)?;
     let goal = format!("goal ({:.2}, {:.2})", args.x_m, args.y_m);
     let answer = wait_for_path(&sent, &goal, timeout)?;

@@ -10,6 +10,7 @@
 mod bench;
 mod command;
 mod exploration;
+pub mod inbound;
 mod localization;
 mod maps;
 mod motion;
