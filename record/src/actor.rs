@@ -20,7 +20,7 @@ struct Params {
     /// Topics to publish (default: the driver's, the odometry and the ground truth).
     #[serde(default)]
     topics: Vec<String>,
-    /// Replay what comes before damage in the file instead of refusing it.
+    /// Replay what reads of a damaged file, skipping the damage, instead of refusing it.
     #[serde(default)]
     salvage: bool,
 }
@@ -55,7 +55,7 @@ pub fn build_mcap_replay(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, Actor
     let topics = replay_topics(&p.topics).map_err(|e| invalid(e.to_string()))?;
     let recording = Recording::open(&p.file, p.salvage).map_err(|e| invalid(e.to_string()))?;
     if let Some(damage) = recording.damage() {
-        tracing::warn!("replaying what comes before the damage: {damage}");
+        tracing::warn!("replaying past damage: {damage}");
     }
     let playback = recording
         .play(&topics)

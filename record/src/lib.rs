@@ -22,7 +22,8 @@
 //! lockstep run); [`background::BackgroundRecorder`] does it on two low-priority threads
 //! behind a bounded queue that drops and counts rather than grow (the daemon's `--record`).
 //! [`writer::McapWriter`] flushes the current chunk at least once a second; [`reader::McapReader`] reads a file from its start
-//! without needing its summary, naming the byte offset of any damage;
+//! without needing its summary, naming the byte offset of any damage, or with [`salvage`]
+//! reads past it and reports what it skipped;
 //! [`replay::Recording`] checks a file and streams its raw samples; the [`actor`]
 //! `mcap_replay` publishes them in a schedule; [`check::TopicCheck`] compares what a replay
 //! publishes with what was recorded.
@@ -36,12 +37,14 @@ pub mod json;
 pub mod layout;
 pub mod reader;
 pub mod replay;
+pub mod salvage;
 pub mod writer;
 
 pub use background::{BackgroundRecorder, QueueLimits, TopicCount};
 pub use codec::{TopicCodec, DEFAULT_REPLAY_TOPICS};
 pub use error::RecordError;
 pub use replay::Recording;
+pub use salvage::{SalvageReport, SkippedRegion};
 pub use writer::{McapWriter, Recorder};
 
 /// Registers the `mcap_replay` actor.

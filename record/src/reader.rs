@@ -1,6 +1,7 @@
 //! Reading an MCAP file record by record from its start, without its summary, so a file
 //! whose recorder was killed reads up to its last whole record. Every error names the file
-//! and the byte offset of the record where reading stopped.
+//! and the byte offset of the record where reading stopped; a salvaging reader instead skips
+//! the damage and reads on (see [`crate::salvage`]).
 //!
 //! The framing (opcode, length, body) is walked here so the offsets are known and so a
 //! length that runs past the end is caught before anything is allocated; records are parsed
@@ -8,10 +9,11 @@
 //! inside is parsed: garbage never reaches a parser.
 
 use crate::error::RecordError;
+use crate::salvage::{Salvage, SalvageReport, Tail};
 use mcap::records::{op, ChunkHeader, Record};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -56,7 +58,7 @@ pub enum Entry {
 
 /// The most a chunk may say it holds uncompressed: a corrupt length must not make the
 /// reader allocate the machine's memory. Our chunks close at 1 MiB plus one message.
-const MAX_CHUNK_BYTES: u64 = 256 << 20;
+pub(crate) const MAX_CHUNK_BYTES: u64 = 256 << 20;
 const MAGIC: &[u8] = mcap::MAGIC;
 
 /// Streams the data section of an MCAP file.
@@ -71,6 +73,10 @@ pub struct McapReader {
     /// Past the data section (data end, summary, footer): no more entries.
     data_ended: bool,
     done: bool,
+    /// Messages handed out so far.
+    messages_read: u64,
+    /// Reading past damage: what was skipped.
+    salvage: Option<Salvage>,
 }
 
 impl McapReader {
@@ -91,6 +97,8 @@ impl McapReader {
             pending: VecDeque::new(),
             data_ended: false,
             done: false,
+            messages_read: 0,
+            salvage: None,
         };
         let mut magic = [0u8; 8];
         if len < MAGIC.len() as u64 || {
@@ -102,6 +110,35 @@ impl McapReader {
             });
         }
         Ok(reader)
+    }
+
+    /// Opens `path` to read past damage: a record that cannot be read is skipped up to the
+    /// next chunk that reads whole, and reported by [`McapReader::into_salvage_report`]
+    /// instead of ending the entries.
+    pub fn open_salvaging(path: &Path) -> Result<Self, RecordError> {
+        let mut reader = Self::open(path)?;
+        let tail = Tail::read(&mut reader.file, reader.len);
+        let start = reader.offset;
+        reader
+            .file
+            .seek(SeekFrom::Start(start))
+            .map_err(|source| RecordError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        // The summary repeats every schema and channel: with them, the chunks after a damaged
+        // one still name channels that are known. One that does not parse is left out.
+        for (opcode, body) in tail.summary.iter().flat_map(|s| &s.definitions) {
+            let _ = Self::take(&mut reader, start, *opcode, body);
+        }
+        reader.salvage = Some(Salvage::new(tail));
+        Ok(reader)
+    }
+
+    /// For a salvaging reader, what it skipped; complete once the entries have run out.
+    pub fn into_salvage_report(self) -> Option<SalvageReport> {
+        let (read, ended) = (self.messages_read, self.done);
+        self.salvage.map(|s| s.report(read, ended))
     }
 
     pub fn path(&self) -> &Path {
@@ -235,24 +272,19 @@ impl McapReader {
         Ok(())
     }
 
-    /// Decompresses a chunk, checks its CRC, then takes the records inside.
+    /// Decompresses a chunk, checks its CRC and framing, then takes the records inside.
     fn take_chunk(&mut self, offset: u64, body: &[u8]) -> Result<(), RecordError> {
-        let corrupt = |reason: String| self.corrupt(offset, format!("chunk: {reason}"));
-        let Record::Chunk { header, data } =
-            mcap::parse_record(op::CHUNK, body).map_err(|e| corrupt(e.to_string()))?
-        else {
-            return Err(corrupt("not a chunk".into()));
-        };
-        let content = decompress(&header, &data).map_err(corrupt)?;
+        let content = chunk_records(body)
+            .map_err(|reason| self.corrupt(offset, format!("chunk: {reason}")))?;
         let mut rest = &content[..];
-        while !rest.is_empty() {
-            let (opcode, record, tail) = split_record(rest).ok_or_else(|| {
-                self.corrupt(offset, "chunk: a record inside runs past the chunk's end")
-            })?;
+        while let Some((opcode, record, tail)) = split_record(rest) {
             if matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
                 self.take(offset, opcode, record)?;
             }
             rest = tail;
+        }
+        if let Some(salvage) = &mut self.salvage {
+            salvage.chunk_read(offset);
         }
         Ok(())
     }
@@ -306,27 +338,56 @@ impl Iterator for McapReader {
     fn next(&mut self) -> Option<Self::Item> {
         loop {
             if let Some(entry) = self.pending.pop_front() {
+                self.messages_read += u64::from(matches!(entry, Entry::Message(_)));
                 return Some(Ok(entry));
             }
             if self.done {
                 return None;
             }
-            if let Err(e) = self.step() {
+            let start = self.offset;
+            let Err(e) = self.step() else {
+                continue;
+            };
+            // A chunk is kept whole or not at all.
+            self.pending.clear();
+            let Some(salvage) = &mut self.salvage else {
                 // An error ends the stream: nothing after a damaged record is trusted.
                 self.done = true;
                 return Some(Err(e));
+            };
+            match salvage.skip(&mut self.file, self.len, start, self.data_ended, e) {
+                Some(resume) => self.offset = resume,
+                None => self.done = true,
             }
         }
     }
 }
 
 /// Splits the first record (opcode, body) off `bytes`; None when it runs past the end.
-fn split_record(bytes: &[u8]) -> Option<(u8, &[u8], &[u8])> {
+pub(crate) fn split_record(bytes: &[u8]) -> Option<(u8, &[u8], &[u8])> {
     let (&opcode, rest) = bytes.split_first()?;
     let len_bytes: [u8; 8] = rest.get(..8)?.try_into().ok()?;
     let len = usize::try_from(u64::from_le_bytes(len_bytes)).ok()?;
     let rest = &rest[8..];
     (len <= rest.len()).then(|| (opcode, &rest[..len], &rest[len..]))
+}
+
+/// A chunk's records (`body` is the chunk record's content): decompressed, their CRC checked,
+/// each framed within the chunk. The error says what is wrong.
+pub(crate) fn chunk_records(body: &[u8]) -> Result<Vec<u8>, String> {
+    let Record::Chunk { header, data } =
+        mcap::parse_record(op::CHUNK, body).map_err(|e| e.to_string())?
+    else {
+        return Err("not a chunk".into());
+    };
+    let content = decompress(&header, &data)?;
+    let mut rest = &content[..];
+    while !rest.is_empty() {
+        let (_, _, tail) = split_record(rest)
+            .ok_or_else(|| "a record inside runs past the chunk's end".to_string())?;
+        rest = tail;
+    }
+    Ok(content)
 }
 
 fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>, String> {

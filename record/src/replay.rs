@@ -1,11 +1,13 @@
 //! A recording opened for replay: read once from end to end when opened (so a damaged file is
-//! refused before anything is published, with the byte offset of the damage), then streamed
-//! again, raw channels only, in file order.
+//! refused before anything is published, with the byte offset of the damage, or with salvage
+//! read past its damage, which is reported), then streamed again, raw channels only, in file
+//! order.
 
 use crate::codec::{self, TopicCodec};
 use crate::error::RecordError;
 use crate::layout::RAW_ENCODING;
 use crate::reader::{ChannelInfo, Entry, McapReader};
+use crate::salvage::SalvageReport;
 use crate::writer::TOPIC_KEY;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -35,7 +37,7 @@ pub struct Recording {
     first_log_time: Option<u64>,
     last_log_time: Option<u64>,
     messages: u64,
-    damage: Option<RecordError>,
+    damage: Option<SalvageReport>,
 }
 
 fn raw_topic_of(channel: &ChannelInfo) -> Option<&str> {
@@ -45,8 +47,9 @@ fn raw_topic_of(channel: &ChannelInfo) -> Option<&str> {
 }
 
 impl Recording {
-    /// Reads `path` through. A damaged or unfinished file is an error; with `salvage`, what
-    /// comes before the damage is kept and the damage is reported by [`Recording::damage`].
+    /// Reads `path` through. A damaged or unfinished file is an error; with `salvage`, each
+    /// damaged region is skipped up to the next chunk that reads whole, every message of the
+    /// chunks that read is kept, and what was skipped is reported by [`Recording::damage`].
     pub fn open(path: &Path, salvage: bool) -> Result<Self, RecordError> {
         let mut rec = Self {
             path: path.to_path_buf(),
@@ -58,7 +61,8 @@ impl Recording {
             messages: 0,
             damage: None,
         };
-        for entry in McapReader::open(path)? {
+        let mut reader = open_reader(path, salvage)?;
+        for entry in &mut reader {
             match entry {
                 Ok(Entry::Metadata { name, entries }) => {
                     rec.metadata.insert(name, entries);
@@ -77,13 +81,12 @@ impl Recording {
                             .messages += 1;
                     }
                 }
-                Err(e) if salvage => {
-                    rec.damage = Some(e);
-                    break;
-                }
                 Err(e) => return Err(e),
             }
         }
+        rec.damage = reader
+            .into_salvage_report()
+            .filter(|r| !r.regions.is_empty());
         Ok(rec)
     }
 
@@ -91,8 +94,10 @@ impl Recording {
         &self.path
     }
 
-    /// Where reading stopped, when opened with `salvage` and the file is damaged.
-    pub fn damage(&self) -> Option<&RecordError> {
+    /// What was skipped, when opened with `salvage` and the file is damaged: each region's
+    /// byte offsets, the log times and number of the messages lost where known, and the
+    /// messages read.
+    pub fn damage(&self) -> Option<&SalvageReport> {
         self.damage.as_ref()
     }
 
@@ -158,10 +163,17 @@ impl Recording {
     pub fn play(&self, topics: &[&'static TopicCodec]) -> Result<Playback, RecordError> {
         self.check_topics(topics)?;
         Ok(Playback {
-            reader: McapReader::open(&self.path)?,
+            reader: open_reader(&self.path, self.salvage)?,
             topics: topics.to_vec(),
-            salvage: self.salvage,
         })
+    }
+}
+
+fn open_reader(path: &Path, salvage: bool) -> Result<McapReader, RecordError> {
+    if salvage {
+        McapReader::open_salvaging(path)
+    } else {
+        McapReader::open(path)
     }
 }
 
@@ -197,7 +209,6 @@ pub struct Replayed {
 pub struct Playback {
     reader: McapReader,
     topics: Vec<&'static TopicCodec>,
-    salvage: bool,
 }
 
 impl Iterator for Playback {
@@ -208,8 +219,6 @@ impl Iterator for Playback {
             let m = match self.reader.next()? {
                 Ok(Entry::Message(m)) => m,
                 Ok(Entry::Metadata { .. }) => continue,
-                // The damage was reported when the recording was opened.
-                Err(_) if self.salvage => return None,
                 Err(e) => return Some(Err(e)),
             };
             let Some(topic) = raw_topic_of(&m.channel) else {
