@@ -69,7 +69,14 @@ pub struct ReplayArgs {
 pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
     let recording = Recording::open(&args.file, args.salvage)?;
     if let Some(damage) = recording.damage() {
-        eprintln!("warning: replaying what comes before the damage: {damage}");
+        eprintln!(
+            "warning: replaying past damage: {} region(s) skipped, {} messages read",
+            damage.regions.len(),
+            damage.messages_read
+        );
+        for region in &damage.regions {
+            eprintln!("  {region}");
+        }
     }
     let topics = replay_topics(&args.topics)?;
     recording.check_topics(&topics)?;
