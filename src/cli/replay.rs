@@ -60,7 +60,8 @@ pub struct ReplayArgs {
     /// by sample, bit for bit; fail when any differs.
     #[arg(long, value_delimiter = ',', requires = "lockstep")]
     pub check: Vec<String>,
-    /// Replay what comes before damage in the file instead of refusing it.
+    /// Replay a damaged file instead of refusing it: every chunk that reads whole, before
+    /// and after the damage; each skipped region is reported (offsets, times, messages lost).
     #[arg(long)]
     pub salvage: bool,
     /// Print the summary as one JSON object.
