@@ -18,6 +18,7 @@
 //! - [`clock`], [`rt`], [`safety`], [`shutdown`], [`discovery`], [`wakeup`]: time, real-time
 //!   thread settings, the motor-safety hook, clean stops, finding running daemons, and
 //!   sleeping until any of several topics receives.
+//! - [`robot_lock`]: the kernel lock that lets only one daemon run per robot name.
 //!
 //! Nothing on an executor's periodic path allocates: ports are opened when an actor is built,
 //! samples are loaned from shared memory, and the stats histograms are preallocated.
@@ -30,6 +31,7 @@ pub mod discovery;
 pub mod executor;
 pub mod geometry;
 pub mod msg;
+pub mod robot_lock;
 pub mod rt;
 pub mod safety;
 pub mod schedule;
