@@ -1,6 +1,7 @@
 //! The daemon as a real process: monitors attach from other processes, read its telemetry and
 //! topics, and detach; after a kill -9 the next daemon cleans up and starts; SIGTERM stops it
-//! cleanly; a bad schedule is refused with its file, line and key.
+//! cleanly; a bad schedule is refused with its file, line and key; of two daemons started
+//! at once for one robot, one runs.
 
 use std::path::PathBuf;
 use std::process::{Child, Output, Stdio};
@@ -144,6 +145,53 @@ fn monitors_attach_read_telemetry_and_the_daemon_survives_kill_9() {
         !list.contains(&format!("mbot/{name}/")),
         "nodes left behind:\n{list}"
     );
+}
+
+#[test]
+fn of_two_daemons_started_at_the_same_instant_for_one_robot_exactly_one_runs() {
+    let name = robot("race");
+    for round in 0..20 {
+        // Both released by one barrier: their spawns are microseconds apart, far less than
+        // either takes to reach its check for a running daemon.
+        let barrier = std::sync::Arc::new(std::sync::Barrier::new(2));
+        let racers: Vec<_> = (0..2)
+            .map(|_| {
+                let (barrier, name) = (barrier.clone(), name.clone());
+                std::thread::spawn(move || {
+                    let mut c = daemon_command("schedules/demo.toml", &name);
+                    c.args(["--duration-s", "0.3"]);
+                    barrier.wait();
+                    c.output().expect("daemon runs")
+                })
+            })
+            .collect();
+        let outs: Vec<Output> = racers.into_iter().map(|t| t.join().unwrap()).collect();
+        let (ran, refused): (Vec<_>, Vec<_>) = outs.iter().partition(|o| o.status.success());
+        let report = || {
+            outs.iter()
+                .map(|o| format!("{}: {}", o.status, text(&o.stderr)))
+                .collect::<Vec<_>>()
+                .join("\n")
+        };
+        assert_eq!(
+            (ran.len(), refused.len()),
+            (1, 1),
+            "round {round}:\n{}",
+            report()
+        );
+        assert!(
+            text(&ran[0].stdout).contains(&format!("robot {name}, schedule demo, real time")),
+            "round {round}: {}",
+            text(&ran[0].stdout)
+        );
+        let loser = refused[0];
+        assert_eq!(loser.status.code(), Some(2), "round {round}:\n{}", report());
+        let err = text(&loser.stderr);
+        assert!(
+            err.contains(&format!("robot '{name}' is already running")),
+            "round {round}: {err}"
+        );
+    }
 }
 
 #[test]

@@ -9,6 +9,7 @@ use mbot_runtime::executor::lockstep::Lockstep;
 use mbot_runtime::executor::threaded::{ThreadedConfig, ThreadedRun};
 use mbot_runtime::executor::RunContext;
 use mbot_runtime::msg::ExecutorStats;
+use mbot_runtime::robot_lock::RobotLock;
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::shutdown::{self, StopToken};
 use mbot_runtime::{discovery, topics, RobotConfig, Schedule};
@@ -65,6 +66,10 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
         }
     }
 
+    // Before any iceoryx2 node or service: two daemons started at the same instant would
+    // both find no running one below. Declared before the bus and the executors, so it is
+    // dropped after them, once the robot's services are gone.
+    let _lock = RobotLock::acquire(&robot.name)?;
     let cleaned = discovery::cleanup_dead_nodes().context("cleaning up after dead processes")?;
     if cleaned > 0 {
         tracing::info!("removed the resources of {cleaned} dead node(s)");
