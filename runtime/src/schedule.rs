@@ -23,6 +23,12 @@ pub struct Schedule {
     /// How often each executor publishes its stats.
     #[serde(default = "default_stats_period_s")]
     pub stats_period_s: f64,
+    /// Topics that actors publish elsewhere but that this schedule takes from another
+    /// process (a replay, another daemon): an on-message executor may wait on them though no
+    /// actor of its own publishes them. Topics that only other processes send (commands,
+    /// goals: [`crate::topic::Origin::External`]) need no mention.
+    #[serde(default)]
+    pub external_inputs: Vec<String>,
     #[serde(rename = "executor")]
     pub executors: Vec<ExecutorSpec>,
     /// Per-actor parameters, `[params.<actor>]`.
@@ -139,6 +145,16 @@ impl Schedule {
                 "must be in (0, 60] seconds".into(),
             ));
         }
+        for topic in &self.external_inputs {
+            if topics::find(topic).is_none() {
+                let known: Vec<_> = topics::ALL.iter().map(|t| t.name).collect();
+                return Err(at(
+                    find_key_line(text, "", "external_inputs"),
+                    "external_inputs",
+                    format!("unknown topic '{topic}' (known: {})", known.join(", ")),
+                ));
+            }
+        }
         let mut names = BTreeSet::new();
         let mut actors = BTreeSet::new();
         for (i, exec) in self.executors.iter().enumerate() {
@@ -235,6 +251,19 @@ impl Schedule {
     /// The parameter table of `actor` (empty when the schedule gives none).
     pub fn params_of(&self, actor: &str) -> toml::Table {
         self.params.get(actor).cloned().unwrap_or_default()
+    }
+
+    /// The line of `key` in the text's `[[executor]]` named `executor` (of the table's
+    /// header when the key is not written there). Found by name, not by position: a caller
+    /// may have dropped or added executors since the text was parsed.
+    pub fn executor_line(&self, executor: &str, key: &str) -> Option<usize> {
+        let doc: toml::Table = toml::from_str(&self.text).ok()?;
+        let index = doc
+            .get("executor")?
+            .as_array()?
+            .iter()
+            .position(|e| e.get("name").and_then(|n| n.as_str()) == Some(executor))?;
+        Some(executor_key_line(&self.text, index, key))
     }
 }
 
@@ -349,6 +378,30 @@ gain = 2.0
         let err = parse(&GOOD.replace("[params.a]", "[params.c]")).unwrap_err();
         assert_eq!(err.key(), Some("params.c"));
         assert_eq!(err.line(), Some(14));
+        let inputs = |list: &str| {
+            GOOD.replace(
+                "name = \"t\"",
+                &format!("name = \"t\"\nexternal_inputs = {list}"),
+            )
+        };
+        assert_eq!(
+            parse(&inputs("[\"scan\"]")).unwrap().external_inputs,
+            ["scan"]
+        );
+        let err = parse(&inputs("[\"scan\", \"scna\"]")).unwrap_err();
+        assert_eq!((err.key(), err.line()), (Some("external_inputs"), Some(3)));
+        assert!(err.to_string().contains("unknown topic 'scna'"), "{err}");
+    }
+
+    #[test]
+    fn an_executors_line_is_found_by_its_name() {
+        let mut s = parse(GOOD).unwrap();
+        assert_eq!(s.executor_line("watch", "trigger"), Some(11));
+        assert_eq!(s.executor_line("control", "actors"), Some(7));
+        assert_eq!(s.executor_line("control", "core"), Some(3), "the header");
+        s.executors.remove(0);
+        assert_eq!(s.executor_line("watch", "trigger"), Some(11));
+        assert_eq!(s.executor_line("added_in_code", "trigger"), None);
     }
 
     #[test]

@@ -39,18 +39,37 @@ impl Qos {
     };
 }
 
+/// Where a topic's samples come from, so that a schedule whose on-message executor waits on
+/// a topic nothing will ever send can be refused when it is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Origin {
+    /// Actors publish it: an executor woken by it needs an actor of its schedule that does.
+    Actors,
+    /// Other processes publish it into the robot (operators, monitors, the bridge, test
+    /// scenarios): an executor may wait on it with no actor of its own publishing it.
+    External,
+}
+
 /// A topic carrying `T`, named `mbot/<robot>/<name>` on the bus.
 pub struct Topic<T> {
     pub name: &'static str,
     pub qos: Qos,
+    pub origin: Origin,
     _payload: PhantomData<fn() -> T>,
 }
 
 impl<T> Topic<T> {
+    /// A topic that actors publish.
     pub const fn new(name: &'static str, qos: Qos) -> Self {
+        Self::with_origin(name, qos, Origin::Actors)
+    }
+
+    /// A topic whose samples come from `origin`.
+    pub const fn with_origin(name: &'static str, qos: Qos, origin: Origin) -> Self {
         Self {
             name,
             qos,
+            origin,
             _payload: PhantomData,
         }
     }
@@ -76,6 +95,7 @@ pub struct TopicInfo {
     pub type_name: &'static str,
     pub payload_bytes: usize,
     pub qos: Qos,
+    pub origin: Origin,
     /// Opens a subscriber of this topic with its payload type erased.
     pub open:
         fn(&crate::bus::Bus) -> Result<Box<dyn crate::bus::AnySubscriber>, crate::bus::BusError>,
@@ -93,9 +113,20 @@ impl core::fmt::Debug for TopicInfo {
     }
 }
 
+/// A topic's origin: [`Origin::Actors`] unless its entry names another.
+macro_rules! origin {
+    () => {
+        Origin::Actors
+    };
+    ($origin:expr) => {
+        $origin
+    };
+}
+
 macro_rules! topics {
-    ($( $(#[$doc:meta])* $konst:ident: $ty:ty = $name:literal, $qos:expr; )*) => {
-        $( $(#[$doc])* pub const $konst: Topic<$ty> = Topic::new($name, $qos); )*
+    ($( $(#[$doc:meta])* $konst:ident: $ty:ty = $name:literal, $qos:expr $(, $origin:expr)?; )*) => {
+        $( $(#[$doc])* pub const $konst: Topic<$ty> =
+            Topic::with_origin($name, $qos, origin!($($origin)?)); )*
 
         /// Every topic of the stack, for monitors that find topics by name.
         pub const ALL: &[TopicInfo] = &[
@@ -104,6 +135,7 @@ macro_rules! topics {
                 type_name: stringify!($ty),
                 payload_bytes: core::mem::size_of::<$ty>(),
                 qos: $konst.qos,
+                origin: $konst.origin,
                 open: |bus| bus.any_subscriber($konst),
                 open_listener: |bus| bus.listener($konst),
             }, )*
@@ -136,8 +168,9 @@ pub mod topics {
         POSE: Pose2D = "pose", Qos::STATE;
         /// Ground truth, where a simulator or motion capture provides it.
         TRUE_POSE: Pose2D = "true_pose", Qos::STATE;
-        /// Where the robot should go.
-        GOAL: Pose2D = "goal", Qos::STATE;
+        /// Where the robot should go (from `mbot goal`, the live view or the bridge, or from
+        /// the explorer).
+        GOAL: Pose2D = "goal", Qos::STATE, Origin::External;
         /// Waypoints for the motion controller.
         PATH: Path = "path", Qos::STATE;
         /// The occupancy map.
@@ -148,7 +181,7 @@ pub mod topics {
         LOCALIZATION: LocalizationStatus = "localization", Qos::STATE;
         /// Where to put a simulated robot (tests of localization: a kidnapping). Real
         /// hardware refuses it.
-        SIM_TELEPORT: Pose2D = "sim_teleport", Qos::STATE;
+        SIM_TELEPORT: Pose2D = "sim_teleport", Qos::STATE, Origin::External;
         /// Localization particles for display.
         PARTICLES: Particles = "particles", Qos::BULK;
         /// Executor telemetry, one sample per executor per reporting window.
@@ -157,10 +190,10 @@ pub mod topics {
         EVENTS: RuntimeEvent = "events", Qos { history: 4, buffer: 16, max_publishers: 8, max_subscribers: 16 };
         /// Velocity commands from an operator (`mbot drive`), obeyed only while fresh. No
         /// history: a robot that starts after a drive ended must not replay it.
-        TELEOP: TeleopTwist = "teleop", Qos { history: 0, buffer: 8, max_publishers: 4, max_subscribers: 8 };
+        TELEOP: TeleopTwist = "teleop", Qos { history: 0, buffer: 8, max_publishers: 4, max_subscribers: 8 }, Origin::External;
         /// Commands from another process (`mbot stop`, `mbot explore`, `mbot localize`). No
         /// history: a daemon started after a command was sent must not obey it.
-        COMMAND: Command = "command", Qos { history: 0, buffer: 8, max_publishers: 8, max_subscribers: 8 };
+        COMMAND: Command = "command", Qos { history: 0, buffer: 8, max_publishers: 8, max_subscribers: 8 }, Origin::External;
         /// Every command reader's answer to each command.
         COMMAND_ACK: CommandAck = "command_ack", Qos { history: 0, buffer: 16, max_publishers: 8, max_subscribers: 8 };
     }
@@ -185,5 +218,11 @@ mod tests {
         }
         assert!(topics::find("no_such_topic").is_none());
         assert_eq!(topics::find("scan").unwrap().payload_bytes, 16 + 16 * 2048);
+        let external: Vec<_> = topics::ALL
+            .iter()
+            .filter(|t| t.origin == super::Origin::External)
+            .map(|t| t.name)
+            .collect();
+        assert_eq!(external, ["goal", "sim_teleport", "teleop", "command"]);
     }
 }

@@ -103,6 +103,9 @@ fn registry() -> ActorRegistry {
             out: ctx.bus.publisher(REQUEST_COUNT)?,
         }))
     });
+    r.register("broken", |_: &mut BuildContext| {
+        Err(ActorError::Failed("broken on purpose".into()))
+    });
     r.register("flaky", |ctx: &mut BuildContext| {
         let panics = ctx
             .params
@@ -318,4 +321,106 @@ fn threaded_executors_tick_on_time_wake_on_messages_and_publish_stats() {
         names.into_iter().collect::<Vec<_>>(),
         vec!["control", "planner", "watch"]
     );
+}
+
+/// CHAIN with its on-message executor woken by `topic` instead of the pose.
+fn chain_on(topic: &str) -> String {
+    CHAIN.replace("topic = \"pose\"", &format!("topic = \"{topic}\""))
+}
+
+fn threaded(schedule: Schedule, tag: &str) -> Result<ThreadedRun, ExecutorError> {
+    let config = ThreadedConfig {
+        schedule,
+        robot: robot(tag),
+        registry: registry(),
+        safety: MotorSafety::new(),
+        seed: 1,
+        transport: Transport::Local,
+    };
+    ThreadedRun::start(config, StopToken::new())
+}
+
+#[test]
+fn an_on_message_executor_on_a_topic_no_actor_publishes_is_refused_when_built() {
+    // Odometry: a topic actors publish, but none of this schedule's does.
+    let text = chain_on("odometry");
+    let line = text.lines().position(|l| l.contains("on_message")).unwrap() + 1;
+    let check = |err: ExecutorError| {
+        let ExecutorError::NeverWoken {
+            line: at,
+            executor,
+            topic,
+            ..
+        } = &err
+        else {
+            panic!("expected NeverWoken, got {err:?}");
+        };
+        assert_eq!(
+            (*at, executor.as_str(), topic.as_str()),
+            (Some(line), "watch", "odometry")
+        );
+        let message = err.to_string();
+        assert!(
+            message.starts_with(&format!(
+                "test.toml:{line}: executor 'watch' is woken by topic 'odometry'"
+            )),
+            "{message}"
+        );
+    };
+    let schedule = schedule(&text);
+    let robot = robot("deaf-lockstep");
+    let registry = registry();
+    let built = Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 1);
+    check(built.err().expect("refused in lockstep"));
+    check(
+        threaded(schedule, "deaf-threaded")
+            .err()
+            .expect("refused on threads"),
+    );
+}
+
+#[test]
+fn an_on_message_executor_on_an_external_input_is_accepted_and_woken_from_outside() {
+    // The goal comes from operators and monitors: no actor of the schedule need publish it.
+    let schedule = schedule(&chain_on("goal"));
+    let robot = robot("external");
+    let registry = registry();
+    let (bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 1).unwrap();
+    let counts = bus.subscriber(topics::CMD_VEL).unwrap();
+    lockstep.run_until(100_000_000).unwrap();
+    assert!(counts.latest().unwrap().is_none(), "no goal yet");
+    // Kept until read: a subscriber loses what a dropped publisher sent.
+    let goals = bus.publisher(topics::GOAL).unwrap();
+    goals.publish(&Pose2D::default()).unwrap();
+    lockstep.step().unwrap();
+    assert_eq!(counts.latest().unwrap().map(|t| t.v_mps), Some(1.0));
+    lockstep.stop();
+    threaded(schedule, "external-threaded")
+        .unwrap()
+        .stop_and_join();
+
+    // Odometry that another process publishes, as the schedule says.
+    let listed = chain_on("odometry").replace(
+        "name = \"chain\"",
+        "name = \"chain\"\nexternal_inputs = [\"odometry\"]",
+    );
+    let listed = self::schedule(&listed);
+    Lockstep::start_local(&listed, &robot, &registry, MotorSafety::new(), 1)
+        .unwrap()
+        .1
+        .stop();
+}
+
+#[test]
+fn a_threaded_start_that_fails_ends_the_executors_it_already_built() {
+    let text = format!(
+        "{CHAIN}[[executor]]\nname = \"last\"\ntrigger = \"on_demand\"\nactors = [\"broken\"]\n"
+    );
+    // Before the fix, the executors built before the broken one waited forever to begin,
+    // and so did the start.
+    match threaded(schedule(&text), "broken") {
+        Err(ExecutorError::Build { executor, .. }) => assert_eq!(executor, "last"),
+        other => panic!("expected a build error, got {:?}", other.err()),
+    }
 }

@@ -85,6 +85,10 @@ enum NodeKind {
 pub struct Bus {
     robot: String,
     node: NodeKind,
+    /// The topic of every publisher made, in order: what the executors' actors publish is
+    /// known only once they are built, and only then can a trigger that nothing would send
+    /// be refused. A mutex rather than a cell: it puts no new bound on where a `Bus` may go.
+    published: std::sync::Mutex<Vec<&'static str>>,
 }
 
 /// The service name of `topic` for `robot`.
@@ -125,6 +129,7 @@ impl Bus {
         Ok(Self {
             robot: robot.to_string(),
             node,
+            published: Default::default(),
         })
     }
 
@@ -147,11 +152,24 @@ impl Bus {
             NodeKind::Local(n) => PubKind::Local(make_publisher(n, &service, topic.qos)?),
         };
         let notifier = self.notifier_on(&service, topic.qos)?;
+        self.published
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .push(topic.name);
         Ok(Publisher {
             service,
             inner,
             notifier,
         })
+    }
+
+    /// The topic of every publisher this bus has made, in the order made (a topic as often
+    /// as it got one).
+    pub fn published_topics(&self) -> Vec<&'static str> {
+        self.published
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .clone()
     }
 
     /// A subscriber for `topic`, with the topic's buffer and history.

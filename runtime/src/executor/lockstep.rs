@@ -5,7 +5,7 @@
 //! executor that was asked, runs at once, in schedule order, until none is due. With one
 //! thread and a seeded driver, a run is a pure function of its seed and inputs.
 
-use super::{Executor, ExecutorError, RunContext, RunOutcome};
+use super::{check_triggers, Executor, ExecutorError, RunContext, RunOutcome};
 use crate::actor::ActorRegistry;
 use crate::bus::{AnySubscriber, Bus, Listener, Transport};
 use crate::clock::{Clock, SimClock};
@@ -39,7 +39,8 @@ pub struct Lockstep {
 
 impl Lockstep {
     /// Builds and starts every executor of the schedule on one bus. `run.clock` must be the
-    /// simulated clock that [`Lockstep::clock`] then returns.
+    /// simulated clock that [`Lockstep::clock`] then returns. An on-message executor that
+    /// nothing would wake is refused ([`ExecutorError::NeverWoken`]) before any starts.
     pub fn start(run: &RunContext, bus: &Bus) -> Result<Self, ExecutorError> {
         let Clock::Simulated(clock) = run.clock.clone() else {
             panic!("lockstep needs a simulated clock");
@@ -71,6 +72,12 @@ impl Lockstep {
             };
             slots.push(Slot { exec, due });
         }
+        let published: Vec<_> = slots
+            .iter()
+            .flat_map(|s| s.exec.publishes())
+            .copied()
+            .collect();
+        check_triggers(run.schedule, &published)?;
         for slot in &mut slots {
             slot.exec.start()?;
         }

@@ -16,7 +16,7 @@ use crate::msg::{write_name, ExecutorStats, RuntimeEvent, RuntimeEventKind, Trig
 use crate::safety::MotorSafety;
 use crate::schedule::{ExecutorSpec, FailurePolicy, Schedule, TriggerSpec};
 use crate::stats::ExecutorTimer;
-use crate::topic::topics;
+use crate::topic::{topics, Origin};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 /// Why an executor could not be built or run.
@@ -49,6 +49,46 @@ pub enum ExecutorError {
         actor: String,
         reason: String,
     },
+    /// An on-message executor on a topic that no actor of the schedule publishes, that
+    /// other processes do not send ([`crate::topic::Origin::Actors`]) and that the schedule
+    /// does not list in its `external_inputs`: it would never run.
+    #[error(
+        "{}{}: executor '{executor}' is woken by topic '{topic}', which no actor of the \
+         schedule publishes: it would never run (list the topic in the schedule's \
+         external_inputs if another process publishes it)",
+        path.display(),
+        line.map(|l| format!(":{l}")).unwrap_or_default()
+    )]
+    NeverWoken {
+        path: std::path::PathBuf,
+        /// The line of the executor's `trigger`, where the schedule's text has it.
+        line: Option<usize>,
+        executor: String,
+        topic: String,
+    },
+}
+
+/// Refuses `schedule` when one of its on-message executors waits on a topic that is not in
+/// `published` (every topic its executors' actors made a publisher for), is no external
+/// input and is not among the schedule's `external_inputs`. Only known once every executor
+/// is built: what an actor publishes can depend on its parameters.
+pub fn check_triggers(schedule: &Schedule, published: &[&str]) -> Result<(), ExecutorError> {
+    for spec in &schedule.executors {
+        let TriggerSpec::OnMessage { topic } = &spec.trigger else {
+            continue;
+        };
+        let external = topics::find(topic).is_some_and(|t| t.origin == Origin::External)
+            || schedule.external_inputs.contains(topic);
+        if !external && !published.contains(&topic.as_str()) {
+            return Err(ExecutorError::NeverWoken {
+                path: schedule.source.clone(),
+                line: schedule.executor_line(&spec.name, "trigger"),
+                executor: spec.name.clone(),
+                topic: topic.clone(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// What the caller should do after a run.
@@ -79,6 +119,7 @@ pub struct Executor {
     policy: FailurePolicy,
     max_restarts: u32,
     actors: Vec<Box<dyn Actor>>,
+    publishes: Vec<&'static str>,
     clock: Clock,
     safety: MotorSafety,
     timer: ExecutorTimer,
@@ -108,6 +149,9 @@ impl Executor {
             executor: spec.name.clone(),
             source,
         };
+        // The bus may be shared with other executors and with whoever made it: what this
+        // executor publishes is what the bus made while it was built.
+        let made_before = bus.published_topics().len();
         let mut resources = Resources::default();
         let mut actors = Vec::with_capacity(spec.actors.len());
         for kind in &spec.actors {
@@ -143,6 +187,9 @@ impl Executor {
         };
         let period_ns = spec.trigger.period_ns();
         let stats_period_ns = (run.schedule.stats_period_s * 1e9) as u64;
+        let stats_out = bus.publisher(topics::EXECUTOR_STATS).map_err(bus_err)?;
+        let events_out = bus.publisher(topics::EVENTS).map_err(bus_err)?;
+        let publishes = bus.published_topics().split_off(made_before);
         Ok(Self {
             name: spec.name.clone(),
             trigger: spec.trigger.clone(),
@@ -150,10 +197,11 @@ impl Executor {
             max_restarts: spec.max_restarts,
             timer: ExecutorTimer::new(&spec.name, trigger_kind, period_ns, actors.len()),
             actors,
+            publishes,
             clock: run.clock.clone(),
             safety: run.safety.clone(),
-            stats_out: bus.publisher(topics::EXECUTOR_STATS).map_err(bus_err)?,
-            events_out: bus.publisher(topics::EVENTS).map_err(bus_err)?,
+            stats_out,
+            events_out,
             stats_period_ns,
             next_stats_ns: 0,
             tick: 0,
@@ -168,6 +216,11 @@ impl Executor {
 
     pub fn trigger(&self) -> &TriggerSpec {
         &self.trigger
+    }
+
+    /// The topics this executor (its actors, its stats and events) publishes on.
+    pub fn publishes(&self) -> &[&'static str] {
+        &self.publishes
     }
 
     pub fn set_rt(&mut self, fifo: bool, core: Option<usize>) {

@@ -1,6 +1,6 @@
 //! Real time: each executor on its own thread, woken by its trigger.
 
-use super::{Executor, ExecutorError, RunContext, RunOutcome};
+use super::{check_triggers, Executor, ExecutorError, RunContext, RunOutcome};
 use crate::actor::ActorRegistry;
 use crate::bus::{AnySubscriber, Bus, Listener, Transport};
 use crate::clock::{monotonic_ns, sleep_until_ns, Clock, Deadlines};
@@ -47,13 +47,16 @@ impl ThreadedRun {
     /// Starts every executor; returns once all are built and started, or the first error.
     ///
     /// No executor begins its loop before every one is built: opening services maps and
-    /// locks shared memory, which would otherwise stall an executor that already runs.
+    /// locks shared memory, which would otherwise stall an executor that already runs. An
+    /// on-message executor that nothing would wake is refused
+    /// ([`ExecutorError::NeverWoken`]) before any begins.
     pub fn start(config: ThreadedConfig, stop: StopToken) -> Result<Self, ExecutorError> {
         let mut run = ThreadedRun {
             handles: Vec::new(),
             stop: stop.clone(),
         };
         let mut go_senders = Vec::new();
+        let mut published = Vec::new();
         for spec in &config.schedule.executors {
             let (ready_tx, ready_rx) = mpsc::channel();
             let (go_tx, go_rx) = mpsc::channel::<()>();
@@ -61,23 +64,29 @@ impl ThreadedRun {
             let config = config.clone();
             let name = spec.name.clone();
             let stop = stop.clone();
-            let handle = std::thread::Builder::new()
+            let spawned = std::thread::Builder::new()
                 .name(format!("exec-{name}"))
-                .spawn(move || executor_thread(&config, &name, stop, ready_tx, go_rx))
-                .map_err(|source| ExecutorError::Spawn {
-                    executor: spec.name.clone(),
-                    source,
-                })?;
+                .spawn(move || executor_thread(&config, &name, stop, ready_tx, go_rx));
+            let handle = match spawned {
+                Ok(handle) => handle,
+                Err(source) => {
+                    run.abandon(go_senders);
+                    return Err(ExecutorError::Spawn {
+                        executor: spec.name.clone(),
+                        source,
+                    });
+                }
+            };
             run.handles.push((spec.name.clone(), handle));
             match ready_rx.recv() {
-                Ok(Ok(())) => {}
+                Ok(Ok(topics)) => published.extend(topics),
                 Ok(Err(e)) => {
-                    run.stop_and_join();
+                    run.abandon(go_senders);
                     return Err(e);
                 }
                 Err(_) => {
                     // The thread ended before saying it was ready: join() carries its error.
-                    let report = run.stop_and_join();
+                    let report = run.abandon(go_senders);
                     return Err(report.failure.unwrap_or_else(|| ExecutorError::GaveUp {
                         executor: spec.name.clone(),
                         actor: String::new(),
@@ -86,11 +95,25 @@ impl ThreadedRun {
                 }
             }
         }
+        if let Err(e) = check_triggers(&config.schedule, &published) {
+            run.abandon(go_senders);
+            return Err(e);
+        }
         for go in go_senders {
             // A thread that already ended has dropped its receiver; join() reports it.
             let _ = go.send(());
         }
         Ok(run)
+    }
+
+    /// Ends a start that failed. The threads already built wait on `go_senders` to begin:
+    /// the stop comes first, so that dropping them wakes the threads into a loop that ends
+    /// at once, not into a run; and it comes before the join, which would otherwise wait
+    /// forever.
+    fn abandon(self, go_senders: Vec<mpsc::Sender<()>>) -> ThreadedReport {
+        self.stop.stop();
+        drop(go_senders);
+        self.stop_and_join()
     }
 
     /// Whether any executor thread has ended (by failure or stop).
@@ -141,7 +164,7 @@ fn executor_thread(
     config: &ThreadedConfig,
     name: &str,
     stop: StopToken,
-    ready: mpsc::Sender<Result<(), ExecutorError>>,
+    ready: mpsc::Sender<Result<Vec<&'static str>, ExecutorError>>,
     go: mpsc::Receiver<()>,
 ) -> Result<ExecutorStats, ExecutorError> {
     let spec = config
@@ -185,7 +208,7 @@ fn executor_thread(
     };
     let (mut exec, wake, _bus) = match setup() {
         Ok(parts) => {
-            let _ = ready.send(Ok(()));
+            let _ = ready.send(Ok(parts.0.publishes().to_vec()));
             parts
         }
         Err(e) => {
