@@ -1,6 +1,9 @@
-//! Every schedule and robot config the project ships loads and checks out.
+//! Every schedule and robot config the project ships loads and checks out, and every
+//! schedule builds: none has an executor that nothing would wake.
 
 use mbot_drivers::DriverKind;
+use mbot_runtime::executor::lockstep::Lockstep;
+use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{ActorRegistry, RobotConfig, Schedule};
 use std::path::Path;
 
@@ -14,17 +17,37 @@ fn files(dir: &str) -> Vec<std::path::PathBuf> {
     v
 }
 
-#[test]
-fn every_shipped_schedule_loads_with_the_full_registry() {
+fn full_registry() -> ActorRegistry {
     let mut registry = ActorRegistry::default();
     mbot_actors::register(&mut registry);
     mbot_drivers::register(&mut registry, DriverKind::Sim);
     mbot_drivers::lcm_log::register(&mut registry);
+    registry
+}
+
+#[test]
+fn every_shipped_schedule_loads_with_the_full_registry() {
+    let registry = full_registry();
     let schedules = files("schedules");
     assert!(schedules.len() >= 4, "{schedules:?}");
     for path in schedules {
         let s = Schedule::load(&path, &registry).unwrap_or_else(|e| panic!("{e}"));
         assert!(!s.executors.is_empty());
+    }
+}
+
+#[test]
+fn every_shipped_schedule_builds_on_the_simulator() {
+    let registry = full_registry();
+    let robot =
+        RobotConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/robots/sim.toml"))
+            .unwrap_or_else(|e| panic!("{e}"));
+    for path in files("schedules") {
+        let schedule = Schedule::load(&path, &registry).unwrap_or_else(|e| panic!("{e}"));
+        let (_bus, lockstep) =
+            Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 1)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        lockstep.stop();
     }
 }
 
