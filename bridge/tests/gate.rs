@@ -123,7 +123,10 @@ fn nan_and_infinite_commands_let_in_are_refused_before_they_reach_the_robot() {
             .send(&robot, "goal", as_bytes(&pose(x)), timeout)
             .unwrap_err()
             .to_string();
-        assert!(err.contains("'goal': key 'x_m': must be a finite number"), "{err}");
+        assert!(
+            err.contains("'goal': key 'x_m': must be a finite number"),
+            "{err}"
+        );
     }
     let drive = TeleopTwist {
         stamp_ns: 1,
@@ -145,7 +148,10 @@ fn nan_and_infinite_commands_let_in_are_refused_before_they_reach_the_robot() {
         .expect("the finite goal arrives");
     assert_eq!(arrived.x_m, 1.5);
     assert!(goals_seen.receive().unwrap().is_none());
-    assert!(drives_seen.receive().unwrap().is_none(), "no NaN drive arrived");
+    assert!(
+        drives_seen.receive().unwrap().is_none(),
+        "no NaN drive arrived"
+    );
     assert_eq!(bridge.commands(), (1, 3));
     bridge.stop().unwrap();
 }
