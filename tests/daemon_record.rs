@@ -161,3 +161,133 @@ fn an_unknown_topic_to_record_is_refused_before_anything_runs_or_is_written() {
     assert!(err.contains("unknown topic 'posee'"), "{err}");
     assert!(!file.exists());
 }
+
+/// A real-time daemon recording onto a disk that fills (a 1 MiB tmpfs; see
+/// `mbot_testkit::disk`): it warns at once, keeps controlling to the end of its run, prints
+/// its summary, and exits 2 saying the recording stopped early. Without root to mount the
+/// disk, the recording fails as it starts, on /dev/full, and the daemon refuses to run.
+#[test]
+fn a_daemon_whose_disk_fills_warns_keeps_controlling_and_still_prints_its_summary() {
+    let robot = format!("dfull{}", std::process::id());
+    let Some(disk) = mbot_testkit::disk::SmallDisk::mount("daemon", "1m") else {
+        let out = mbot(&[
+            "daemon",
+            "--schedule",
+            "schedules/slam.toml",
+            "--robot-name",
+            &robot,
+            "--duration-s",
+            "2",
+            "--record",
+            "/dev/full",
+        ]);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(
+            text(&out.stderr).contains("/dev/full"),
+            "{}",
+            text(&out.stderr)
+        );
+        return;
+    };
+    let file = disk.path().join("run.mcap");
+    let out = common::mbot_command()
+        .env("MBOT_LOG", "warn")
+        .args([
+            "daemon",
+            "--schedule",
+            "schedules/slam.toml",
+            "--robot-name",
+            &robot,
+            "--duration-s",
+            "8",
+            "--record",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert_eq!(out.status.code(), Some(2), "{stdout}{stderr}");
+    assert!(
+        stderr.contains("recording stopped: ") && stderr.contains("No space left"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("the recording stopped early"), "{stderr}");
+    // The control chain ran the whole 8 s at 50 Hz (within a few ticks of the edges).
+    let control = runs_of(&stdout, "control");
+    assert!(
+        (390..=410).contains(&control),
+        "{control} control runs:\n{stdout}"
+    );
+    let recorded = number_after(&stdout, "recorded").expect("the recording line");
+    let dropped = stdout
+        .split("samples (")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|n| n.parse::<u64>().ok())
+        .expect("the dropped count");
+    assert!(recorded > 0 && dropped > 0, "{stdout}");
+    // What it holds reads back with --salvage.
+    let replay = salvaged(&file);
+    assert!(
+        replay["replayed"]["odometry"].as_u64() > Some(0),
+        "{replay}"
+    );
+}
+
+/// A `daemon --record` killed with SIGKILL leaves an unfinished file; `--salvage` reads
+/// every complete chunk of it and says where it ends.
+#[test]
+fn a_recording_daemon_killed_outright_leaves_a_file_that_salvage_reads() {
+    let dir = temp_dir("kill9");
+    let file = dir.join("run.mcap");
+    let robot = format!("dkill{}", std::process::id());
+    let mut daemon = common::daemon_command("schedules/slam.toml", &robot)
+        .arg("--record")
+        .arg(&file)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    common::wait_until_listed(&robot);
+    // Long enough for the writer to flush chunks (it does every second).
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    common::signal(&daemon, libc::SIGKILL);
+    daemon.wait().unwrap();
+    let path = file.to_str().unwrap();
+    let refused = mbot(&[
+        "replay",
+        path,
+        "--lockstep",
+        "--executors",
+        "slam",
+        "--json",
+    ]);
+    assert_eq!(
+        refused.status.code(),
+        Some(2),
+        "an unfinished file is refused"
+    );
+    assert!(text(&refused.stderr).contains("still being written"));
+    let r = salvaged(&file);
+    // Of ~4 s at 50 Hz, every chunk flushed before the kill (at least 2 s of them).
+    let odometry = r["replayed"]["odometry"].as_u64().unwrap_or(0);
+    assert!(odometry >= 100, "{r}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `mbot replay FILE --salvage` in lockstep with the recorded SLAM: its JSON summary.
+fn salvaged(file: &std::path::Path) -> serde_json::Value {
+    let path = file.to_str().unwrap();
+    let out = mbot(&[
+        "replay",
+        path,
+        "--salvage",
+        "--lockstep",
+        "--executors",
+        "slam",
+        "--json",
+    ]);
+    let err = text(&out.stderr);
+    assert!(err.contains("replaying past damage"), "{err}");
+    common::json_of(&out)
+}

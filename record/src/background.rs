@@ -12,6 +12,8 @@ use crate::error::RecordError;
 use crate::writer::McapWriter;
 use mbot_runtime::bus::{Bus, Transport};
 use mbot_runtime::clock::monotonic_ns;
+use mbot_runtime::msg::{write_name, RuntimeEvent, RuntimeEventKind};
+use mbot_runtime::Publisher;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
 use std::sync::Arc;
@@ -61,6 +63,8 @@ struct Shared {
     queued_bytes: AtomicUsize,
     recorded: Vec<AtomicU64>,
     dropped: Vec<AtomicU64>,
+    /// The write error that ended the recording, once one has.
+    failure: std::sync::Mutex<Option<String>>,
 }
 
 /// A running background recorder; [`BackgroundRecorder::finish`] ends the file.
@@ -90,6 +94,7 @@ impl BackgroundRecorder {
             queued_bytes: AtomicUsize::new(0),
             recorded: topics.iter().map(|_| AtomicU64::new(0)).collect(),
             dropped: topics.iter().map(|_| AtomicU64::new(0)).collect(),
+            failure: std::sync::Mutex::new(None),
         });
         let (tx, rx) = mpsc::sync_channel(limits.samples.max(1));
         let (ready_tx, ready_rx) = mpsc::channel();
@@ -126,12 +131,24 @@ impl BackgroundRecorder {
             Err(_) => return Err(thread_error(&path, std::io::Error::other("the tap died"))),
         }
         let writer = {
-            let (shared, topics) = (shared.clone(), topics.to_vec());
+            let (shared, topics, robot) = (shared.clone(), topics.to_vec(), robot.to_string());
             std::thread::Builder::new()
                 .name("recorder-writer".into())
                 .spawn(move || {
                     lower_priority();
-                    run_writer(writer, &topics, rx, &shared)
+                    let failed = run_writer(writer, &topics, &rx, &shared);
+                    if let Err(e) = failed {
+                        // Kept to the end: the event's sample lives in the publisher's memory.
+                        let _event_port = report_failure(transport, &robot, &shared, &e);
+                        // Drained to the end, so the tap never blocks: what it queues is lost.
+                        for q in rx.iter() {
+                            shared
+                                .queued_bytes
+                                .fetch_sub(q.raw.len(), Ordering::Relaxed);
+                            shared.dropped[q.topic].fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                    Ok(())
                 })
                 .map_err(|e| thread_error(&path, e))?
         };
@@ -156,7 +173,14 @@ impl BackgroundRecorder {
             .collect()
     }
 
-    /// Stops the tap, writes what is queued, and finishes the file.
+    /// The write error that ended the recording, if one has (reported when it happened, on
+    /// `events` and in the log; the robot runs on).
+    pub fn failure(&self) -> Option<String> {
+        self.shared.failure.lock().ok().and_then(|f| f.clone())
+    }
+
+    /// Stops the tap, writes what is queued, and finishes the file. The counts come back
+    /// even when a write failed: see [`Self::failure`].
     pub fn finish(mut self) -> Result<Vec<TopicCount>, RecordError> {
         self.shared.stop.store(true, Ordering::Release);
         let tap = self.tap.take().map(join).unwrap_or(Ok(()));
@@ -269,10 +293,47 @@ fn offer(
     }
 }
 
+/// Says at once that the recording failed: a warning in the log and a `recording_failed`
+/// event on the robot's `events` topic, from this (the writer's) thread.
+fn report_failure(
+    transport: Transport,
+    robot: &str,
+    shared: &Shared,
+    e: &RecordError,
+) -> Option<(Bus, Publisher<RuntimeEvent>)> {
+    // With its causes: the file's error alone says "I/O error", its source says ENOSPC.
+    let mut text = e.to_string();
+    let mut cause = std::error::Error::source(e);
+    while let Some(c) = cause {
+        let more = c.to_string();
+        if !text.contains(&more) {
+            text = format!("{text}: {more}");
+        }
+        cause = c.source();
+    }
+    tracing::warn!("recording stopped: {text}; the robot runs on, unrecorded");
+    if let Ok(mut f) = shared.failure.lock() {
+        *f = Some(text.clone());
+    }
+    let role = format!("recorder-writer-{}", std::process::id());
+    let port = Bus::new(transport, robot, &role).and_then(|bus| {
+        let events = bus.publisher(mbot_runtime::topics::EVENTS)?;
+        events.publish_with(|ev: &mut RuntimeEvent| {
+            ev.stamp_ns = monotonic_ns();
+            ev.kind = RuntimeEventKind::RecordingFailed as u32;
+            write_name(&mut ev.actor, "recorder");
+            write_name(&mut ev.detail, &text);
+        })?;
+        Ok((bus, events))
+    });
+    port.map_err(|e| tracing::warn!("cannot publish the recording's failure on events: {e}"))
+        .ok()
+}
+
 fn run_writer(
     mut writer: McapWriter,
     topics: &[&'static TopicCodec],
-    rx: Receiver<Queued>,
+    rx: &Receiver<Queued>,
     shared: &Shared,
 ) -> Result<(), RecordError> {
     let mut encoded = Encoded::default();
@@ -304,100 +365,5 @@ fn run_writer(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use mbot_runtime::msg::EncoderTicks;
-    use mbot_runtime::topics;
-
-    fn temp_file(tag: &str) -> std::path::PathBuf {
-        let dir = std::env::temp_dir().join(format!("mbot-bg-{}-{tag}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        dir.join("run.mcap")
-    }
-
-    /// Publishes `n` encoder samples on a fresh robot's bus into a background recorder with
-    /// `limits`, then finishes it; returns its counts and the file.
-    fn record_encoders(tag: &str, n: i64, limits: QueueLimits) -> (TopicCount, std::path::PathBuf) {
-        let robot = format!("bg{}{tag}", std::process::id());
-        let bus = Bus::new(Transport::Local, &robot, "test").unwrap();
-        let publisher = bus.publisher(topics::ENCODERS).unwrap();
-        let path = temp_file(tag);
-        let writer = McapWriter::create(&path, Duration::from_secs(1)).unwrap();
-        let encoders = crate::codec::find("encoders").unwrap();
-        let rec = BackgroundRecorder::start(Transport::Local, &robot, &[encoders], writer, limits)
-            .unwrap();
-        for i in 0..n {
-            let sample = EncoderTicks {
-                stamp_ns: 1_000 + i as u64,
-                left_ticks: i,
-                right_ticks: -i,
-                left_delta: 1,
-                right_delta: -1,
-                dt_ns: 20_000_000,
-            };
-            publisher.publish(&sample).unwrap();
-        }
-        let counts = rec.finish().unwrap();
-        (counts[0].clone(), path)
-    }
-
-    fn raw_messages(path: &std::path::Path) -> Vec<Vec<u8>> {
-        let bytes = std::fs::read(path).unwrap();
-        mcap::MessageStream::new(&bytes)
-            .unwrap()
-            .map(Result::unwrap)
-            .filter(|m| m.channel.topic == "/raw/encoders")
-            .map(|m| m.data.into_owned())
-            .collect()
-    }
-
-    #[test]
-    fn every_sample_published_before_the_finish_is_in_the_file_in_order() {
-        // Fewer than the topic's subscriber queue holds, so the tap cannot lose any.
-        let (count, path) = record_encoders("all", 50, QueueLimits::default());
-        assert_eq!((count.recorded, count.dropped), (50, 0));
-        let raws = raw_messages(&path);
-        assert_eq!(raws.len(), 50);
-        for (i, raw) in raws.iter().enumerate() {
-            // left_ticks sits after the stamp.
-            assert_eq!(i64::from_ne_bytes(raw[8..16].try_into().unwrap()), i as i64);
-        }
-    }
-
-    #[test]
-    fn a_full_queue_drops_and_counts_instead_of_growing() {
-        // Room for no sample at all: everything is counted as dropped, nothing written.
-        let limits = QueueLimits {
-            samples: 4,
-            bytes: 10,
-        };
-        let (count, path) = record_encoders("full", 30, limits);
-        assert_eq!((count.recorded, count.dropped), (0, 30));
-        assert!(raw_messages(&path).is_empty());
-    }
-
-    #[test]
-    fn raw_bytes_encode_to_the_json_the_direct_tap_writes() {
-        let encoders = crate::codec::find("encoders").unwrap();
-        let sample = EncoderTicks {
-            stamp_ns: 7,
-            left_ticks: 3,
-            right_ticks: 4,
-            left_delta: 1,
-            right_delta: 2,
-            dt_ns: 20,
-        };
-        let mut out = Encoded::default();
-        let raw = crate::layout::as_bytes(&sample);
-        assert!((encoders.encode_raw)(raw, &mut out).unwrap());
-        let json: serde_json::Value = serde_json::from_slice(&out.json).unwrap();
-        assert_eq!(json, crate::json::Recordable::to_json(&sample));
-        assert!(!out.has_transform);
-        assert!(!(encoders.encode_raw)(&raw[1..], &mut out).unwrap());
-        // The pose also gives its frame transform.
-        let pose = crate::codec::find("pose").unwrap();
-        let p = mbot_runtime::msg::Pose2D::default();
-        assert!((pose.encode_raw)(crate::layout::as_bytes(&p), &mut out).unwrap());
-        assert!(out.has_transform && !out.transform.is_empty());
-    }
-}
+#[path = "background_tests.rs"]
+mod tests;

@@ -157,6 +157,39 @@ fn several_monitors_can_attach_to_one_topic() {
     }
 }
 
+/// Monitors that wait for samples (`monitor echo`) take a subscriber and a listener each,
+/// over IPC as separate processes do; as many fit as the topic has subscribers, and the
+/// next is refused with the limit and how to raise it.
+#[test]
+fn a_topic_takes_as_many_waiting_monitors_as_it_has_subscriber_slots_then_says_it_is_full() {
+    let name = robot("full");
+    let daemon = Bus::new(Transport::Ipc, &name, "daemon").unwrap();
+    let _scans = daemon.publisher(topics::SCAN).unwrap();
+    let limit = topics::SCAN.qos.max_subscribers;
+    assert_eq!(limit, 16, "the README's figure");
+    let monitors: Vec<_> = (0..limit)
+        .map(|i| {
+            let bus = Bus::new(Transport::Ipc, &name, &format!("monitor-{i}")).unwrap();
+            let sub = bus.subscriber(topics::SCAN).unwrap();
+            let listener = bus
+                .listener(topics::SCAN)
+                .unwrap_or_else(|e| panic!("monitor {i} of {limit}: {e}"));
+            (bus, sub, listener)
+        })
+        .collect();
+    let one_more = Bus::new(Transport::Ipc, &name, "monitor-extra").unwrap();
+    let e = one_more.subscriber(topics::SCAN).err().expect("a 17th is refused").to_string();
+    assert!(
+        e.contains("all 16 subscriber slots of the topic are taken")
+            && e.contains("max_subscribers in runtime/src/topic.rs"),
+        "{e}"
+    );
+    drop(monitors);
+    // Detached, their slots are free again.
+    assert!(one_more.subscriber(topics::SCAN).is_ok());
+    assert!(one_more.listener(topics::SCAN).is_ok());
+}
+
 #[test]
 fn bad_robot_names_are_refused() {
     assert!(Bus::new(Transport::Local, "has/slash", "test").is_err());

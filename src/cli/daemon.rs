@@ -89,8 +89,12 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
     shutdown::install_signal_handlers();
     let safety = MotorSafety::new();
     let started = Instant::now();
-    let totals = if args.lockstep {
-        run_lockstep(args, &schedule, &robot, &registry, &bus, safety)?
+    // A recording that failed while the robot ran is said after the run's summary.
+    let (totals, recording) = if args.lockstep {
+        (
+            run_lockstep(args, &schedule, &robot, &registry, &bus, safety)?,
+            Ok(()),
+        )
     } else {
         run_threaded(args, schedule.clone(), robot.clone(), registry, safety)?
     };
@@ -102,7 +106,7 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
         &totals,
     );
     super::live::stop(live);
-    Ok(())
+    recording
 }
 
 fn run_lockstep(
@@ -165,7 +169,7 @@ fn run_threaded(
     robot: RobotConfig,
     registry: mbot_runtime::ActorRegistry,
     safety: MotorSafety,
-) -> anyhow::Result<Vec<ExecutorStats>> {
+) -> anyhow::Result<(Vec<ExecutorStats>, anyhow::Result<()>)> {
     if schedule.lock_memory {
         mbot_runtime::rt::lock_memory();
     }
@@ -194,13 +198,11 @@ fn run_threaded(
         std::thread::sleep(Duration::from_millis(20));
     }
     let report = threads.stop_and_join();
-    if let Some(r) = recorder {
-        super::daemon_record::finish_background(args, r)?;
-    }
+    let recording = recorder.map_or(Ok(()), |r| super::daemon_record::finish_background(args, r));
     if let Some(failure) = report.failure {
         return Err(failure.into());
     }
-    Ok(report.executors)
+    Ok((report.executors, recording))
 }
 
 fn print_summary(

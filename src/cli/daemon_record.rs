@@ -55,8 +55,10 @@ pub fn start_background(
     Ok(Some(recorder))
 }
 
-/// Finishes the real-time recording and says what it holds.
+/// Finishes the real-time recording and says what it holds; an error, after the counts,
+/// when a write failed during the run (it was reported then too).
 pub fn finish_background(args: &DaemonArgs, recorder: BackgroundRecorder) -> anyhow::Result<()> {
+    let failure = recorder.failure();
     let counts = recorder.finish()?;
     let recorded: u64 = counts.iter().map(|c| c.recorded).sum();
     let dropped: u64 = counts.iter().map(|c| c.dropped).sum();
@@ -64,7 +66,13 @@ pub fn finish_background(args: &DaemonArgs, recorder: BackgroundRecorder) -> any
     for c in counts.iter().filter(|c| c.dropped > 0) {
         println!("  dropped {} of {}", c.dropped, c.topic);
     }
-    Ok(())
+    match failure {
+        Some(why) => anyhow::bail!(
+            "the recording stopped early: {why} (what it holds can be read with `mbot replay \
+             --salvage`)"
+        ),
+        None => Ok(()),
+    }
 }
 
 /// Starts the lockstep recorder on the daemon's own bus, if asked for.

@@ -15,6 +15,8 @@
 //! [`Picture`] reads a PNG that a command wrote back into pixels, so a test can check its
 //! size and what it shows.
 //!
+//! [`disk::SmallDisk`] mounts a small tmpfs that fills, for tests of a full disk.
+//!
 //! [`pty::Pty`] opens a pseudo-terminal pair: a serial port for a driver, a screen for a
 //! full-screen monitor.
 //!
@@ -38,6 +40,7 @@
 //! let pose = h.latest(topics::ODOMETRY)?.expect("a pose");
 //! ```
 
+pub mod disk;
 pub mod harness;
 mod picture;
 pub mod pty;

@@ -84,7 +84,9 @@ pub(super) fn event_service<S: iceoryx2::service::Service>(
     node.service_builder(&iox_service_name(service)?)
         .event()
         .max_notifiers(qos.max_publishers + 2)
-        .max_listeners(8)
+        // One listener for each subscriber the topic admits: a monitor that waits for
+        // samples (`monitor echo`) takes one of each, so the two limits are one.
+        .max_listeners(qos.max_subscribers)
         .max_nodes(MAX_NODES)
         .open_or_create()
         .map_err(|e| BusError::Service {
@@ -108,6 +110,20 @@ pub(super) fn make_publisher<S: iceoryx2::service::Service, T: Message>(
         })
 }
 
+/// iceoryx2's refusal of a port, said with the limit it hit and how to raise it when the
+/// topic is full.
+fn port_refusal(iceoryx: String, port: &str, limit: usize) -> String {
+    if iceoryx.contains("ExceedsMaxSupported") {
+        format!(
+            "all {limit} {port} slots of the topic are taken (by the daemon's actors and the \
+             monitors attached; `mbot monitor list` shows them): detach a monitor, or raise \
+             the topic's max_subscribers in runtime/src/topic.rs and rebuild ({iceoryx})"
+        )
+    } else {
+        iceoryx
+    }
+}
+
 pub(super) fn make_subscriber<S: iceoryx2::service::Service, T: Message>(
     node: &Node<S>,
     service: &str,
@@ -119,7 +135,7 @@ pub(super) fn make_subscriber<S: iceoryx2::service::Service, T: Message>(
         .create()
         .map_err(|e| BusError::Port {
             service: service.into(),
-            reason: reason(e),
+            reason: port_refusal(reason(e), "subscriber", qos.max_subscribers),
         })
 }
 
@@ -147,6 +163,6 @@ pub(super) fn make_listener<S: iceoryx2::service::Service>(
         .create()
         .map_err(|e| BusError::Port {
             service: service.into(),
-            reason: reason(e),
+            reason: port_refusal(reason(e), "listener", qos.max_subscribers),
         })
 }

@@ -108,6 +108,9 @@ pub enum RuntimeEventKind {
     Stopping = 4,
     /// The robot touched the world (the simulator, or a bumper, says so).
     Collision = 5,
+    /// The daemon's recording could not be written (a full disk, an I/O error); the robot
+    /// runs on, unrecorded from then.
+    RecordingFailed = 6,
 }
 
 impl RuntimeEventKind {
@@ -119,6 +122,7 @@ impl RuntimeEventKind {
             3 => Some(Self::MotorsStopped),
             4 => Some(Self::Stopping),
             5 => Some(Self::Collision),
+            6 => Some(Self::RecordingFailed),
             _ => None,
         }
     }
@@ -130,6 +134,7 @@ impl RuntimeEventKind {
             Self::MotorsStopped => "motors_stopped",
             Self::Stopping => "stopping",
             Self::Collision => "collision",
+            Self::RecordingFailed => "recording_failed",
         }
     }
 }
