@@ -7,6 +7,21 @@ mod common;
 use common::{mbot, text};
 use mbot_testkit::temp_dir;
 
+/// A real-time SLAM daemon of `robot` for `seconds`, recording itself into `file`.
+fn record_slam(robot: &str, seconds: &str, file: &str) -> std::process::Output {
+    mbot(&[
+        "daemon",
+        "--schedule",
+        "schedules/slam.toml",
+        "--robot-name",
+        robot,
+        "--duration-s",
+        seconds,
+        "--record",
+        file,
+    ])
+}
+
 /// Messages per channel topic.
 fn counts(file: &std::path::Path) -> BTreeMap<String, u64> {
     let bytes = std::fs::read(file).unwrap();
@@ -40,17 +55,7 @@ fn a_real_time_daemon_records_every_control_tick_and_drops_nothing() {
     let dir = temp_dir("rt");
     let file = dir.join("run.mcap");
     let robot = format!("drec{}", std::process::id());
-    let out = mbot(&[
-        "daemon",
-        "--schedule",
-        "schedules/slam.toml",
-        "--robot-name",
-        &robot,
-        "--duration-s",
-        "4",
-        "--record",
-        file.to_str().unwrap(),
-    ]);
+    let out = record_slam(&robot, "4", file.to_str().unwrap());
     let stdout = text(&out.stdout);
     assert!(out.status.success(), "{stdout}{}", text(&out.stderr));
     let line = stdout
@@ -170,17 +175,7 @@ fn an_unknown_topic_to_record_is_refused_before_anything_runs_or_is_written() {
 fn a_daemon_whose_disk_fills_warns_keeps_controlling_and_still_prints_its_summary() {
     let robot = format!("dfull{}", std::process::id());
     let Some(disk) = mbot_testkit::disk::SmallDisk::mount("daemon", "1m") else {
-        let out = mbot(&[
-            "daemon",
-            "--schedule",
-            "schedules/slam.toml",
-            "--robot-name",
-            &robot,
-            "--duration-s",
-            "2",
-            "--record",
-            "/dev/full",
-        ]);
+        let out = record_slam(&robot, "2", "/dev/full");
         assert_eq!(out.status.code(), Some(2));
         assert!(
             text(&out.stderr).contains("/dev/full"),

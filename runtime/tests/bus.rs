@@ -178,7 +178,11 @@ fn a_topic_takes_as_many_waiting_monitors_as_it_has_subscriber_slots_then_says_i
         })
         .collect();
     let one_more = Bus::new(Transport::Ipc, &name, "monitor-extra").unwrap();
-    let e = one_more.subscriber(topics::SCAN).err().expect("a 17th is refused").to_string();
+    let e = one_more
+        .subscriber(topics::SCAN)
+        .err()
+        .expect("a 17th is refused")
+        .to_string();
     assert!(
         e.contains("all 16 subscriber slots of the topic are taken")
             && e.contains("max_subscribers in runtime/src/topic.rs"),
