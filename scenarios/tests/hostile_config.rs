@@ -56,7 +56,7 @@ fn run(scenario: &Scenario) -> Result<Vec<[f32; 2]>, String> {
         .map_err(|e| e.to_string())?;
     let goals = bus.publisher(topics::GOAL).map_err(|e| e.to_string())?;
     let mut duties = Vec::new();
-    let mut drain = |duties: &mut Vec<[f32; 2]>| {
+    let drain = |duties: &mut Vec<[f32; 2]>| {
         while let Some(d) = pwm.receive().unwrap() {
             let d: &MotorPwm = &d;
             duties.push([d.left_duty, d.right_duty]);
@@ -142,6 +142,7 @@ fn every_robot_config_number_is_refused_or_drives_with_sane_motor_commands() {
             check_case(&what, scenario, &mut cases);
         }
     }
+    eprintln!("robot config: {} keys, {cases:?}", keys.len());
     // Most hostile values are refused; the rest (a zero where zero is fine) ran.
     assert!(cases.refused > cases.ran, "{cases:?}");
     std::fs::remove_dir_all(&dir).unwrap();
@@ -164,5 +165,16 @@ fn every_schedule_parameter_number_is_refused_or_drives_with_sane_motor_commands
             check_case(&format!("params.{key} = {v}"), Ok(s), &mut cases);
         }
     }
+    eprintln!("schedule params: {} keys, {cases:?}", keys.len());
     assert!(cases.refused > 0, "{cases:?}");
+}
+
+#[test]
+fn the_shipped_config_drives_to_the_goal_so_the_cases_above_exercise_the_motors() {
+    let s = Scenario::load(Path::new(SCHEDULE), Path::new(ROBOT), 1).unwrap();
+    let duties = run(&s).unwrap();
+    // 3 s at 50 Hz, and the wheels driven for part of it.
+    assert!(duties.len() >= 140, "{} commands", duties.len());
+    let driven = duties.iter().filter(|d| d[0] != 0.0 || d[1] != 0.0).count();
+    assert!(driven > 20, "{driven} of {} commands drive", duties.len());
 }

@@ -30,13 +30,13 @@ use std::time::Duration;
 #[derive(Debug, Args)]
 pub struct BridgeBenchArgs {
     /// Seconds of poses for the latency, per round.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
     pub seconds: f64,
     /// Poses per second.
     #[arg(long, default_value_t = 100.0)]
     pub pose_rate_hz: f64,
     /// Seconds of scans for the throughput, per round.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, allow_hyphen_values = true)]
     pub scan_seconds: f64,
     /// Scans offered per second (the RPLidar A1 makes about 8).
     #[arg(long, default_value_t = 1000.0)]

@@ -31,7 +31,7 @@ pub struct DeadlinesArgs {
     #[arg(long, default_value = "control")]
     pub executor: String,
     /// Seconds per run.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
     pub seconds: f64,
     /// Rounds of (with the others, alone).
     #[arg(long, default_value_t = 3)]

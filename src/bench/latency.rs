@@ -15,7 +15,7 @@ use serde_json::{json, Value};
 pub struct LatencyArgs {
     /// Seconds per measured configuration: each (payload, mode) publishes this long, shared
     /// by ours and raw iceoryx2 over the rounds; each 50 Hz run (idle, hog) lasts this long.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
     pub seconds: f64,
     /// Print one JSON object instead of tables.
     #[arg(long)]

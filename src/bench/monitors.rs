@@ -31,7 +31,7 @@ pub struct MonitorsArgs {
     #[arg(long, default_value_t = 8)]
     pub monitors: usize,
     /// Seconds measured, after the monitors have attached.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]
     pub seconds: f64,
     /// Skip the reference run without monitors.
     #[arg(long)]

@@ -35,7 +35,7 @@ pub struct BridgeArgs {
     #[arg(long, value_delimiter = ',')]
     pub allow_commands: Option<Vec<String>>,
     /// Stop after this many seconds (default: at SIGINT or SIGTERM).
-    #[arg(long, allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::seconds)]
     pub duration_s: Option<f64>,
 }
 

@@ -23,7 +23,7 @@ pub struct TargetArgs {
     #[arg(long = "robot-name", visible_alias = "robot")]
     pub robot_name: Option<String>,
     /// Give up when the robot has not answered within this long.
-    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, default_value_t = 3.0, allow_hyphen_values = true, value_parser = values::seconds)]
     pub timeout_s: f64,
     #[command(flatten)]
     pub zenoh: super::attach::ZenohArgs,

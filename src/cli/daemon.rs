@@ -34,7 +34,7 @@ pub struct DaemonArgs {
     #[arg(long)]
     pub lockstep: bool,
     /// Stop after this many seconds (simulated in lockstep, where it defaults to 60).
-    #[arg(long, allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::seconds)]
     pub duration_s: Option<f64>,
     /// Seed of every random generator of the run.
     #[arg(long, default_value_t = 1)]

@@ -17,16 +17,16 @@ use mbot_runtime::{shutdown, topics};
 #[derive(Debug, Args)]
 pub struct DriveArgs {
     /// Forward speed, m/s.
-    #[arg(value_name = "V", allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(value_name = "V", allow_hyphen_values = true, value_parser = values::finite)]
     pub v_mps: f64,
     /// Turn rate, rad/s (positive turns left).
-    #[arg(value_name = "W", allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(value_name = "W", allow_hyphen_values = true, value_parser = values::finite)]
     pub w_radps: f64,
     /// Drive this long, then stop.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = values::seconds)]
     pub duration_s: f64,
     /// Commands per second; several within the robot's deadman.
-    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true, value_parser = values::rate_hz)]
+    #[arg(long, default_value_t = 20.0, allow_hyphen_values = true, value_parser = values::rate_hz)]
     pub rate_hz: f64,
     /// The robot's name (default: the only robot with a running daemon).
     #[arg(long = "robot-name", visible_alias = "robot")]

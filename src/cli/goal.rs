@@ -15,14 +15,14 @@ use std::time::Instant;
 #[derive(Debug, Args)]
 pub struct GoalArgs {
     /// Where to go: x in the map frame, metres.
-    #[arg(value_name = "X", allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(value_name = "X", allow_hyphen_values = true, value_parser = values::coordinate)]
     pub x_m: f64,
     /// Where to go: y in the map frame, metres.
-    #[arg(value_name = "Y", allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(value_name = "Y", allow_hyphen_values = true, value_parser = values::coordinate)]
     pub y_m: f64,
     /// Heading at the goal, radians: carried on the goal; the planner and the motion
     /// controller reach the position only.
-    #[arg(value_name = "THETA", allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(value_name = "THETA", allow_hyphen_values = true, value_parser = values::coordinate)]
     pub theta_rad: Option<f64>,
     #[command(flatten)]
     pub target: TargetArgs,

@@ -31,7 +31,7 @@ pub struct LocalizeArgs {
     #[arg(long = "robot-name", visible_alias = "robot", conflicts_with = "log")]
     pub robot_name: Option<String>,
     /// Without --log: give up when the robot has not answered within this long.
-    #[arg(long, default_value_t = 3.0, conflicts_with = "log", allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, default_value_t = 3.0, conflicts_with = "log", allow_hyphen_values = true, value_parser = values::seconds)]
     pub timeout_s: f64,
     /// Reach the robot through its bridge (without --log).
     #[command(flatten)]

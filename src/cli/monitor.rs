@@ -47,7 +47,7 @@ pub struct EchoArgs {
     #[arg(long)]
     pub count: Option<u64>,
     /// Give up when no sample arrives for this long.
-    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true, value_parser = values::seconds_or_zero)]
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true, value_parser = values::seconds_or_zero)]
     pub timeout_s: f64,
 }
 
@@ -62,7 +62,7 @@ pub struct StatsArgs {
     #[arg(long)]
     pub json: bool,
     /// Give up when no report arrives for this long.
-    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true, value_parser = values::seconds_or_zero)]
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true, value_parser = values::seconds_or_zero)]
     pub timeout_s: f64,
 }
 

@@ -13,19 +13,19 @@ pub struct OdometryArgs {
     /// Robot constants; the defaults are the 2017 staff robots': gear 34, 48 counts, 0.08 m
     /// wheels, and a 0.21 m wheelbase, the value with which the logs' own ODOMETRY is
     /// reproduced exactly (not the 0.15 m written down for that era).
-    #[arg(long, default_value_t = 34.0, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 34.0, allow_hyphen_values = true, value_parser = values::positive)]
     pub gear_ratio: f64,
-    #[arg(long, default_value_t = 48.0, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 48.0, allow_hyphen_values = true, value_parser = values::positive)]
     pub encoder_counts_per_rev: f64,
-    #[arg(long, default_value_t = 0.08, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 0.08, allow_hyphen_values = true, value_parser = values::positive)]
     pub wheel_diameter_m: f64,
-    #[arg(long, default_value_t = 0.21, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 0.21, allow_hyphen_values = true, value_parser = values::positive)]
     pub wheelbase_m: f64,
     /// Use this TRUE_POSE clock offset instead of estimating it.
-    #[arg(long, allow_negative_numbers = true, value_parser = values::offset_seconds)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::offset_seconds)]
     pub clock_offset_s: Option<f64>,
     /// Gyrodometry's threshold on the turn-rate difference (Algorithm 1).
-    #[arg(long, default_value_t = 0.105, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 0.105, allow_hyphen_values = true, value_parser = values::positive)]
     pub gyro_threshold_radps: f64,
     /// One JSON object instead of a table.
     #[arg(long)]

@@ -27,7 +27,7 @@ pub struct RecordArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Stop after this many seconds (default: at SIGINT or SIGTERM, or when the daemon stops).
-    #[arg(long, allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, allow_hyphen_values = true, value_parser = values::seconds)]
     pub duration_s: Option<f64>,
     /// The robot config the daemon runs with, stored in the file (the daemon does not
     /// publish its config).

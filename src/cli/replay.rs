@@ -28,7 +28,7 @@ pub struct ReplayArgs {
     #[arg(long, value_delimiter = ',')]
     pub topics: Vec<String>,
     /// Publish at the recorded pace times this factor (2 is twice as fast).
-    #[arg(long, default_value_t = 1.0, conflicts_with = "lockstep", allow_negative_numbers = true, value_parser = values::replay_speed)]
+    #[arg(long, default_value_t = 1.0, conflicts_with = "lockstep", allow_hyphen_values = true, value_parser = values::replay_speed)]
     pub speed: f64,
     /// Run in simulated time in this process, with executors of a schedule on the replay.
     #[arg(long)]
@@ -51,10 +51,10 @@ pub struct ReplayArgs {
     pub seed: Option<u64>,
     /// Lockstep: the replay executor's rate; a sample is published at the first tick at or
     /// after its recorded time.
-    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true, value_parser = values::rate_hz)]
+    #[arg(long, default_value_t = 1000.0, allow_hyphen_values = true, value_parser = values::rate_hz)]
     pub rate_hz: f64,
     /// Lockstep: simulated seconds to run (default: the recording's length).
-    #[arg(long, requires = "lockstep", allow_negative_numbers = true, value_parser = values::sim_seconds)]
+    #[arg(long, requires = "lockstep", allow_hyphen_values = true, value_parser = values::sim_seconds)]
     pub duration_s: Option<f64>,
     /// Lockstep: compare what the run publishes on these topics with the recording, sample
     /// by sample, bit for bit; fail when any differs.

@@ -44,6 +44,28 @@ pub fn finite(text: &str) -> Result<f64, String> {
     )
 }
 
+/// The farthest a goal may lie from the map's origin: 1000 km, beyond any map a robot
+/// could hold (a 4096-cell map at 10 m a cell is 41 km).
+pub const MAX_COORDINATE_M: f64 = 1e6;
+
+/// A coordinate or angle of a goal: finite, at most [`MAX_COORDINATE_M`] either way.
+pub fn coordinate(text: &str) -> Result<f64, String> {
+    parse(
+        text,
+        |v| v.is_finite() && v.abs() <= MAX_COORDINATE_M,
+        "a finite number within ±1000000",
+    )
+}
+
+/// A length above zero, at most [`MAX_COORDINATE_M`].
+pub fn length_m(text: &str) -> Result<f64, String> {
+    parse(
+        text,
+        |v| v > 0.0 && v <= MAX_COORDINATE_M,
+        "a positive length in metres, at most 1000000",
+    )
+}
+
 /// A finite number above zero.
 pub fn positive(text: &str) -> Result<f64, String> {
     parse(text, |v| v.is_finite() && v > 0.0, "a positive number")
@@ -112,7 +134,9 @@ mod tests {
     #[test]
     fn every_parser_refuses_nan_infinities_huge_and_garbage() {
         type Parser = fn(&str) -> Result<f64, String>;
-        let parsers: [(&str, Parser); 8] = [
+        let parsers: [(&str, Parser); 10] = [
+            ("length_m", length_m),
+            ("coordinate", coordinate),
             ("sim_seconds", sim_seconds),
             ("finite", finite),
             ("positive", positive),
@@ -127,7 +151,7 @@ mod tests {
                 // A negative offset or number is fine where the sign means something, and
                 // a plain number may be large.
                 let fine = match (name, text) {
-                    ("finite" | "offset_seconds", "-1") => Some(-1.0),
+                    ("finite" | "offset_seconds" | "coordinate", "-1") => Some(-1.0),
                     ("finite" | "positive", "1e30") => Some(1e30),
                     _ => None,
                 };
@@ -168,5 +192,7 @@ mod tests {
         // 1e39 is a finite f64 but an infinite f32 on the wire.
         assert!(finite("1e39").unwrap_err().contains("finite"));
         assert_eq!(finite(" 0.25 "), Ok(0.25));
+        assert_eq!(coordinate("-1000000"), Ok(-MAX_COORDINATE_M));
+        assert!(coordinate("1000001").is_err());
     }
 }

@@ -16,7 +16,7 @@ pub struct SimExploreArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Give up after this much simulated time.
-    #[arg(long, default_value_t = 3600.0, allow_negative_numbers = true, value_parser = values::sim_seconds)]
+    #[arg(long, default_value_t = 3600.0, allow_hyphen_values = true, value_parser = values::sim_seconds)]
     pub max_sim_s: f64,
     #[arg(long, default_value = "schedules/explore.toml")]
     pub schedule: PathBuf,

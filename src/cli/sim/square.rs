@@ -16,7 +16,7 @@ pub struct DriveSquareArgs {
     #[arg(long, default_value_t = 4)]
     pub loops: u32,
     /// Side of the square in metres.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = values::length_m)]
     pub side: f64,
     /// Wheel control: closed loop (PID on the feedforward) or open loop (calibration only).
     #[arg(long, value_enum, default_value_t = WheelModeArg::Closed)]
@@ -25,10 +25,10 @@ pub struct DriveSquareArgs {
     pub seed: u64,
     /// Stand still this long before driving (the odometry learns the gyro's bias then, as a
     /// robot does when it starts).
-    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true, value_parser = values::seconds_or_zero)]
+    #[arg(long, default_value_t = 3.0, allow_hyphen_values = true, value_parser = values::seconds_or_zero)]
     pub settle_s: f64,
     /// Give up after this much simulated time.
-    #[arg(long, default_value_t = 600.0, allow_negative_numbers = true, value_parser = values::sim_seconds)]
+    #[arg(long, default_value_t = 600.0, allow_hyphen_values = true, value_parser = values::sim_seconds)]
     pub max_sim_s: f64,
     #[arg(long, default_value = "schedules/control.toml")]
     pub schedule: PathBuf,

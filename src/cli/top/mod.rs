@@ -46,7 +46,7 @@ pub struct TopArgs {
     #[arg(long, default_value = "100x30", value_parser = parse_size)]
     pub size: FrameSize,
     /// Rates are counted over this sliding window.
-    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true, value_parser = values::seconds)]
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true, value_parser = values::seconds)]
     pub window_s: f64,
 }
 
