@@ -192,6 +192,57 @@ const CASES: &[Case] = &[
     },
 ];
 
+/// Whole counts: a fraction, a negative, garbage and one past the limit are refused.
+const COUNTS: &[(&str, &str, &str)] = &[
+    (
+        "slam --log LOG --map-out OUT/m --particles {}",
+        "--particles",
+        "1000001",
+    ),
+    (
+        "sim slam --map-out OUT/m --particles {}",
+        "--particles",
+        "1000001",
+    ),
+    ("sim slam --map-out OUT/m --loops {}", "--loops", "257"),
+    (
+        "sim drive-square --plot OUT/p.png --loops {}",
+        "--loops",
+        "257",
+    ),
+    (
+        "sim localize --picture-out OUT/l --trials {}",
+        "--trials",
+        "1001",
+    ),
+    (
+        "sim localize --picture-out OUT/l --seed-grid-side {}",
+        "--seed-grid-side",
+        "501",
+    ),
+    ("bench pf --repeats {}", "--repeats", "100001"),
+    ("bench astar --repeats {}", "--repeats", "100001"),
+    ("bench deadlines --rounds {}", "--rounds", "1001"),
+    ("bench monitors --monitors {}", "--monitors", "65"),
+];
+
+#[test]
+fn every_count_refuses_fractions_negatives_garbage_and_its_limit_plus_one() {
+    let out = mbot_testkit::temp_dir("hostile-counts");
+    let log = common::square_log();
+    for &(args, flag, past) in COUNTS {
+        for value in ["0.5", "-1", "nan", "1e3", "18446744073709551616", past] {
+            let line = args
+                .replace("{}", value)
+                .replace("OUT", out.to_str().unwrap())
+                .replace("LOG", log.to_str().unwrap());
+            let args: Vec<String> = line.split(' ').map(String::from).collect();
+            refused(&args, flag, &out);
+        }
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
 /// Runs `mbot ARGS` in `out` (the only place a run may write); fails the test on a panic, a
 /// signal, or a run longer than 10 s.
 fn refused(args: &[String], flag: &str, out: &Path) {

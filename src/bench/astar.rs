@@ -28,7 +28,7 @@ pub struct AstarArgs {
     #[arg(long, default_value = "$MBOT_DATA")]
     pub data: PathBuf,
     /// Plans of each query.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, allow_hyphen_values = true, value_parser = crate::cli::values::count(1, crate::cli::values::MAX_REPEATS))]
     pub repeats: usize,
     #[arg(long)]
     pub json: bool,

@@ -42,7 +42,7 @@ pub struct BridgeBenchArgs {
     #[arg(long, default_value_t = 1000.0)]
     pub scan_rate_hz: f64,
     /// Rounds; the figures are their medians.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_hyphen_values = true, value_parser = crate::cli::values::count(1, 1000))]
     pub rounds: usize,
     #[arg(long)]
     pub json: bool,

@@ -34,7 +34,7 @@ pub struct DeadlinesArgs {
     #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
     pub seconds: f64,
     /// Rounds of (with the others, alone).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_hyphen_values = true, value_parser = crate::cli::values::count(1, 1000))]
     pub rounds: usize,
     /// Run every executor on this one core, as on the robot's single-core board (the
     /// priorities alone then keep the chain on time).

@@ -28,7 +28,7 @@ pub struct MonitorsArgs {
     #[arg(long, default_value = "control")]
     pub executor: String,
     /// Monitor processes to attach, taken in turn from echo, stats, top and record.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, allow_hyphen_values = true, value_parser = crate::cli::values::count(0, 64))]
     pub monitors: usize,
     /// Seconds measured, after the monitors have attached.
     #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]

@@ -27,7 +27,7 @@ pub struct PfArgs {
     )]
     pub map: PathBuf,
     /// Passes over the log's scans per particle count.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_hyphen_values = true, value_parser = crate::cli::values::count(1, crate::cli::values::MAX_REPEATS))]
     pub repeats: usize,
     #[arg(long)]
     pub json: bool,

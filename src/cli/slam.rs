@@ -1,5 +1,6 @@
 //! `mbot slam --log FILE`: arguments and printing of [`mbot_scenarios::slam_log`].
 
+use crate::cli::values;
 use clap::Args;
 use mbot_scenarios::pictures::MapFiles;
 use mbot_scenarios::slam_log::{self, Params, Report, MAX_TRUTH_GAP_S};
@@ -10,7 +11,7 @@ pub struct SlamArgs {
     /// An LCM log with LIDAR, ODOMETRY and TRUE_POSE (a leading $MBOT_DATA/ is expanded).
     #[arg(long)]
     pub log: PathBuf,
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, allow_hyphen_values = true, value_parser = values::count(1, mbot_actors::localization::filter::MAX_FILTER_PARTICLES as u64))]
     pub particles: usize,
     /// Write the map as PREFIX.yaml + PREFIX.pgm, a picture as PREFIX.png, and the error
     /// over time as PREFIX-error.png.

@@ -18,6 +18,21 @@ pub const MAX_REPLAY_SPEED: f64 = 1e3;
 /// a mistake more often than a wish; run several instead.
 pub const MAX_SIM_S: f64 = 24.0 * 3600.0;
 
+/// A whole count from `min` to `max` (`--trials`, `--repeats`, `--particles`): a count
+/// beyond its limit would run for days or allocate what the machine does not have.
+pub fn count(min: u64, max: u64) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(min..=max)
+}
+
+/// [`count`] for a `u32` field.
+pub fn count_u32(min: u64, max: u64) -> clap::builder::RangedU64ValueParser<u32> {
+    clap::builder::RangedU64ValueParser::<u32>::new().range(min..=max)
+}
+
+/// The most trials of one `sim localize` run, and repeats of one benchmark.
+pub const MAX_TRIALS: u64 = 1000;
+pub const MAX_REPEATS: u64 = 100_000;
+
 fn number(text: &str) -> Result<f64, String> {
     text.trim()
         .parse::<f64>()

@@ -1,5 +1,6 @@
 //! `mbot sim localize`: arguments, progress and printing of [`mbot_scenarios::sim_localize`].
 
+use crate::cli::values;
 use clap::{Args, ValueEnum};
 use mbot_scenarios::sim_localize::{
     self, method_name, trial_line, Method, Params, Report, LOCALIZE_WORLDS,
@@ -19,7 +20,7 @@ pub struct SimLocalizeArgs {
     /// The world, which is also the map the robot is given.
     #[command(flatten)]
     pub world: super::WorldArgs,
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, allow_hyphen_values = true, value_parser = values::count(1, values::MAX_TRIALS))]
     pub trials: usize,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -29,8 +30,9 @@ pub struct SimLocalizeArgs {
     #[arg(long)]
     pub compare_seed: bool,
     /// The seed method's grid points per side (4 n^2 particles; the seed's report handled
-    /// 20000 at most, n = 70). Default: the count nearest ours.
-    #[arg(long)]
+    /// 20000 at most, n = 70). Default: the count nearest ours. At most 500 (a million
+    /// particles, the filter's limit).
+    #[arg(long, allow_hyphen_values = true, value_parser = values::count(1, 500))]
     pub seed_grid_side: Option<usize>,
     /// Once converged, move the robot to a random pose; it must notice and converge again.
     #[arg(long)]
@@ -49,7 +51,7 @@ pub struct SimLocalizeArgs {
     pub trace: Option<PathBuf>,
     /// The trial to draw (0 is the first): the map with its true path and the estimate,
     /// and its error over time with the moment of convergence marked.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true, value_parser = values::count(0, values::MAX_TRIALS - 1))]
     pub picture_trial: usize,
     /// Write that trial's pictures as PREFIX.png and PREFIX-error.png.
     #[arg(long, default_value = "sim-localize")]

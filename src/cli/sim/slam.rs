@@ -15,11 +15,11 @@ pub struct SimSlamArgs {
     #[arg(long, value_delimiter = ' ')]
     pub route: Vec<String>,
     /// Times round the route.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, allow_hyphen_values = true, value_parser = values::count_u32(1, mbot_runtime::msg::MAX_PATH_POSES as u64))]
     pub loops: u32,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, allow_hyphen_values = true, value_parser = values::count(1, mbot_actors::localization::filter::MAX_FILTER_PARTICLES as u64))]
     pub particles: usize,
     /// Stand still this long first (the odometry learns the gyro's bias).
     #[arg(long, default_value_t = 3.0, allow_hyphen_values = true, value_parser = values::seconds_or_zero)]

@@ -13,7 +13,7 @@ pub enum WheelModeArg {
 
 #[derive(Debug, Args)]
 pub struct DriveSquareArgs {
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, allow_hyphen_values = true, value_parser = values::count_u32(1, mbot_runtime::msg::MAX_PATH_POSES as u64))]
     pub loops: u32,
     /// Side of the square in metres.
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = values::length_m)]
