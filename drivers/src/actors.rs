@@ -209,6 +209,14 @@ impl<H: Hardware> Actor for DriverWrite<H> {
             Some((tick, l, r)) if ctx.tick - tick < self.watchdog_periods => (l, r),
             _ => (0.0, 0.0),
         };
+        // The last line of defence: a duty that is not a number never reaches the motors
+        // (clamping NaN leaves NaN). They stop, and the failure goes to the executor.
+        if !(left.is_finite() && right.is_finite()) {
+            hw.set_duty(0.0, 0.0).map_err(hw_err)?;
+            return Err(ActorError::Failed(format!(
+                "motor command ({left}, {right}) is not a number: the motors are stopped"
+            )));
+        }
         hw.set_duty(left.clamp(-1.0, 1.0), right.clamp(-1.0, 1.0))
             .map_err(hw_err)
     }

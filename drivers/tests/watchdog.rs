@@ -3,7 +3,7 @@
 use mbot_drivers::actors::{build_driver_read, build_driver_write};
 use mbot_drivers::{DriverError, Encoders, Hardware, Imu, ImuReading, Lidar, MotorPwm};
 use mbot_runtime::executor::lockstep::Lockstep;
-use mbot_runtime::msg::{LidarScan, MotorPwm as PwmMsg};
+use mbot_runtime::msg::{read_name, LidarScan, MotorPwm as PwmMsg, RuntimeEventKind};
 use mbot_runtime::safety::MotorSafety;
 use mbot_runtime::{topics, ActorRegistry, RobotConfig, Schedule};
 use std::cell::RefCell;
@@ -64,6 +64,18 @@ fn run(
     safety: &MotorSafety,
     engage_at: Option<u64>,
 ) -> Vec<(f32, f32)> {
+    run_with(tag, ticks, commanded, safety, engage_at, (0.5, -0.25)).0
+}
+
+/// [`run`] with the commanded `duty`; also the details of each `actor_failed` event.
+fn run_with(
+    tag: &str,
+    ticks: u64,
+    commanded: impl Fn(u64) -> bool,
+    safety: &MotorSafety,
+    engage_at: Option<u64>,
+    duty: (f32, f32),
+) -> (Vec<(f32, f32)>, Vec<String>) {
     WRITTEN.with(|w| w.borrow_mut().clear());
     let mut registry = ActorRegistry::default();
     registry.register("driver_read", build_driver_read::<Recorder>);
@@ -73,13 +85,15 @@ fn run(
     let (bus, mut lockstep) =
         Lockstep::start_local(&schedule, &robot, &registry, safety.clone(), 1).unwrap();
     let commands = bus.publisher(topics::MOTOR_PWM).unwrap();
+    let events = bus.subscriber(topics::EVENTS).unwrap();
+    let mut failures = Vec::new();
     for tick in 0..ticks {
         if commanded(tick) {
             commands
                 .publish(&PwmMsg {
                     stamp_ns: 0,
-                    left_duty: 0.5,
-                    right_duty: -0.25,
+                    left_duty: duty.0,
+                    right_duty: duty.1,
                 })
                 .unwrap();
         }
@@ -87,9 +101,14 @@ fn run(
             safety.engage();
         }
         lockstep.step().unwrap();
+        while let Some(e) = events.receive().unwrap() {
+            if RuntimeEventKind::from_wire(e.kind) == Some(RuntimeEventKind::ActorFailed) {
+                failures.push(read_name(&e.detail).to_string());
+            }
+        }
     }
     lockstep.stop();
-    WRITTEN.with(|w| w.borrow().clone())
+    (WRITTEN.with(|w| w.borrow().clone()), failures)
 }
 
 #[test]
@@ -122,4 +141,23 @@ fn an_engaged_safety_hook_holds_the_motors_at_zero_until_released() {
     let written = run("safety", 8, |_| true, &safety, Some(3));
     assert_eq!(&written[..3], &[(0.5, -0.25); 3]);
     assert!(written[3..].iter().all(|&d| d == (0.0, 0.0)), "{written:?}");
+}
+
+#[test]
+fn a_motor_command_that_is_not_a_number_stops_the_motors_and_fails_the_actor() {
+    for (tag, duty) in [("nan", (f32::NAN, 0.2)), ("inf", (0.2, f32::NEG_INFINITY))] {
+        let (written, failures) = run_with(tag, 4, |t| t == 1, &MotorSafety::new(), None, duty);
+        // Tick 0 had no command; from tick 1 the bad one is refused, every tick, at zero.
+        assert!(
+            written.iter().all(|&d| d == (0.0, 0.0)),
+            "{tag}: {written:?}"
+        );
+        assert!(written.iter().all(|d| d.0.is_finite() && d.1.is_finite()));
+        assert!(
+            failures
+                .first()
+                .is_some_and(|f| f.contains("is not a number")),
+            "{tag}: {failures:?}"
+        );
+    }
 }

@@ -8,8 +8,8 @@
 use core::f64::consts::{PI, TAU};
 
 /// `a` wrapped to (-pi, pi].
-// Inline across crates: the particle filter wraps every particle's heading on every
-// update, and a call per particle costs it several percent at 10,000 particles.
+// Offered for inlining across crates: the particle filter wraps every particle's heading on
+// every update. (Release builds inline it with or without the hint; the hint keeps it so.)
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
     if a > -PI && a <= PI {
