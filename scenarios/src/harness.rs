@@ -30,8 +30,11 @@ impl Scenario {
         let schedule = Schedule::load(schedule, &registry)?;
         let mut robot = RobotConfig::load(robot)?;
         crate::registry::check_robot(&robot)?;
-        // A scenario's topics are its own: another run (or a daemon) cannot see or disturb them.
-        robot.name = format!("scenario-{}-{seed}", std::process::id());
+        // A scenario's topics are its own: another run (or a daemon, or another scenario of
+        // this process on the same seed) cannot see or disturb them.
+        static LOADED: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let n = LOADED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        robot.name = format!("scenario-{}-{seed}-{n}", std::process::id());
         Ok(Self {
             schedule,
             robot,

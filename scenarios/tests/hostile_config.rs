@@ -49,7 +49,7 @@ fn set(table: &mut toml::Table, path: &str, value: f64) {
 }
 
 /// What a run of `scenario` on its config did: `Err` a refusal, `Ok` the duties commanded.
-fn run(scenario: &Scenario) -> Result<Vec<[f32; 2]>, String> {
+fn run(scenario: Scenario) -> Result<Vec<[f32; 2]>, String> {
     let (bus, mut lockstep) = scenario.start().map_err(|e| e.to_string())?;
     let pwm = bus
         .subscriber(topics::MOTOR_PWM)
@@ -90,12 +90,15 @@ fn temp(tag: &str) -> PathBuf {
 
 fn check_case(what: &str, scenario: Result<Scenario, String>, cases: &mut Cases) {
     let outcome = scenario.and_then(|s| {
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(&s)))
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || run(s)))
             .unwrap_or_else(|_| panic!("{what}: panicked"))
     });
     match outcome {
         Err(e) => {
             assert!(!e.is_empty(), "{what}: an empty refusal");
+            if std::env::var_os("HOSTILE_VERBOSE").is_some() {
+                eprintln!("{what}: {e}");
+            }
             cases.refused += 1;
         }
         Ok(duties) => {
@@ -148,31 +151,49 @@ fn every_robot_config_number_is_refused_or_drives_with_sane_motor_commands() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The shipped schedules whose parameters are driven through the hostile values: every one
+/// that runs on the simulator by itself (`lcm_log` needs a log, `slam-alone` scans from
+/// another process, `board` the BeagleBone's driver).
+const SCHEDULES: &[&str] = &[
+    "calibrate",
+    "control",
+    "demo",
+    "explore",
+    "localize",
+    "navigate",
+    "slam",
+];
+
 #[test]
 fn every_schedule_parameter_number_is_refused_or_drives_with_sane_motor_commands() {
-    let base = Scenario::load(Path::new(SCHEDULE), Path::new(ROBOT), 1).unwrap();
-    let mut keys = Vec::new();
-    for (actor, params) in &base.schedule.params {
-        numeric_keys(params, actor, &mut keys);
-    }
-    assert!(!keys.is_empty());
-    let mut cases = Cases::default();
-    for key in &keys {
-        let (actor, rest) = key.split_once('.').unwrap();
-        for v in HOSTILE {
-            let mut s = Scenario::load(Path::new(SCHEDULE), Path::new(ROBOT), 1).unwrap();
-            set(s.schedule.params.get_mut(actor).unwrap(), rest, v);
-            check_case(&format!("params.{key} = {v}"), Ok(s), &mut cases);
+    let mut total = Cases::default();
+    for name in SCHEDULES {
+        let schedule = PathBuf::from(format!("../schedules/{name}.toml"));
+        let base = Scenario::load(&schedule, Path::new(ROBOT), 1).unwrap();
+        let mut keys = Vec::new();
+        for (actor, params) in &base.schedule.params {
+            numeric_keys(params, actor, &mut keys);
         }
+        let mut cases = Cases::default();
+        for key in &keys {
+            let (actor, rest) = key.split_once('.').unwrap();
+            for v in HOSTILE {
+                let mut s = Scenario::load(&schedule, Path::new(ROBOT), 1).unwrap();
+                set(s.schedule.params.get_mut(actor).unwrap(), rest, v);
+                check_case(&format!("{name}: params.{key} = {v}"), Ok(s), &mut cases);
+            }
+        }
+        eprintln!("{name}: {} keys, {cases:?}", keys.len());
+        total.refused += cases.refused;
+        total.ran += cases.ran;
     }
-    eprintln!("schedule params: {} keys, {cases:?}", keys.len());
-    assert!(cases.refused > 0, "{cases:?}");
+    assert!(total.refused > total.ran, "{total:?}");
 }
 
 #[test]
 fn the_shipped_config_drives_to_the_goal_so_the_cases_above_exercise_the_motors() {
     let s = Scenario::load(Path::new(SCHEDULE), Path::new(ROBOT), 1).unwrap();
-    let duties = run(&s).unwrap();
+    let duties = run(s).unwrap();
     // 3 s at 50 Hz, and the wheels driven for part of it.
     assert!(duties.len() >= 140, "{} commands", duties.len());
     let driven = duties.iter().filter(|d| d[0] != 0.0 || d[1] != 0.0).count();
