@@ -133,7 +133,7 @@ const CASES: &[Case] = &[
     Case {
         args: "sim drive-square --plot OUT/p.png --settle-s {}",
         flag: "--settle-s",
-        past_limit: "31622401",
+        past_limit: "86401",
     },
     Case {
         args: "sim drive-square --plot OUT/p.png --max-sim-s {}",
@@ -143,7 +143,7 @@ const CASES: &[Case] = &[
     Case {
         args: "sim slam --map-out OUT/m --settle-s {}",
         flag: "--settle-s",
-        past_limit: "31622401",
+        past_limit: "86401",
     },
     Case {
         args: "sim slam --map-out OUT/m --max-sim-s {}",
@@ -305,5 +305,58 @@ fn every_numeric_flag_refuses_nan_infinities_negatives_huge_values_and_its_limit
         }
     }
     assert!(tried > 200, "{tried} cases");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn values_at_the_limit_pass_the_parser_and_the_command_goes_on_to_its_work() {
+    // Without a daemon these commands get past their numbers and stop at the first thing
+    // they need, the daemon: a clean start, and quick.
+    let robot = format!("hostile{}", std::process::id());
+    for args in [
+        "goal 1000000 -1000000 --timeout-s 31622400",
+        "stop --timeout-s 31622400",
+        "explore start --timeout-s 0.000001",
+        "localize --timeout-s 31622400",
+        "drive 1e30 -1e30 --duration-s 31622400 --rate-hz 1000",
+    ] {
+        let mut args: Vec<String> = args.split(' ').map(String::from).collect();
+        args.extend(["--robot-name".to_string(), robot.clone()]);
+        let out = common::mbot_command().args(&args).output().unwrap();
+        let err = common::text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "mbot {args:?}: {err}");
+        assert!(
+            err.contains(&format!("no mbot daemon is running for robot '{robot}'")),
+            "mbot {args:?}: {err}"
+        );
+    }
+}
+
+#[test]
+fn a_lockstep_run_at_the_longest_limit_still_ends_when_its_work_is_done() {
+    // A simulated day allowed, and no settling: the square is driven in well under a minute
+    // of simulated time, and the run ends there, not at the limit.
+    let out = mbot_testkit::temp_dir("hostile-limit-run");
+    let plot = out.join("p.png");
+    let args = [
+        "sim",
+        "drive-square",
+        "--loops",
+        "1",
+        "--max-sim-s",
+        "86400",
+        "--settle-s",
+        "0",
+        "--json",
+        "--plot",
+    ];
+    let done = common::mbot_command()
+        .args(args)
+        .arg(&plot)
+        .output()
+        .unwrap();
+    let r = common::json_of(&done);
+    assert_eq!(r["finished"], true, "{r}");
+    assert!(r["sim_time_s"].as_f64().unwrap() < 60.0, "{r}");
     std::fs::remove_dir_all(&out).unwrap();
 }

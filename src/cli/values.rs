@@ -113,6 +113,15 @@ pub fn sim_seconds(text: &str) -> Result<f64, String> {
     )
 }
 
+/// Simulated seconds that may be 0 (no settling), at most [`MAX_SIM_S`].
+pub fn sim_seconds_or_zero(text: &str) -> Result<f64, String> {
+    parse(
+        text,
+        |v| (0.0..=MAX_SIM_S).contains(&v),
+        "0 or more simulated seconds, at most 86400 (a day) for one lockstep run",
+    )
+}
+
 /// A signed time offset in seconds, at most [`MAX_DURATION_S`] either way.
 pub fn offset_seconds(text: &str) -> Result<f64, String> {
     parse(
@@ -149,7 +158,8 @@ mod tests {
     #[test]
     fn every_parser_refuses_nan_infinities_huge_and_garbage() {
         type Parser = fn(&str) -> Result<f64, String>;
-        let parsers: [(&str, Parser); 10] = [
+        let parsers: [(&str, Parser); 11] = [
+            ("sim_seconds_or_zero", sim_seconds_or_zero),
             ("length_m", length_m),
             ("coordinate", coordinate),
             ("sim_seconds", sim_seconds),

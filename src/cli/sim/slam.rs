@@ -22,7 +22,7 @@ pub struct SimSlamArgs {
     #[arg(long, default_value_t = 1000, allow_hyphen_values = true, value_parser = values::count(1, mbot_actors::localization::filter::MAX_FILTER_PARTICLES as u64))]
     pub particles: usize,
     /// Stand still this long first (the odometry learns the gyro's bias).
-    #[arg(long, default_value_t = 3.0, allow_hyphen_values = true, value_parser = values::seconds_or_zero)]
+    #[arg(long, default_value_t = 3.0, allow_hyphen_values = true, value_parser = values::sim_seconds_or_zero)]
     pub settle_s: f64,
     #[arg(long, default_value_t = 600.0, allow_hyphen_values = true, value_parser = values::sim_seconds)]
     pub max_sim_s: f64,

@@ -25,7 +25,7 @@ pub struct DriveSquareArgs {
     pub seed: u64,
     /// Stand still this long before driving (the odometry learns the gyro's bias then, as a
     /// robot does when it starts).
-    #[arg(long, default_value_t = 3.0, allow_hyphen_values = true, value_parser = values::seconds_or_zero)]
+    #[arg(long, default_value_t = 3.0, allow_hyphen_values = true, value_parser = values::sim_seconds_or_zero)]
     pub settle_s: f64,
     /// Give up after this much simulated time.
     #[arg(long, default_value_t = 600.0, allow_hyphen_values = true, value_parser = values::sim_seconds)]
