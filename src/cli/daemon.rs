@@ -52,6 +52,11 @@ pub struct DaemonArgs {
     /// on the loopback at 127.0.0.1:8765.
     #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     pub foxglove: Option<SocketAddr>,
+    /// Check everything and start nothing: the flags, the robot config, the schedule and
+    /// every actor's parameters (its executors are built on the simulator's driver, on
+    /// topics of their own), then exit.
+    #[arg(long)]
+    pub check: bool,
 }
 
 pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
@@ -64,6 +69,9 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
     let schedule = Schedule::load(&args.schedule, &registry)?;
     if let (true, Some(d)) = (args.lockstep, args.duration_s) {
         values::sim_seconds(&d.to_string()).map_err(|e| anyhow::anyhow!("--duration-s: {e}"))?;
+    }
+    if args.check {
+        return check(args, &schedule, &robot);
     }
 
     // Before any iceoryx2 node or service: two daemons started at the same instant would
@@ -107,6 +115,30 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
     );
     super::live::stop(live);
     recording
+}
+
+/// `--check`: builds every executor of the schedule (so every actor reads and checks its
+/// parameters, and every trigger its topic) without running one tick.
+fn check(args: &DaemonArgs, schedule: &Schedule, robot: &RobotConfig) -> anyhow::Result<()> {
+    if args.record.is_some() {
+        super::daemon_record::topics(args)?;
+    }
+    let registry = super::registry(DriverKind::Sim);
+    let mut own = robot.clone();
+    own.name = format!("check-{}", std::process::id());
+    let (_bus, lockstep) =
+        Lockstep::start_local(schedule, &own, &registry, MotorSafety::new(), args.seed)?;
+    lockstep.stop();
+    let actors: usize = schedule.executors.iter().map(|e| e.actors.len()).sum();
+    println!(
+        "{}: schedule '{}' on robot '{}': {} executor(s), {actors} actor(s) built; every \
+         setting accepted, nothing started",
+        args.schedule.display(),
+        schedule.name,
+        robot.name,
+        schedule.executors.len()
+    );
+    Ok(())
 }
 
 fn run_lockstep(

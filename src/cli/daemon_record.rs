@@ -14,7 +14,7 @@ use std::time::Duration;
 /// A crash loses at most this much of the recording.
 const FLUSH_EVERY: Duration = Duration::from_secs(1);
 
-fn topics(args: &DaemonArgs) -> anyhow::Result<Vec<&'static mbot_record::TopicCodec>> {
+pub fn topics(args: &DaemonArgs) -> anyhow::Result<Vec<&'static mbot_record::TopicCodec>> {
     Ok(if args.record_topics.is_empty() {
         codec::ALL.iter().collect()
     } else {
