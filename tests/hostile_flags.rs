@@ -1,7 +1,8 @@
 //! Every numeric flag and argument of the command line, given NaN, ±inf, a negative, 1e30
 //! and the value just past its limit: each is refused at once (exit status 2, `error:` and
-//! the flag in the message), with no panic and no file left behind. The values inside the
-//! limits are the parsers' unit tests' (`cli::values`), and the scenarios' own tests run them.
+//! the flag in the message), with no panic and no file left behind; and values at the limits
+//! are accepted and the command goes on (the parsers' own unit tests, `cli::values`, hold
+//! the rest of each range).
 
 mod common;
 

@@ -1,7 +1,8 @@
-//! Every number of the shipped robot config and of the navigate schedule's parameters,
-//! driven through NaN, ±inf, 0, a negative and 1e30: each is refused with its key before
-//! anything runs, or the robot runs on it (3 simulated seconds driving to a goal) without a
-//! panic and without one motor command that is not a finite duty within ±1.
+//! Every number of the shipped robot config and of the shipped simulator schedules'
+//! parameters, driven through NaN, ±inf, 0, a negative and 1e30: each is refused (a robot
+//! config value with its key, before anything runs; a parameter when its actor is built or
+//! fails), or the robot runs on it (3 simulated seconds driving to a goal) without a panic
+//! and without one motor command that is not a finite duty within ±1.
 //!
 //! The cases are fixed (every key, every value), so a run is the same every time; the
 //! schedule's SLAM and simulator are seeded.

@@ -68,7 +68,12 @@ pub fn run(args: &DaemonArgs) -> anyhow::Result<()> {
     }
     let schedule = Schedule::load(&args.schedule, &registry)?;
     if let (true, Some(d)) = (args.lockstep, args.duration_s) {
-        values::sim_seconds(&d.to_string()).map_err(|e| anyhow::anyhow!("--duration-s: {e}"))?;
+        if d > values::MAX_SIM_S {
+            bail!(
+                "--duration-s: must be a positive number of simulated seconds, at most 86400 \
+                 (a day) for one lockstep run, got {d}"
+            );
+        }
     }
     if args.check {
         return check(args, &schedule, &robot);
