@@ -79,6 +79,8 @@ enum BenchCommand {
     Astar(bench::astar::AstarArgs),
     /// SLAM on every benchmark log of the data folder, scored by its relations, over seeds.
     Slam(bench::slam::SlamBenchArgs),
+    /// Global localization on every world with walls and on generated floors, many trials each.
+    Localize(bench::localize::LocalizeBenchArgs),
     /// The subscriber side of `bench latency`, started by it in a second process.
     #[command(hide = true)]
     LatencyPeer(bench::latency::PeerArgs),
@@ -125,6 +127,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(BenchCommand::Deadlines(args)) => bench::deadlines::run(args),
         Command::Bench(BenchCommand::Astar(args)) => bench::astar::run(args),
         Command::Bench(BenchCommand::Slam(args)) => bench::slam::run(args),
+        Command::Bench(BenchCommand::Localize(args)) => bench::localize::run(args),
         Command::Bench(BenchCommand::Monitors(args)) => bench::monitors::run(args),
         #[cfg(feature = "zenoh")]
         Command::Bench(BenchCommand::Bridge(args)) => bench::bridge::run(args),

@@ -1,14 +1,13 @@
 //! `mbot sim explore`: the whole stack maps a world it has never seen and comes home.
 
 mod common;
-mod worlds;
 
+use mbot_drivers::sim::generated::house;
 use mbot_maps::map_server;
 use mbot_scenarios::pictures::TRUTH_RGB;
 use mbot_testkit::temp_dir;
 use std::path::Path;
 use std::process::Output;
-use worlds::house;
 
 fn mbot(args: &[&str]) -> Output {
     common::mbot_command()
@@ -107,7 +106,7 @@ fn the_list_names_the_builtin_worlds_and_bad_worlds_are_refused() {
     assert!(out.status.success());
     assert_eq!(
         String::from_utf8_lossy(&out.stdout),
-        "arena\nobstacles\nmaze\n"
+        "arena\nobstacles\nmaze\nwarehouse\n"
     );
     let out = mbot(&["sim", "explore", "--world", "atlantis"]);
     assert!(!out.status.success());

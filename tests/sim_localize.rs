@@ -1,7 +1,6 @@
 //! `mbot sim localize`: localization from unknown start poses on a given map.
 
 mod common;
-mod worlds;
 
 use mbot_maps::map_server;
 use mbot_testkit::temp_dir;
@@ -179,7 +178,7 @@ fn the_maze_is_localized_without_settling_on_a_look_alike_corridor() {
 fn a_house_it_has_never_seen_is_localized_in_every_trial() {
     let dir = temp_dir("sim-localize-house");
     let yaml = dir.join("house.yaml");
-    map_server::save(&worlds::house(11), &yaml).unwrap();
+    map_server::save(&mbot_drivers::sim::generated::house(11), &yaml).unwrap();
     let r = localize(&[
         "--world-file",
         yaml.to_str().unwrap(),
@@ -205,4 +204,34 @@ fn the_arena_the_same_under_quarter_turns_is_reported_ambiguous_never_settled_on
     // The rest end with the particles still spread over twins, which is as honest.
     assert!(r["ambiguous_trials"].as_u64().unwrap() >= 2, "{r}");
     assert_eq!(r["collisions"], 0, "{r}");
+}
+
+#[test]
+fn bench_localize_runs_generated_offices_of_identical_rooms_and_sums_the_wrong_convergences() {
+    let dir = temp_dir("bench-localize");
+    let out = common::mbot_command()
+        .args([
+            "bench", "localize", "--json", "--trials", "2", "--houses", "0",
+        ])
+        .args(["--offices", "1", "--worlds", "office-1", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let worlds = r["worlds"].as_array().unwrap();
+    assert_eq!(worlds.len(), 1, "{r}");
+    assert_eq!(worlds[0]["world"], "office-1");
+    assert_eq!(worlds[0]["report"]["trials"], 2);
+    // Rooms that look the same: ambiguous or right, never settled in the wrong one.
+    assert_eq!(r["wrong_convergences"], 0, "{r}");
+    assert!(
+        dir.join("office-1.yaml").is_file(),
+        "the generated map is saved"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -46,7 +46,7 @@ fn committed_world_files_are_what_the_generator_makes() {
             "{} differs from the generator",
             pgm_path.display()
         );
-        assert!(image.len() < 200_000, "{name}.pgm is {} bytes", image.len());
+        assert!(image.len() < 300_000, "{name}.pgm is {} bytes", image.len());
     }
 }
 
@@ -154,7 +154,7 @@ fn bad_map_files_name_line_and_byte() {
     let e = World::load("nowhere").unwrap_err();
     assert!(
         e.to_string()
-            .contains("built in: arena, obstacles, maze, empty"),
+            .contains("built in: arena, obstacles, maze, warehouse, empty"),
         "{e}"
     );
 }

@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 /// The built-in worlds exploration makes sense in (`empty` has no walls to map).
-pub const EXPLORE_WORLDS: [&str; 3] = ["arena", "obstacles", "maze"];
+pub const EXPLORE_WORLDS: [&str; 4] = ["arena", "obstacles", "maze", "warehouse"];
 
 #[derive(Debug, Clone)]
 pub struct Params {

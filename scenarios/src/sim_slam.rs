@@ -16,7 +16,7 @@ use std::time::Instant;
 
 #[derive(Debug, Clone)]
 pub struct Params {
-    /// A built-in world (`arena`, `obstacles`, `empty`) or a map_server YAML / course .map.
+    /// A built-in world (`arena`, `obstacles`, `maze`, `warehouse`, `empty`) or a map_server YAML / course .map.
     pub world: String,
     /// Waypoints in the world's frame (see [`parse_route`]).
     pub route: Vec<[f64; 2]>,

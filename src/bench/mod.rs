@@ -7,6 +7,7 @@ pub mod bridge;
 pub mod deadlines;
 mod ipc;
 pub mod latency;
+pub mod localize;
 mod monitor_procs;
 pub mod monitors;
 mod peer;

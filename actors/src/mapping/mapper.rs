@@ -345,68 +345,54 @@ impl Mapper {
         }
         stats
     }
+    /// Integrates end points seen from `pose` (in its robot frame, the sensor at the config's
+    /// offset), each beam counted `weight` times: a keyframe redrawn
+    /// ([`crate::slam::redraw`]). Points out of the grid's reach are skipped.
+    pub fn integrate_points(
+        &self,
+        grid: &mut Grid,
+        pose: [f64; 3],
+        ends: impl Iterator<Item = [f32; 2]>,
+        weight: u8,
+    ) {
+        let [ox, oy] = grid.origin_m();
+        let far = MAX_POSITION_CELLS * grid.resolution_m() - 10.0;
+        if !pose[2].is_finite() || (pose[0] - ox).abs() >= far || (pose[1] - oy).abs() >= far {
+            return;
+        }
+        let w = i8::try_from(weight).unwrap_or(i8::MAX);
+        let (hit, miss) = (self.hit.saturating_mul(w), self.miss.saturating_mul(w));
+        let (sin, cos) = pose[2].sin_cos();
+        let [sox, soy] = self.config.sensor_offset_m;
+        let (sx, sy) = (
+            pose[0] + cos * sox - sin * soy,
+            pose[1] + sin * sox + cos * soy,
+        );
+        let res = grid.resolution_m();
+        let cell = |x: f64, y: f64| {
+            (
+                ((x - ox) / res).floor() as i64,
+                ((y - oy) / res).floor() as i64,
+            )
+        };
+        let (width, height) = (grid.width() as i64, grid.height() as i64);
+        let mut cells = Cells {
+            cells: grid.cells_mut(),
+            width,
+            height,
+        };
+        let (x0, y0) = cell(sx, sy);
+        for [px, py] in ends {
+            let (px, py) = (f64::from(px), f64::from(py));
+            let (x1, y1) = cell(pose[0] + cos * px - sin * py, pose[1] + sin * px + cos * py);
+            if (x1 - x0).abs().max((y1 - y0).abs()) as f64 > MAX_RAY_CELLS {
+                continue;
+            }
+            cells.trace(x0, y0, x1, y1, miss, End::Hit(hit));
+        }
+    }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use std::f64::consts::TAU;
-
-    #[test]
-    fn the_short_arc_crosses_pi_when_that_is_shorter() {
-        assert!((shortest_arc(3.0, -3.0) - (TAU - 6.0)).abs() < 1e-12);
-        assert!((shortest_arc(-3.0, 3.0) + (TAU - 6.0)).abs() < 1e-12);
-        assert!((shortest_arc(0.1, 0.4) - 0.3).abs() < 1e-12);
-        let a = TimedPose::new(100, 0.0, 0.0, 3.0);
-        let b = TimedPose::new(300, 2.0, -4.0, -3.0);
-        let m = a.interpolate(&b, 200);
-        assert_eq!((m.x_m, m.y_m), (1.0, -2.0));
-        assert!((m.theta_rad - (3.0 + 0.5 * (TAU - 6.0))).abs() < 1e-12);
-        // Clamped outside the pair; a pair at one instant gives the first pose.
-        assert_eq!(a.interpolate(&b, 50).x_m, 0.0);
-        assert_eq!(a.interpolate(&b, 900).x_m, 2.0);
-        assert_eq!(a.interpolate(&a, 900).x_m, 0.0);
-    }
-
-    #[test]
-    fn configs_out_of_range_name_their_key() {
-        assert_eq!(MapperConfig::default().validate(), Ok(()));
-        let bad = |c: MapperConfig| c.validate().unwrap_err().key;
-        let d = MapperConfig::default;
-        assert_eq!(
-            bad(MapperConfig {
-                hit_log_odds: 128,
-                ..d()
-            }),
-            "hit_log_odds"
-        );
-        assert_eq!(
-            bad(MapperConfig {
-                max_range_m: 0.1,
-                ..d()
-            }),
-            "max_range_m"
-        );
-        assert_eq!(
-            bad(MapperConfig {
-                max_range_clear_m: f64::NAN,
-                ..d()
-            }),
-            "max_range_clear_m"
-        );
-        assert_eq!(
-            bad(MapperConfig {
-                height_cells: 0,
-                ..d()
-            }),
-            "height_cells"
-        );
-        assert_eq!(
-            bad(MapperConfig {
-                resolution_m: 0.0,
-                ..d()
-            }),
-            "resolution_m"
-        );
-    }
-}
+#[path = "mapper_tests.rs"]
+mod tests;

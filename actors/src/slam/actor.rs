@@ -106,10 +106,12 @@ impl Actor for SlamActor {
                     closure_residual: graph.closure_residual,
                     lost_nodes: graph.lost_nodes,
                 };
-                if let Some(n) = graph.nodes().last() {
-                    let pose = [n.x_m, n.y_m, n.theta_rad].map(f64::from);
-                    self.slam.correct(n.stamp_ns, pose);
-                }
+                self.slam.take_graph(
+                    graph
+                        .nodes()
+                        .iter()
+                        .map(|n| (n.stamp_ns, [n.x_m, n.y_m, n.theta_rad].map(f64::from))),
+                );
             }
         }
         let step = self.slam.process(&scan, start, end);

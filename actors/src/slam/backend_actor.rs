@@ -52,13 +52,22 @@ impl Actor for BackendActor {
                 )));
             }
             stamp_ns = Some(node.stamp_ns);
-            self.closer.add_node(
+            let optimized = self.closer.add_node(
                 node.stamp_ns,
                 node.index,
                 node.pose,
                 node.delta,
                 node.points(),
             );
+            if let (true, Some(c)) = (optimized, self.closer.closures().last()) {
+                tracing::debug!(
+                    from = c.from,
+                    to = c.to,
+                    score = c.score,
+                    jump_m = c.jump_m,
+                    "loop closed"
+                );
+            }
         }
         // The graph after every batch of nodes, optimized or not: a reader sees the nodes
         // (and the front end takes a correction only from a new optimization).

@@ -17,6 +17,9 @@ mod backend_actor;
 pub mod closure;
 pub mod health;
 pub mod nodes;
+pub mod redraw;
+#[cfg(test)]
+mod redraw_tests;
 #[cfg(test)]
 mod refine_tests;
 
@@ -33,6 +36,7 @@ use mbot_runtime::config::check::non_negative;
 use mbot_runtime::config::{Invalid, Validate};
 use mbot_runtime::msg::LidarScan;
 use nodes::{NewNode, NodeConfig, NodeTrack};
+use redraw::{Keyframes, RedrawConfig};
 use serde::Deserialize;
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -48,6 +52,8 @@ pub struct SlamConfig {
     pub refine: RefineConfig,
     /// Nodes for the loop-closing back end (off by default).
     pub nodes: NodeConfig,
+    /// Keyframes, to redraw the map when the back end moves the nodes.
+    pub redraw: RedrawConfig,
     /// When the map stops being trusted.
     pub health: HealthConfig,
 }
@@ -62,6 +68,7 @@ impl Default for SlamConfig {
             field_every_scans: 1,
             refine: RefineConfig::default(),
             nodes: NodeConfig::default(),
+            redraw: RedrawConfig::default(),
             health: HealthConfig::default(),
         }
     }
@@ -87,6 +94,7 @@ impl Validate for SlamConfig {
         self.mapper.validate().map_err(|e| e.within("mapper"))?;
         self.refine.validate().map_err(|e| e.within("refine"))?;
         self.nodes.validate().map_err(|e| e.within("nodes"))?;
+        self.redraw.validate().map_err(|e| e.within("redraw"))?;
         self.health.validate().map_err(|e| e.within("health"))?;
         for (i, v) in self.initial_spread.iter().enumerate() {
             non_negative(&format!("initial_spread[{i}]"), *v)?;
@@ -122,6 +130,9 @@ pub struct Slam {
     last_odometry: Option<[f64; 3]>,
     scans: u64,
     nodes: NodeTrack,
+    keyframes: Keyframes,
+    /// The back end's newest optimized poses (stamp, pose), oldest first, not yet taken.
+    graph: Vec<(u64, [f64; 3])>,
     health: Health,
 }
 
@@ -136,6 +147,8 @@ impl Slam {
         let field = LikelihoodField::from_grid(&config.filter.sensor, &grid)?;
         Ok(Self {
             nodes: NodeTrack::new(config.nodes),
+            keyframes: Keyframes::new(config.redraw),
+            graph: Vec::new(),
             health: Health::new(config.health),
             config,
             mapper,
@@ -171,20 +184,35 @@ impl Slam {
         &self.nodes
     }
 
-    /// A correction from the back end (the optimized pose of the node made at the scan
-    /// stamped `stamp_ns`), taken at the next node.
-    pub fn correct(&mut self, stamp_ns: u64, optimized: [f64; 3]) {
-        self.nodes.correct(stamp_ns, optimized);
+    /// The back end's optimized graph, `(stamp, pose)` of each node oldest first (the
+    /// stamp is the scan the node was made at), taken at the next node: the newest node's
+    /// pose corrects the front end's, and when older ones moved the map is redrawn.
+    pub fn take_graph(&mut self, optimized: impl Iterator<Item = (u64, [f64; 3])>) {
+        self.graph.clear();
+        self.graph.extend(optimized);
+        if let Some(&(stamp_ns, pose)) = self.graph.last() {
+            self.nodes.correct(stamp_ns, pose);
+        }
+    }
+
+    /// Map redraws so far.
+    pub fn redraws(&self) -> u64 {
+        self.keyframes.redraws()
     }
 
     /// A node at `pose` when one is due, after taking the pending correction (the
-    /// particles carried along): the pose to publish and map, and the node (its points
-    /// from the scan's beams, loaded by [`Self::process`]).
+    /// particles carried along, the map redrawn if the nodes moved): the pose to publish
+    /// and map, and the node (its points from the scan's beams, loaded by [`Self::process`]).
     fn node(&mut self, scan: &LidarScan, pose: [f64; 3]) -> ([f64; 3], Option<NewNode>) {
         if !self.nodes.due(pose) {
             return (pose, None);
         }
         let mut pose = pose;
+        if !self.graph.is_empty() && self.keyframes.take_graph(&self.graph) {
+            self.keyframes.redraw(&self.mapper, &mut self.grid);
+            self.field.update_from(&self.grid);
+        }
+        self.graph.clear();
         if let Some(corrected) = self.nodes.take_correction(pose) {
             for q in self.filter.particles_mut() {
                 *q = compose_delta(corrected, pose, *q);
@@ -192,6 +220,7 @@ impl Slam {
             pose = corrected;
         }
         self.nodes.keep_points(self.beams.points());
+        self.keyframes.add_node(scan.stamp_ns, pose);
         (pose, Some(self.nodes.make(scan.stamp_ns, pose)))
     }
 
@@ -272,6 +301,7 @@ impl Slam {
         let before = TimedPose::new(odometry_start.stamp_ns, pose[0], pose[1], pose[2]);
         let after = TimedPose::new(odometry_end.stamp_ns, end[0], end[1], end[2]);
         self.mapper.integrate(&mut self.grid, scan, before, after);
+        self.keyframes.observe(pose, &self.beams);
         self.scans += 1;
         if self
             .scans

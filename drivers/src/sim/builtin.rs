@@ -2,22 +2,25 @@
 //! YAML + plain PGM files, written by [`files`]; a test checks that they are equal, and
 //! `MBOT_WRITE_WORLDS=1 cargo test -p mbot-drivers --test sim_worlds` rewrites them.
 //!
-//! All three use 5 cm cells and are centred on (0, 0), which is free with room to turn:
+//! All four use 5 cm cells and are centred on (0, 0), which is free with room to turn:
 //! - `arena`: a 10 m x 10 m square of 0.1 m thick walls (outer faces at +-5 m, inner faces at
 //!   +-4.9 m), with 0.5 m of unknown space around it.
 //! - `obstacles`: the arena with boxes, two round pillars and a thin wall inside.
 //! - `maze`: a 15 x 15 maze of 0.5 m corridors and 0.1 m walls (9.1 m across), a
 //!   depth-first maze with a few walls taken out to make loops.
+//! - `warehouse`: a 12 m x 12 m hall of twenty identical shelves in a grid, and along its
+//!   north side a corridor entered by four identical doors: places that look alike, for
+//!   SLAM's loop closure and for global localization.
 //!
 //! `empty` is a floor without walls (no files).
 
 use super::world::World;
 
 /// The names [`world`] knows.
-pub const BUILTIN_WORLDS: [&str; 4] = ["arena", "obstacles", "maze", "empty"];
+pub const BUILTIN_WORLDS: [&str; 5] = ["arena", "obstacles", "maze", "warehouse", "empty"];
 
 /// The ones with files in `configs/worlds/`.
-pub const WORLD_FILES: [&str; 3] = ["arena", "obstacles", "maze"];
+pub const WORLD_FILES: [&str; 4] = ["arena", "obstacles", "maze", "warehouse"];
 
 const CELLS_PER_M: f64 = 20.0;
 const RESOLUTION_M: f64 = 1.0 / CELLS_PER_M;
@@ -188,6 +191,38 @@ fn maze() -> Layout {
     l
 }
 
+/// 264 x 264 cells: walls with inner faces at +-6 m. Shelves 1.8 m x 0.5 m in four columns
+/// (1.2 m apart) and five rows (1.5 m aisles), the middle aisle through (0, 0); the
+/// corridor (1.3 m wide) is behind a wall at y = 4.6 m with 0.8 m doors at the columns.
+fn warehouse() -> Layout {
+    const COLUMNS_M: [f64; 4] = [-4.5, -1.5, 1.5, 4.5];
+    const ROWS_M: [f64; 5] = [-5.0, -3.0, -1.0, 1.0, 3.0];
+    let mut l = Layout::new(
+        264,
+        UNKNOWN,
+        "a 12 m x 12 m warehouse: twenty identical shelves in a grid, and a corridor behind \
+         four identical doors",
+    );
+    l.block(-6.1, 6.1, -6.1, 6.1);
+    l.fill(l.cell(-6.0), l.cell(6.0), l.cell(-6.0), l.cell(6.0), FREE);
+    for x in COLUMNS_M {
+        for y in ROWS_M {
+            l.block(x - 0.9, x + 0.9, y - 0.25, y + 0.25);
+        }
+    }
+    l.block(-6.0, 6.0, 4.6, 4.7);
+    for x in COLUMNS_M {
+        l.fill(
+            l.cell(x - 0.4),
+            l.cell(x + 0.4),
+            l.cell(4.6),
+            l.cell(4.7),
+            FREE,
+        );
+    }
+    l
+}
+
 fn layout(name: &str) -> Option<Layout> {
     match name {
         "arena" => Some(arena(
@@ -195,6 +230,7 @@ fn layout(name: &str) -> Option<Layout> {
         )),
         "obstacles" => Some(obstacles()),
         "maze" => Some(maze()),
+        "warehouse" => Some(warehouse()),
         _ => None,
     }
 }
@@ -265,5 +301,22 @@ mod tests {
             }
         }
         assert!(closed >= 1, "a maze cell has at least one wall");
+    }
+
+    #[test]
+    fn warehouse_doors_open_onto_the_corridor_and_shelves_line_the_aisles() {
+        let w = world("warehouse").unwrap();
+        assert_eq!(w.width(), 264);
+        let north = core::f64::consts::FRAC_PI_2;
+        // Through a door (at a column) to the corridor's far wall; beside it, the door wall.
+        let through = w.cast_ray(1.5, 4.0, north, 5.0).unwrap();
+        assert!((through - 2.0).abs() < 1e-9, "{through}");
+        let wall = w.cast_ray(0.0, 4.0, north, 5.0).unwrap();
+        assert!((wall - 0.6).abs() < 1e-9, "{wall}");
+        // Down the middle aisle to the east wall; up a column to the next shelf.
+        let aisle = w.cast_ray(0.0, 0.0, 0.0, 8.0).unwrap();
+        assert!((aisle - 6.0).abs() < 1e-9, "{aisle}");
+        let shelf = w.cast_ray(1.5, 0.0, north, 8.0).unwrap();
+        assert!((shelf - 0.75).abs() < 1e-9, "{shelf}");
     }
 }

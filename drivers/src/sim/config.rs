@@ -20,7 +20,7 @@ use serde::Deserialize;
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimConfig {
-    /// A built-in world (`arena`, `obstacles`, `maze`, `empty`) or a path to a map_server
+    /// A built-in world (`arena`, `obstacles`, `maze`, `warehouse`, `empty`) or a path to a map_server
     /// `.yaml` or a course `.map` file, relative to the working directory. Default `arena`.
     pub world: String,
     /// Where the robot starts: [x m, y m, theta rad]. Default the origin, facing +x.

@@ -36,6 +36,7 @@
 
 pub mod builtin;
 pub mod config;
+pub mod generated;
 mod imu;
 mod lidar;
 pub mod physics;

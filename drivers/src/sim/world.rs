@@ -1,6 +1,6 @@
 //! The world: a static occupancy bitmap on a regular grid, and where it comes from.
 //!
-//! A world is loaded from a built-in name (`arena`, `obstacles`, `maze`, `empty`), from a ROS
+//! A world is loaded from a built-in name (`arena`, `obstacles`, `maze`, `warehouse`, `empty`), from a ROS
 //! map_server YAML file (with its PGM image), or from one of the course's `.map` grids. Cells
 //! are either occupied or not: unknown cells (between map_server's thresholds, or log-odds 0 in
 //! a `.map`) are free to drive through and transparent to the LIDAR, as is everything outside
@@ -92,7 +92,7 @@ impl World {
         )
     }
 
-    /// A built-in world (`arena`, `obstacles`, `maze`, `empty`), made by code.
+    /// A built-in world (`arena`, `obstacles`, `maze`, `warehouse`, `empty`), made by code.
     pub fn builtin(name: &str) -> Option<Self> {
         crate::sim::builtin::world(name)
     }

@@ -17,10 +17,11 @@ use std::time::Instant;
 use trial::{run_trial, TrialSetup};
 
 /// The built-in worlds, with the map file each is the picture of.
-pub const LOCALIZE_WORLDS: [(&str, &str); 3] = [
+pub const LOCALIZE_WORLDS: [(&str, &str); 4] = [
     ("arena", "configs/worlds/arena.yaml"),
     ("obstacles", "configs/worlds/obstacles.yaml"),
     ("maze", "configs/worlds/maze.yaml"),
+    ("warehouse", "configs/worlds/warehouse.yaml"),
 ];
 
 /// The header of the `trace` CSV: one row per localizer status or estimate.
@@ -111,7 +112,8 @@ fn world_and_map(params: &Params) -> Result<(String, String)> {
         (Some(w), None) => {
             let Some((_, map)) = LOCALIZE_WORLDS.iter().find(|(n, _)| n == w) else {
                 invalid!(
-                    "no built-in world '{w}' (built in: arena, obstacles, maze); a map file goes with --world-file"
+                    "no built-in world '{w}' (built in: {}); a map file goes with --world-file",
+                    LOCALIZE_WORLDS.map(|(n, _)| n).join(", ")
                 );
             };
             Ok((w.clone(), map.to_string()))

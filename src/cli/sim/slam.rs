@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, Args)]
 pub struct SimSlamArgs {
-    /// A built-in world (`arena`, `obstacles`, `empty`) or a map_server YAML / course .map.
+    /// A built-in world (`arena`, `obstacles`, `maze`, `warehouse`, `empty`) or a map_server YAML / course .map.
     #[arg(long, default_value = "obstacles")]
     pub world: String,
     /// Waypoints `x,y` in the world's frame, space separated (default: a loop clear of the

@@ -167,6 +167,8 @@ pub struct Closure {
     pub from: usize,
     pub to: usize,
     pub score: f64,
+    /// How far the match moved the node from the front end's estimate (m).
+    pub jump_m: f64,
     /// Its edge in the graph.
     pub edge: usize,
 }
@@ -272,6 +274,7 @@ impl LoopCloser {
             from,
             to: node,
             score: m.score,
+            jump_m,
             edge: edge_index,
         });
         if self.graph.optimize(&OptimizeConfig::default()).is_err() {
