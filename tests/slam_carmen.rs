@@ -63,14 +63,12 @@ fn a_carmen_log_is_mapped_without_ground_truth_and_scored_by_its_relations() {
     assert_eq!(r["scans"], SCANS as u64, "{r}");
     assert_eq!(r["scans_in_log"], SCANS as u64, "{r}");
     // The back end ran beside it: a node every half metre or so, none lost on the way, and
-    // the poses as published scored too.
+    // the poses as published scored too; on this stretch the graph agrees with every
+    // closure it made.
     let closure = &r["closure"];
     assert!(closure["nodes"].as_u64().unwrap() > 20, "{r}");
     assert_eq!(closure["lost_nodes"], 0, "{r}");
-    assert!(
-        closure["rejected_closures"].as_u64().unwrap() <= closure["closures"].as_u64().unwrap(),
-        "{r}"
-    );
+    assert!(closure["rejected_closures"] == 0, "{r}");
     assert!(
         r["published_relations"]["translational_mean_m"]
             .as_f64()

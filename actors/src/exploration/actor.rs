@@ -7,7 +7,7 @@ use crate::command::CommandInbox;
 use crate::mapping::wire;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
 use mbot_runtime::msg::{
-    CommandKind, ExplorationStatus, OccupancyGrid, Path, Pose2D, MAX_PATH_POSES,
+    CommandKind, ExplorationStatus, OccupancyGrid, Path, Pose2D, SlamHealth, MAX_PATH_POSES,
 };
 use mbot_runtime::{topics, Publisher, Subscriber};
 
@@ -19,6 +19,7 @@ struct ExplorerActor {
     maps: Subscriber<OccupancyGrid>,
     poses: Subscriber<Pose2D>,
     paths: Subscriber<Path>,
+    health: Subscriber<SlamHealth>,
     pose: Option<[f64; 3]>,
     path: Vec<[f64; 2]>,
     goal_out: Publisher<Pose2D>,
@@ -39,6 +40,7 @@ pub fn build_explorer(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorErr
         maps: ctx.bus.subscriber(topics::MAP)?,
         poses: ctx.bus.subscriber(topics::POSE)?,
         paths: ctx.bus.subscriber(topics::PATH)?,
+        health: ctx.bus.subscriber(topics::SLAM_HEALTH)?,
         pose: None,
         path: Vec::with_capacity(MAX_PATH_POSES),
         goal_out: ctx.bus.publisher(topics::GOAL)?,
@@ -60,6 +62,9 @@ impl Actor for ExplorerActor {
         }
         if let Some(p) = self.poses.latest()? {
             self.pose = Some([p.x_m, p.y_m, p.theta_rad]);
+        }
+        if let Some(h) = self.health.latest()? {
+            self.explorer.set_map_trusted(h.map_trusted != 0);
         }
         if let Some(p) = self.paths.latest()? {
             self.path.clear();

@@ -156,7 +156,7 @@ impl Recordable for ExplorationStatus {
             "mbot.ExplorationStatus",
             "The explorer's state and the target it drives to",
             vec![
-                ("state", prop("string", "INITIALIZING, EXPLORING_MAP, RETURNING_HOME, COMPLETED_EXPLORATION, FAILED_EXPLORATION (or the number if unknown)")),
+                ("state", prop("string", "INITIALIZING, EXPLORING_MAP, RETURNING_HOME, COMPLETED_EXPLORATION, FAILED_EXPLORATION, MAP_NOT_TRUSTED (or the number if unknown)")),
                 ("frontiers", prop("integer", "Frontiers in the latest map")),
                 ("unreachable_frontiers", prop("integer", "Frontiers given up on so far")),
                 ("targets", prop("integer", "Targets chosen so far")),

@@ -17,6 +17,9 @@ pub enum ExplorationState {
     CompletedExploration = 3,
     /// The start cannot be reached, or nothing can be planned.
     FailedExploration = 4,
+    /// Back at the start with no frontier left, but SLAM says its map cannot be trusted
+    /// (`slam_health`): the map may look complete and be wrong.
+    MapNotTrusted = 5,
 }
 
 impl ExplorationState {
@@ -27,6 +30,7 @@ impl ExplorationState {
             2 => Some(Self::ReturningHome),
             3 => Some(Self::CompletedExploration),
             4 => Some(Self::FailedExploration),
+            5 => Some(Self::MapNotTrusted),
             _ => None,
         }
     }
@@ -38,12 +42,16 @@ impl ExplorationState {
             Self::ReturningHome => "RETURNING_HOME",
             Self::CompletedExploration => "COMPLETED_EXPLORATION",
             Self::FailedExploration => "FAILED_EXPLORATION",
+            Self::MapNotTrusted => "MAP_NOT_TRUSTED",
         }
     }
 
     /// Whether the explorer is done, for better or worse.
     pub fn is_final(self) -> bool {
-        matches!(self, Self::CompletedExploration | Self::FailedExploration)
+        matches!(
+            self,
+            Self::CompletedExploration | Self::FailedExploration | Self::MapNotTrusted
+        )
     }
 }
 

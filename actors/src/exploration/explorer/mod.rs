@@ -112,6 +112,8 @@ pub struct Explorer {
     given_up: Vec<[f64; 2]>,
     unreachable: usize,
     targets: usize,
+    /// What SLAM said last about its map (trusted until it says otherwise).
+    map_trusted: bool,
 }
 
 impl Explorer {
@@ -129,7 +131,14 @@ impl Explorer {
             given_up: Vec::new(),
             unreachable: 0,
             targets: 0,
+            map_trusted: true,
         })
+    }
+
+    /// SLAM's latest word on its map: a run that ends while it is not trusted ends
+    /// `MapNotTrusted`, not complete.
+    pub fn set_map_trusted(&mut self, trusted: bool) {
+        self.map_trusted = trusted;
     }
 
     pub fn state(&self) -> ExplorationState {
@@ -202,9 +211,9 @@ impl Explorer {
                 }
                 self.return_home(now_ns, at, path)
             }
-            ExplorationState::CompletedExploration | ExplorationState::FailedExploration => {
-                Request::Nothing
-            }
+            ExplorationState::CompletedExploration
+            | ExplorationState::FailedExploration
+            | ExplorationState::MapNotTrusted => Request::Nothing,
         }
     }
 
@@ -281,7 +290,14 @@ impl Explorer {
             return self.fail("no home target");
         };
         if distance(at, self.home) <= self.config.home_arrive_m {
-            self.state = ExplorationState::CompletedExploration;
+            self.state = if self.map_trusted {
+                ExplorationState::CompletedExploration
+            } else {
+                tracing::warn!(
+                    "explorer: home with no frontier left, but SLAM does not trust its map"
+                );
+                ExplorationState::MapNotTrusted
+            };
             self.target = None;
             return Request::Stop;
         }

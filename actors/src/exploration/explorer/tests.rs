@@ -71,6 +71,21 @@ fn it_drives_to_the_frontier_then_home_and_completes() {
 }
 
 #[test]
+fn a_run_that_ends_while_slam_does_not_trust_its_map_is_not_called_complete() {
+    let mut e = explorer();
+    e.set_map(room(80));
+    assert_eq!(
+        e.step(S, Some([1.0, 1.0, 0.0]), &[]),
+        Request::Goal([1.0, 1.0])
+    );
+    assert_eq!(e.state(), ExplorationState::ReturningHome);
+    e.set_map_trusted(false);
+    assert_eq!(e.step(2 * S, Some([1.0, 1.0, 0.0]), &[]), Request::Stop);
+    assert_eq!(e.state(), ExplorationState::MapNotTrusted);
+    assert!(e.state().is_final());
+}
+
+#[test]
 fn a_frontier_behind_a_wall_is_unreachable_and_a_slow_target_is_given_up() {
     let mut e = explorer();
     let mut g = room(80);
