@@ -81,21 +81,27 @@ pub struct ScanSpec {
 }
 
 impl ScanSpec {
+    /// Writes the scan into `scan`, every beam at its stamp.
+    pub fn write_to(&self, scan: &mut mbot_runtime::msg::LidarScan) {
+        let n = self.ranges.len().min(MAX_SCAN_BEAMS);
+        scan.stamp_ns = self.stamp_ns;
+        scan.beam_count = n as u32;
+        for (i, &(angle, range)) in self.ranges.iter().take(n).enumerate() {
+            scan.angle_rad[i] = angle as f32;
+            scan.range_m[i] = range as f32;
+            scan.time_offset_ns[i] = 0;
+        }
+    }
+
     /// Publishes the scan on `scan`, written in place (a scan is 32 KiB).
     pub fn publish(&self, h: &mut Harness) -> Result<(), HarnessError> {
         h.publish_with(topics::SCAN, |s| {
-            let n = self.ranges.len().min(MAX_SCAN_BEAMS);
-            s.stamp_ns = self.stamp_ns;
-            s.beam_count = n as u32;
             s._reserved = 0;
             s.range_m.fill(0.0);
             s.angle_rad.fill(0.0);
             s.time_offset_ns.fill(0);
             s.intensity.fill(0.0);
-            for (i, &(angle, range)) in self.ranges.iter().take(n).enumerate() {
-                s.angle_rad[i] = angle as f32;
-                s.range_m[i] = range as f32;
-            }
+            self.write_to(s);
         })
     }
 }
@@ -115,5 +121,18 @@ pub fn pose(stamp_ns: u64, x_m: f64, y_m: f64, theta_rad: f64) -> Pose2D {
         y_m,
         theta_rad,
         utime_ref_ns: stamp_ns,
+    }
+}
+
+/// SLAM's config for a 6 m x 3 m [`room`]: a 160 x 100 cell map from (-1, -1).
+pub fn room_slam_config() -> crate::slam::SlamConfig {
+    crate::slam::SlamConfig {
+        mapper: crate::mapping::MapperConfig {
+            width_cells: 160,
+            height_cells: 100,
+            origin_m: [-1.0, -1.0],
+            ..crate::mapping::MapperConfig::default()
+        },
+        ..crate::slam::SlamConfig::default()
     }
 }

@@ -98,14 +98,16 @@ impl Actor for SlamActor {
             return Ok(());
         };
         if let Some(graph) = self.graph_in.latest()? {
+            // What the back end says, from every graph (a node lost shows before the next
+            // optimization); its poses only from a new optimization.
+            self.backend = BackendState {
+                closures: graph.closure_count,
+                rejected_closures: graph.rejected_closures,
+                closure_residual: graph.closure_residual,
+                lost_nodes: graph.lost_nodes,
+            };
             if graph.optimizations > self.optimizations_seen {
                 self.optimizations_seen = graph.optimizations;
-                self.backend = BackendState {
-                    closures: graph.closure_count,
-                    rejected_closures: graph.rejected_closures,
-                    closure_residual: graph.closure_residual,
-                    lost_nodes: graph.lost_nodes,
-                };
                 self.slam.take_graph(
                     graph
                         .nodes()

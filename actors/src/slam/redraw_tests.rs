@@ -2,35 +2,16 @@
 //! the keyframes at their new poses, and the pose and the particles move with them, so the
 //! robot stays where its map says it is.
 
-use super::{Slam, SlamConfig};
-use crate::mapping::{MapperConfig, TimedPose};
-use crate::test_scenes::{cast_scan, fill, room, WALL};
+use super::Slam;
+use crate::mapping::TimedPose;
+use crate::test_scenes::{cast_scan, fill, room, room_slam_config, WALL};
 use mbot_runtime::msg::LidarScan;
-
-fn scan_at(world: &mbot_maps::Grid, truth: [f64; 3], stamp_ns: u64, scan: &mut LidarScan) {
-    let spec = cast_scan(world, truth, 180, stamp_ns);
-    scan.stamp_ns = stamp_ns;
-    scan.beam_count = spec.ranges.len() as u32;
-    for (i, (a, r)) in spec.ranges.iter().enumerate() {
-        scan.angle_rad[i] = *a as f32;
-        scan.range_m[i] = *r as f32;
-        scan.time_offset_ns[i] = 0;
-    }
-}
 
 #[test]
 fn a_graph_that_moves_the_nodes_redraws_the_map_there_at_the_next_node() {
     let mut world = room(6.0, 3.0);
     fill(&mut world, [2.5, 1.0, 2.7, 1.3], WALL);
-    let mut config = SlamConfig {
-        mapper: MapperConfig {
-            width_cells: 160,
-            height_cells: 100,
-            origin_m: [-1.0, -1.0],
-            ..MapperConfig::default()
-        },
-        ..SlamConfig::default()
-    };
+    let mut config = room_slam_config();
     config.filter.particles = 100;
     config.nodes.enabled = true;
     let mut slam = Slam::new(config, [0.5, 0.5, 0.0], 3).unwrap();
@@ -38,7 +19,7 @@ fn a_graph_that_moves_the_nodes_redraws_the_map_there_at_the_next_node() {
     let mut nodes = Vec::new();
     let step = |slam: &mut Slam, scan: &mut LidarScan, k: u64| {
         let truth = [0.5 + 0.1 * k as f64, 0.5, 0.0];
-        scan_at(&world, truth, k * 100_000_000, scan);
+        cast_scan(&world, truth, 180, k * 100_000_000).write_to(scan);
         let at = TimedPose::new(scan.stamp_ns, truth[0], truth[1], truth[2]);
         slam.process(scan, at, at)
     };

@@ -2,9 +2,9 @@
 //! scan that it did not turn. The filter alone follows part of that drift into its map;
 //! refining each estimate against the map holds the heading.
 
-use super::{Slam, SlamConfig};
-use crate::mapping::{MapperConfig, TimedPose};
-use crate::test_scenes::{cast_scan, fill, room, WALL};
+use super::Slam;
+use crate::mapping::TimedPose;
+use crate::test_scenes::{cast_scan, fill, room, room_slam_config, WALL};
 use mbot_runtime::geometry::wrap_angle;
 use mbot_runtime::msg::LidarScan;
 
@@ -15,15 +15,7 @@ fn heading_error_rad(refine: bool) -> f64 {
     for x in [1.0, 2.5, 4.0, 5.0] {
         fill(&mut world, [x, 1.0, x + 0.2, 1.3], WALL);
     }
-    let mut config = SlamConfig {
-        mapper: MapperConfig {
-            width_cells: 160,
-            height_cells: 100,
-            origin_m: [-1.0, -1.0],
-            ..MapperConfig::default()
-        },
-        ..SlamConfig::default()
-    };
+    let mut config = room_slam_config();
     config.filter.particles = 200;
     config.refine.enabled = refine;
     let start = [0.5, 0.5, 0.0];
@@ -33,13 +25,7 @@ fn heading_error_rad(refine: bool) -> f64 {
     for k in 0..40u64 {
         let truth = [0.5 + 0.1 * k as f64, 0.5 + 0.02 * k as f64, 0.0];
         let spec = cast_scan(&world, truth, 180, k * 100_000_000);
-        scan.stamp_ns = spec.stamp_ns;
-        scan.beam_count = spec.ranges.len() as u32;
-        for (i, (a, r)) in spec.ranges.iter().enumerate() {
-            scan.angle_rad[i] = *a as f32;
-            scan.range_m[i] = *r as f32;
-            scan.time_offset_ns[i] = 0;
-        }
+        spec.write_to(&mut scan);
         // Odometry turned by half a degree a scan that the robot did not turn.
         let odo = [truth[0], truth[1], (0.5f64).to_radians() * k as f64];
         let at = TimedPose::new(spec.stamp_ns, odo[0], odo[1], odo[2]);

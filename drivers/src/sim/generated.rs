@@ -4,16 +4,32 @@
 
 use mbot_maps::Grid;
 
-/// A house the stack has never seen: an outline with a wall across and another across its
-/// left part, each with a doorway where `seed` puts it.
-pub fn house(seed: u64) -> Grid {
+/// A fixed xorshift generator of integers in `[lo, hi)`: the worlds never change with a
+/// library version.
+fn draws(seed: u64) -> impl FnMut(i64, i64) -> i64 {
     let mut state = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
-    let mut next = |lo: i64, hi: i64| {
+    move |lo, hi| {
         state ^= state << 13;
         state ^= state >> 7;
         state ^= state << 17;
         lo + (state % (hi - lo) as u64) as i64
+    }
+}
+
+/// Cell (x, y) of the map_server-like grid: unknown outside, a wall, or free.
+fn paint(g: &mut Grid, x: i64, y: i64, inside: bool, wall: bool) {
+    let value = match (inside, wall) {
+        (false, _) => 0,
+        (true, true) => 100,
+        (true, false) => -100,
     };
+    g.set(x, y, value);
+}
+
+/// A house the stack has never seen: an outline with a wall across and another across its
+/// left part, each with a doorway where `seed` puts it.
+pub fn house(seed: u64) -> Grid {
+    let mut next = draws(seed);
     // 7 m x 5 m inside, 0.1 m walls, in a grid with a margin of unknown around it.
     let (w, h) = (160, 120);
     let mut g = Grid::new(w, h, 0.05, [-1.0, -1.0]);
@@ -21,18 +37,8 @@ pub fn house(seed: u64) -> Grid {
     for y in 0..h as i64 {
         for x in 0..w as i64 {
             let inside = x >= x0 && x < x1 && y >= y0 && y < y1;
-            let wall = inside && (x < x0 + 2 || x >= x1 - 2 || y < y0 + 2 || y >= y1 - 2);
-            g.set(
-                x,
-                y,
-                if !inside {
-                    0
-                } else if wall {
-                    100
-                } else {
-                    -100
-                },
-            );
+            let wall = x < x0 + 2 || x >= x1 - 2 || y < y0 + 2 || y >= y1 - 2;
+            paint(&mut g, x, y, inside, wall);
         }
     }
     // A wall across at x = 4 m with a 0.8 m door, and one across the left part at y = 2.5 m.
@@ -58,13 +64,7 @@ pub fn house(seed: u64) -> Grid {
 /// room looks the same: a localizer must say so rather than pick one. `seed` picks how many
 /// rooms a side has (three to five) and where along its room each door is.
 pub fn office(seed: u64) -> Grid {
-    let mut state = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
-    let mut next = |lo: i64, hi: i64| {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        lo + (state % (hi - lo) as u64) as i64
-    };
+    let mut next = draws(seed);
     const ROOM_W: i64 = 50; // 2.5 m of floor a room, between 0.1 m walls
     const ROOM_D: i64 = 60; // 3 m deep
     const CORRIDOR: i64 = 30; // 1.5 m wide
@@ -94,17 +94,7 @@ pub fn office(seed: u64) -> Grid {
                 || (north_wall..north_wall + 2).contains(&y);
             let door = (door_at..door_at + DOOR).contains(&along);
             let wall = outline || (along_wall && !door) || (partition && !corridor);
-            g.set(
-                x,
-                y,
-                if !inside {
-                    0
-                } else if wall {
-                    100
-                } else {
-                    -100
-                },
-            );
+            paint(&mut g, x, y, inside, wall);
         }
     }
     g

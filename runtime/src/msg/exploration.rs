@@ -116,11 +116,12 @@ mod tests {
 
     #[test]
     fn states_round_trip_through_the_wire() {
-        for v in 0..5 {
+        for v in 0..6 {
             assert_eq!(ExplorationState::from_wire(v).unwrap() as u32, v);
         }
-        assert!(ExplorationState::from_wire(5).is_none());
+        assert!(ExplorationState::from_wire(6).is_none());
         assert!(ExplorationState::CompletedExploration.is_final());
+        assert!(ExplorationState::MapNotTrusted.is_final());
         assert!(!ExplorationState::ReturningHome.is_final());
     }
 }
