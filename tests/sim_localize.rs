@@ -229,6 +229,10 @@ fn bench_localize_runs_generated_offices_of_identical_rooms_and_sums_the_wrong_c
     assert_eq!(worlds[0]["report"]["trials"], 2);
     // Rooms that look the same: ambiguous or right, never settled in the wrong one.
     assert_eq!(r["wrong_convergences"], 0, "{r}");
+    assert_eq!(
+        r["wrong_convergences"], worlds[0]["report"]["wrong_convergences"],
+        "the sum is the worlds' own: {r}"
+    );
     assert!(
         dir.join("office-1.yaml").is_file(),
         "the generated map is saved"

@@ -88,9 +88,9 @@ fn defaults(log: &CarmenLog, resolution_m: f64) -> Vec<String> {
         // The loop-closing back end: a building is loops the front end alone drifts around.
         "nodes.enabled=true".into(),
         // Not redrawn live: the replay redraws its map from the graph's trajectory at the
-        // end, and the live redraw changed neither log's figure (bench slam, seeds 1-3:
-        // ACES 0.0476 m, FR079 0.0386 m) while it raised the mean update from 9.5 to
-        // 11.2 ms on ACES and from 7.1 to 9.9 ms on FR079.
+        // end, and the live redraw changed neither log's figure (`bench slam --seeds 3 --set
+        // redraw.enabled=true`: ACES 0.0476 m, FR079 0.0386 m) while it raised the mean
+        // update from 9.6 to 11.4 ms on ACES and from 6.9 to 9.0 ms on FR079.
         "redraw.enabled=false".into(),
     ]
 }

@@ -188,7 +188,8 @@ impl Keyframes {
     }
 
     /// The current pose of the node made at `stamp_ns`, if kept.
-    pub fn node_pose(&self, stamp_ns: u64) -> Option<[f64; 3]> {
+    #[cfg(test)]
+    fn node_pose(&self, stamp_ns: u64) -> Option<[f64; 3]> {
         let i = self.nodes.binary_search_by_key(&stamp_ns, |n| n.0).ok()?;
         Some(self.nodes[i].1)
     }

@@ -6,8 +6,10 @@
 //! node nearest its estimate, among the nodes at least `min_travel_m` of path behind it
 //! (nearer ones are the front end's own map). A match above `min_score` within the search
 //! window ([`matcher`]) joins the two by a robust edge, and the graph is optimized
-//! ([`mbot_graph`]). A wrong match is held in check twice: it must be the best over a
-//! window that contains the right answer and score high, and its edge has a Cauchy kernel.
+//! ([`mbot_graph`]). A wrong match is held in check five times: it must be the best over
+//! the window and score high; it must stand out from itself moved a little (a corridor
+//! does not); it may move its node no farther than drift explains; its edge has a Cauchy
+//! kernel; and a closure the optimized graph still disagrees with is switched off.
 //!
 //! The front end takes the newest node's optimized pose as its correction, so its particles
 //! follow the map's frame.
@@ -145,6 +147,14 @@ impl Validate for ClosureConfig {
     }
 }
 
+impl ClosureConfig {
+    /// The farthest a match may move its node, `since_m` of path after the old node: how
+    /// far the front end can have drifted since.
+    fn jump_limit_m(&self, since_m: f64) -> f64 {
+        self.max_jump_m + self.max_drift_per_m * since_m
+    }
+}
+
 /// An edge's information from its standard deviations in x and y (m) and heading (rad).
 fn information(sigma_m: f64, sigma_rad: f64) -> [f64; 3] {
     let xy = (sigma_m * sigma_m).recip();
@@ -256,7 +266,7 @@ impl LoopCloser {
         let here = self.graph.poses()[node];
         let jump_m = (m.pose[0] - here[0]).hypot(m.pose[1] - here[1]);
         let since_m = travel_m - self.nodes[from].travel_m;
-        if jump_m > c.max_jump_m + c.max_drift_per_m * since_m {
+        if jump_m > c.jump_limit_m(since_m) {
             return false;
         }
         let edge = Edge {
@@ -373,7 +383,7 @@ impl LoopCloser {
         // No wider than the drift since the old node can explain: in a building of look-alike
         // corridors, a wider window only finds the wrong one.
         let since_m = travel - self.nodes[nearest].travel_m;
-        let linear_m = c.window_m.min(c.max_jump_m + c.max_drift_per_m * since_m);
+        let linear_m = c.window_m.min(c.jump_limit_m(since_m));
         self.matcher.build(&self.submap, linear_m);
         let window = Window {
             linear_m,
