@@ -81,6 +81,8 @@ enum BenchCommand {
     Slam(bench::slam::SlamBenchArgs),
     /// Global localization on every world with walls and on generated floors, many trials each.
     Localize(bench::localize::LocalizeBenchArgs),
+    /// Resident memory of the daemon with SLAM mapping a hall of a building's size.
+    MapMemory(bench::map_memory::MapMemoryArgs),
     /// The subscriber side of `bench latency`, started by it in a second process.
     #[command(hide = true)]
     LatencyPeer(bench::latency::PeerArgs),
@@ -128,6 +130,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(BenchCommand::Astar(args)) => bench::astar::run(args),
         Command::Bench(BenchCommand::Slam(args)) => bench::slam::run(args),
         Command::Bench(BenchCommand::Localize(args)) => bench::localize::run(args),
+        Command::Bench(BenchCommand::MapMemory(args)) => bench::map_memory::run(args),
         Command::Bench(BenchCommand::Monitors(args)) => bench::monitors::run(args),
         #[cfg(feature = "zenoh")]
         Command::Bench(BenchCommand::Bridge(args)) => bench::bridge::run(args),

@@ -176,7 +176,15 @@ fn a_viewer_sees_the_live_topics_and_one_that_vanishes_disturbs_nothing() {
         "the map at 2 Hz at most: {}",
         count(MAP)
     );
-    assert_plausible_map(&data[&MAP].last().unwrap().1);
+    // The whole map, put together from its tiles: the mapper's 200 x 200 cells, grown by
+    // whole 64-cell tiles where the LIDAR saw past them.
+    let map = &data[&MAP].last().unwrap().1;
+    assert_plausible_map(map);
+    let columns = map["column_count"].as_u64().unwrap();
+    assert!(
+        columns >= 200 && (columns - 200) % 64 == 0,
+        "{columns} columns"
+    );
     // Odometry is published at 50 Hz; the live view sends it at 20 Hz at most.
     let odometry_hz = count(ODOMETRY) as f64 / seconds;
     assert!(

@@ -106,10 +106,12 @@ fn a_lockstep_slam_run_replayed_through_slam_gives_the_recorded_slam_output_bit_
     assert_eq!(scan["ranges"].as_array().unwrap().len(), 360);
     let map = first_json(&file, "/map");
     let raw = first_message(&file, "/raw/map");
+    // The raw tile: a 56-byte header (width and height at bytes 36 and 40), 64 x 64 cells.
     let field = |at: usize| u64::from(u32::from_le_bytes(raw[at..at + 4].try_into().unwrap()));
-    let (width, height) = (field(20), field(24));
-    assert_eq!(map["column_count"], width);
-    let cells = width * height;
+    assert!(field(36) > 0 && field(40) > 0, "the map's size");
+    assert_eq!(raw.len(), 56 + 64 * 64);
+    assert_eq!(map["column_count"], 64);
+    let cells = 64 * 64u64;
     let data = map["data"].as_str().unwrap();
     assert_eq!(
         data.len() as u64,

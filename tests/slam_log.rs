@@ -50,7 +50,10 @@ fn slam_on_the_staff_square_log_tracks_within_5_cm_and_beats_the_course_on_every
         assert!(prefix.with_extension(ext).is_file(), "{ext} missing");
     }
     let grid = mbot_maps::map_server::load(&prefix.with_extension("yaml")).unwrap();
-    assert_eq!((grid.width(), grid.height()), (200, 200));
+    // The course's 200 x 200 grid, grown by whole 64-cell tiles where the LIDAR saw past it.
+    for side in [grid.width(), grid.height()] {
+        assert!(side >= 200 && (side - 200) % 64 == 0, "{side}");
+    }
     assert!(
         grid.cells().iter().filter(|&&c| c > 0).count() > 300,
         "walls were mapped"
@@ -61,7 +64,10 @@ fn slam_on_the_staff_square_log_tracks_within_5_cm_and_beats_the_course_on_every
     let names = [&map_png, &error_png].map(|p| p.display().to_string());
     assert_eq!(r["pictures"], serde_json::json!(names), "{r}");
     let map = Picture::read(&map_png);
-    assert_eq!((map.width, map.height), (600, 600));
+    assert_eq!(
+        (map.width, map.height),
+        (3 * grid.width() as u32, 3 * grid.height() as u32)
+    );
     assert!(map.count(TRUTH_RGB) > 100 && map.count(ESTIMATE_RGB) > 100);
     let errors = Picture::read(&error_png);
     assert_eq!((errors.width, errors.height), (900, 600));

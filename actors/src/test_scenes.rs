@@ -106,11 +106,22 @@ impl ScanSpec {
     }
 }
 
-/// Publishes `g` on `map`.
+/// Publishes every tile of `g` on `map`, anchored at its own corner.
 pub fn publish_map(h: &mut Harness, g: &Grid, stamp_ns: u64) -> Result<(), HarnessError> {
-    h.publish_with(topics::MAP, |out| {
-        wire::to_wire(g, stamp_ns, out).expect("the test's grid fits the wire")
-    })
+    let mut tiles = Vec::new();
+    mbot_maps::tiles::TileSender::new()
+        .send(g, g.origin_m(), usize::MAX, 0, |e, t, c| {
+            tiles.push((*e, t, Box::new(*c)));
+            Ok::<(), ()>(())
+        })
+        .expect("collecting cannot fail");
+    for (extent, tile, cells) in tiles {
+        h.publish_with(topics::MAP, |out| {
+            wire::write_tile(&extent, tile, &cells, stamp_ns, 1, out)
+                .expect("the test's grid fits the wire")
+        })?;
+    }
+    Ok(())
 }
 
 /// A pose message with its reference time at its stamp.

@@ -1,9 +1,11 @@
 //! `Mapper::integrate` allocates nothing after construction: counted by a global allocator
 //! over scans that repeat their beam angles, change them, turn, drive, leave the grid and
-//! carry bad and max-range beams; and `wire::to_wire` publishes in place.
+//! carry bad and max-range beams; and the map's tiles are sent and put together again in
+//! place once the map's extent is known.
 
 use mbot_actors::mapping::{wire, Mapper, MapperConfig, TimedPose};
-use mbot_runtime::msg::{LidarScan, OccupancyGrid, MAX_SCAN_BEAMS};
+use mbot_maps::tiles::{TileAssembler, TileSender};
+use mbot_runtime::msg::{LidarScan, MapTile, MAX_SCAN_BEAMS};
 use mbot_testkit::{count_allocations, CountingAlloc};
 
 #[global_allocator]
@@ -59,7 +61,21 @@ fn integrating_scans_allocates_nothing_after_construction() {
             TimedPose::new(1, 0.0, 0.0, 0.0),
         ),
     ];
-    let mut msg = OccupancyGrid::boxed_filled(0);
+    let mut msg = MapTile::boxed_empty();
+    let (mut sender, mut assembler) = (TileSender::new(), TileAssembler::new());
+    let anchor = grid.origin_m();
+    let mut round_trip = |grid: &mbot_maps::Grid, round: u32| {
+        sender
+            .send(grid, anchor, usize::MAX, 4, |e, t, c| {
+                wire::write_tile(e, t, c, u64::from(round), round, &mut msg)?;
+                let (extent, tile) = wire::read_tile(&msg)?;
+                assembler.apply(extent, tile, &msg.cells)?;
+                Ok::<(), wire::WireError>(())
+            })
+            .unwrap();
+    };
+    // The first round learns the map's extent (and allocates for it).
+    round_trip(&grid, 0);
     let mut hits = 0;
     let (_, counts) = count_allocations(|| {
         for round in 0..20 {
@@ -67,10 +83,14 @@ fn integrating_scans_allocates_nothing_after_construction() {
                 let (before, after) = poses[(round + i) % poses.len()];
                 hits += mapper.integrate(&mut grid, s, before, after).hits;
             }
-            wire::to_wire(&grid, round as u64, &mut msg).unwrap();
-            wire::copy_from_wire(&msg, &mut grid).unwrap();
+            round_trip(&grid, round as u32 + 1);
         }
     });
+    assert_eq!(
+        assembler.grid(),
+        Some(&grid),
+        "the tiles carried the whole map"
+    );
     assert!(hits > 10_000, "only {hits} hits: the scans did little");
     assert_eq!(
         counts.other + counts.loan_sized,

@@ -1,9 +1,9 @@
 //! Maps on disk and on the wire: the course's `.map` files round-trip byte for byte, map_server
 //! exports read back, errors name the file and the place, and no loader panics on random bytes.
 
-use mbot_actors::mapping::wire;
+use mbot_actors::mapping::{wire, MapInbox};
 use mbot_maps::{course_map, map_server, pgm, Grid, MapFileError};
-use mbot_runtime::msg::OccupancyGrid;
+use mbot_runtime::msg::MapTile;
 use mbot_testkit::temp_dir;
 use std::path::PathBuf;
 
@@ -88,10 +88,15 @@ fn the_course_map_files_round_trip_byte_for_byte() {
             "{}: signs differ",
             path.display()
         );
-        // And through the wire (all the course's maps fit in 400 x 400).
-        let mut msg = OccupancyGrid::boxed_filled(0);
-        wire::to_wire(&g, 1, &mut msg).unwrap();
-        assert_eq!(wire::from_wire(&msg).unwrap(), g);
+        // And through the wire, tile by tile.
+        let (mut msg, mut inbox) = (MapTile::boxed_empty(), MapInbox::new());
+        mbot_maps::tiles::TileSender::new()
+            .send(&g, g.origin_m(), usize::MAX, 0, |e, t, c| {
+                wire::write_tile(e, t, c, 1, 1, &mut msg)?;
+                inbox.take(&msg)
+            })
+            .unwrap();
+        assert_eq!(inbox.map(), Some(&g));
         println!(
             "{}: {} x {} round-tripped",
             path.display(),

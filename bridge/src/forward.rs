@@ -26,7 +26,7 @@ pub struct Shared {
     /// Per topic: samples dropped because the queue was full.
     pub dropped: Vec<AtomicU64>,
     /// Per topic: the newest frame of a topic that keeps its latest value for late joiners
-    /// (a state: pose, map, goal), answered to a monitor that attaches.
+    /// (a state: pose, goal, path), answered to a monitor that attaches.
     pub latest: Mutex<Vec<Option<Vec<u8>>>>,
 }
 
@@ -58,11 +58,12 @@ pub fn keeps_latest(topic: usize) -> bool {
 #[derive(Debug, Clone, Copy)]
 pub struct TapLimits {
     pub queue_bytes: usize,
-    /// Minimum time between two forwarded samples of a bulk topic (map, particles).
+    /// Minimum time between two forwarded samples of a bulk topic (particles, the graph).
     pub bulk_period_ns: u64,
 }
 
-/// Large samples (map, particles), thinned to the configured rate.
+/// Large samples (particles, the graph), thinned to the configured rate; the map's tiles
+/// all go, each says something the others do not.
 fn is_bulk(topic: usize) -> bool {
     mbot_runtime::topics::ALL[topic].qos == mbot_runtime::topic::Qos::BULK
 }
@@ -262,7 +263,6 @@ mod tests {
         let keeps = |name| keeps_latest(wire::topic_index(name).unwrap());
         for state in [
             "pose",
-            "map",
             "goal",
             "path",
             "exploration",
@@ -278,6 +278,9 @@ mod tests {
             "teleop",
             "command",
             "executor_stats",
+            // The map's tiles: a late joiner holds the whole map after one round of the
+            // publisher's refreshes, not from the last tile sent.
+            "map",
         ] {
             assert!(!keeps(stream), "{stream}");
         }

@@ -218,7 +218,7 @@ mod tests {
             ("encoders", 0x3ea3_bc31_de8d_3a3b_u64),
             ("scan", 0x2d38_77cf_8562_6fbe),
             ("pose", 0x6518_8568_781c_581a),
-            ("map", 0xa9fe_6e36_ce9c_6bf6),
+            ("map", 0xae51_a7f8_efad_fdf1),
             ("executor_stats", 0xd116_54c8_bce3_4325),
             ("teleop", 0x5f7d_1d3a_950e_7780),
             ("command", 0xd80e_d553_90bf_c15a),

@@ -38,6 +38,7 @@
 
 mod client;
 pub mod error;
+mod map;
 pub mod protocol;
 mod view;
 
@@ -82,6 +83,7 @@ impl LiveConfig {
             addr,
             transport: Transport::Ipc,
             max_rate_hz: 20.0,
+            // The map: the whole map, put together from its tiles, when it changed.
             topic_max_rate_hz: vec![("map".into(), 2.0), ("particles".into(), 2.0)],
             every_sample: vec!["executor_stats".into(), "events".into()],
             max_clients: 4,

@@ -4,9 +4,10 @@
 
 use crate::client::Client;
 use crate::error::LiveError;
+use crate::map::MapChannel;
 use crate::protocol::{self, Channel};
 use crate::{LiveConfig, Pace};
-use mbot_record::codec::{self, Captured, Tap, TopicCodec, TF_TOPIC};
+use mbot_record::codec::{self, Tap, TopicCodec, TF_TOPIC};
 use mbot_record::json::foxglove;
 use mbot_runtime::bus::Bus;
 use mbot_runtime::clock::monotonic_ns;
@@ -135,9 +136,16 @@ struct Latest {
     transform: Option<Vec<u8>>,
 }
 
+/// Where a topic's messages come from.
+enum Source {
+    Tap(Box<dyn Tap>),
+    /// The map, put together from its tiles.
+    Map(Box<MapChannel>),
+}
+
 struct LiveTopic {
     codec: &'static TopicCodec,
-    tap: Box<dyn Tap>,
+    source: Source,
     channel_id: u32,
     /// The `/tf` channel, for the topic that carries the robot's frame.
     tf_channel_id: Option<u32>,
@@ -180,9 +188,14 @@ impl Server {
                 schema_name,
                 schema: schema.to_string(),
             });
+            let source = if codec.name == mbot_runtime::topics::MAP.name {
+                Source::Map(Box::new(MapChannel::open(&bus)?))
+            } else {
+                Source::Tap((codec.open_tap)(&bus)?)
+            };
             topics.push(LiveTopic {
                 codec,
-                tap: (codec.open_tap)(&bus)?,
+                source,
                 channel_id,
                 tf_channel_id: codec.frame_transform.then_some(tf_channel_id),
                 pace,
@@ -307,38 +320,59 @@ impl Server {
             let tf_wanted = t
                 .tf_channel_id
                 .is_some_and(|id| self.clients.iter().any(|c| c.wants(id)));
-            if !(json_wanted || tf_wanted) {
+            let due = match t.pace {
+                Pace::Newest { interval_ns } => t
+                    .last_taken_ns
+                    .is_none_or(|last| now_ns.saturating_sub(last) >= interval_ns),
+                Pace::Every => true,
+            };
+            let tap = match &mut t.source {
+                Source::Map(map) => {
+                    // Every round, watched or not: the whole map is kept for a viewer that
+                    // subscribes later.
+                    if let Err(e) = map.take() {
+                        warn_once(&mut t.warned, t.codec.name, &e);
+                    }
+                    if due {
+                        if let Some(json) = map.changed_json() {
+                            t.last_taken_ns = Some(now_ns);
+                            let latest = keep_json(&mut t.latest, json, None, now_ns);
+                            for c in &mut self.clients {
+                                c.send_data(t.channel_id, now_ns, &latest.json);
+                            }
+                        }
+                    }
+                    continue;
+                }
+                Source::Tap(tap) => tap,
+            };
+            if !(json_wanted || tf_wanted) || !due {
                 continue;
             }
             let rounds = match t.pace {
-                Pace::Newest { interval_ns } => {
-                    if t.last_taken_ns
-                        .is_some_and(|last| now_ns.saturating_sub(last) < interval_ns)
-                    {
-                        continue;
-                    }
-                    1
-                }
+                Pace::Newest { .. } => 1,
                 Pace::Every => MAX_SAMPLES_PER_ROUND,
             };
             for _ in 0..rounds {
                 let taken = match t.pace {
-                    Pace::Newest { .. } => t.tap.latest(),
-                    Pace::Every => t.tap.next(),
+                    Pace::Newest { .. } => tap.latest(),
+                    Pace::Every => tap.next(),
                 };
                 let sample = match taken {
                     Ok(Some(sample)) => sample,
                     Ok(None) => break,
                     Err(e) => {
-                        if !t.warned {
-                            t.warned = true;
-                            tracing::warn!("live view: topic '{}': {e}", t.codec.name);
-                        }
+                        warn_once(&mut t.warned, t.codec.name, &e);
                         break;
                     }
                 };
                 t.last_taken_ns = Some(now_ns);
-                let latest = keep(&mut t.latest, &sample, now_ns);
+                let latest = keep_json(
+                    &mut t.latest,
+                    sample.json.to_vec(),
+                    sample.transform.map(<[u8]>::to_vec),
+                    now_ns,
+                );
                 for c in &mut self.clients {
                     c.send_data(t.channel_id, now_ns, &latest.json);
                     if let (Some(id), Some(tf)) = (t.tf_channel_id, &latest.transform) {
@@ -370,16 +404,24 @@ impl Server {
     }
 }
 
-/// Keeps a copy of `sample` as the topic's newest message, taken at `now_ns`.
-fn keep<'a>(latest: &'a mut Option<Latest>, sample: &Captured<'_>, now_ns: u64) -> &'a Latest {
-    let latest = latest.get_or_insert_with(|| Latest {
-        log_time_ns: 0,
-        json: Vec::new(),
-        transform: None,
-    });
-    latest.log_time_ns = now_ns;
-    latest.json.clear();
-    latest.json.extend_from_slice(sample.json);
-    latest.transform = sample.transform.map(<[u8]>::to_vec);
-    latest
+/// Keeps `json` (and its transform) as the topic's newest message, taken at `now_ns`.
+fn keep_json(
+    latest: &mut Option<Latest>,
+    json: Vec<u8>,
+    transform: Option<Vec<u8>>,
+    now_ns: u64,
+) -> &Latest {
+    latest.insert(Latest {
+        log_time_ns: now_ns,
+        json,
+        transform,
+    })
+}
+
+/// Says once per topic why it could not be read.
+fn warn_once(warned: &mut bool, topic: &str, e: &dyn std::fmt::Display) {
+    if !*warned {
+        *warned = true;
+        tracing::warn!("live view: topic '{topic}': {e}");
+    }
 }

@@ -198,19 +198,19 @@ fn streams_are_paced_and_a_late_subscriber_gets_the_newest_goal_at_once() {
 }
 
 #[test]
-fn a_viewer_that_reads_nothing_loses_maps_and_the_other_gets_them() {
+fn a_viewer_that_reads_nothing_loses_map_tiles_and_the_other_gets_them() {
     let name = robot("slow");
-    let mut config = config();
-    config.topic_max_rate_hz = vec![("map".into(), 1000.0)];
-    config.client_buffer_bytes = 2 << 20;
+    let config = config();
     let view = LiveView::start(&name, config).unwrap();
     let addr = view.local_addr();
 
-    // Full-size maps (400 x 400 cells, about 0.2 MB of JSON each) at 100 Hz.
-    let maps = Background::publish(&name, topics::MAP, Duration::from_millis(10), |m, n| {
+    // Map tiles (64 x 64 cells, about 5.5 kB of JSON each), every one sent, at 500 Hz.
+    let maps = Background::publish(&name, topics::MAP, Duration::from_millis(2), |m, n| {
         m.stamp_ns = monotonic_ns();
-        m.width = 400;
-        m.height = 400;
+        m.width = 640;
+        m.height = 640;
+        m.tile_x = (n % 10) as i32;
+        m.tile_y = (n / 10 % 10) as i32;
         m.resolution_m = 0.05;
         m.cells.fill((n % 100) as i8);
     });
@@ -221,9 +221,10 @@ fn a_viewer_that_reads_nothing_loses_maps_and_the_other_gets_them() {
     subscribe(&mut reader, &[(1, ids["/map"])]);
     let got = collect(&mut reader, Duration::from_secs(3));
     let received = got.get(&1).map_or(0, Vec::len);
-    // Nothing waits for the stuck viewer: the reader keeps a pace of tens a second.
-    assert!(received >= 60, "{received} maps in 3 s");
-    assert_eq!(got[&1].last().unwrap()["column_count"], 400);
+    // Nothing waits for the stuck viewer (its 4 MiB fill in about 1.5 s): the reader keeps
+    // a pace of hundreds a second.
+    assert!(received >= 300, "{received} tiles in 3 s");
+    assert_eq!(got[&1].last().unwrap()["column_count"], 64);
 
     maps.stop();
     drop((stuck, reader));

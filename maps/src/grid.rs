@@ -129,6 +129,30 @@ impl Grid {
     }
 }
 
+impl Grid {
+    /// This grid with `left`, `bottom`, `right` and `top` unknown cells added on each side:
+    /// the same cells at the same world places, the origin moved by `left` and `bottom`.
+    pub fn grown(&self, left: usize, bottom: usize, right: usize, top: usize) -> Self {
+        let width = self.width + left + right;
+        let height = self.height + bottom + top;
+        let mut cells = vec![0; width * height];
+        for (y, row) in self.cells.chunks_exact(self.width).enumerate() {
+            let start = (y + bottom) * width + left;
+            cells[start..start + self.width].copy_from_slice(row);
+        }
+        Self {
+            width,
+            height,
+            resolution_m: self.resolution_m,
+            origin_m: [
+                self.origin_m[0] - left as f64 * self.resolution_m,
+                self.origin_m[1] - bottom as f64 * self.resolution_m,
+            ],
+            cells,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -154,5 +178,21 @@ mod tests {
         assert!(!g.set(3, 0, 1));
         assert_eq!(g.cells().iter().filter(|&&c| c != 0).count(), 1);
         assert!(Grid::from_cells(2, 2, 0.1, [0.0; 2], vec![0; 3]).is_none());
+    }
+
+    #[test]
+    fn a_grown_grid_keeps_every_cell_at_its_world_place() {
+        let mut g = Grid::new(3, 2, 0.5, [1.0, -1.0]);
+        g.set(0, 0, 10);
+        g.set(2, 1, -20);
+        let big = g.grown(2, 1, 0, 3);
+        assert_eq!((big.width(), big.height()), (5, 6));
+        assert_eq!(big.origin_m(), [0.0, -1.5]);
+        for (x, y, v) in [(1.1, -0.9, 10), (2.1, -0.4, -20)] {
+            let (a, b) = (g.cell_of(x, y), big.cell_of(x, y));
+            assert_eq!(g.get(a.0, a.1), Some(v));
+            assert_eq!(big.get(b.0, b.1), Some(v));
+        }
+        assert_eq!(big.cells().iter().filter(|&&c| c != 0).count(), 2);
     }
 }

@@ -8,7 +8,8 @@
 //!   are), by [`pgm`] images in P5 or P2;
 //! - [`course_map`]: the course's `.map` text grids (its A* test grids and arena maps).
 //!
-//! and [`distance`], the exact Euclidean distance transform over a grid that the likelihood
+//! [`tiles`], a map of any size cut into 64 x 64 tiles and put back together (what goes on
+//! the bus), and [`distance`], the exact Euclidean distance transform over a grid that the likelihood
 //! field and the planner both build on.
 //!
 //! One crate for both users: the simulator loads its worlds through it, mapping saves and
@@ -22,6 +23,7 @@ pub mod files;
 pub mod grid;
 pub mod map_server;
 pub mod pgm;
+pub mod tiles;
 
 pub use distance::DistanceTransform;
 pub use files::MapFileError;

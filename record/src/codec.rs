@@ -246,7 +246,7 @@ codecs! {
     TRUE_POSE: Pose2D, transform = false;
     GOAL: Pose2D, transform = false;
     PATH: Path, transform = false;
-    MAP: OccupancyGrid, transform = false;
+    MAP: MapTile, transform = false;
     EXPLORATION: ExplorationStatus, transform = false;
     LOCALIZATION: LocalizationStatus, transform = false;
     SIM_TELEPORT: Pose2D, transform = false;

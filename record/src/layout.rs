@@ -55,7 +55,10 @@ raw_layout! {
     TeleopTwist { stamp_ns, v_mps, w_radps, session, _reserved }
     Pose2D { stamp_ns, x_m, y_m, theta_rad, utime_ref_ns }
     Path { stamp_ns, pose_count, _reserved, poses }
-    OccupancyGrid { stamp_ns, origin_x_m, origin_y_m, resolution_m, width, height, _reserved, cells }
+    MapTile {
+        stamp_ns, resolution_m, anchor_x_m, anchor_y_m, tile_x, tile_y, min_cell_x, min_cell_y,
+        width, height, revision, _reserved, cells
+    }
     ExplorationStatus {
         stamp_ns, state, frontiers, unreachable_frontiers, targets, target_x_m, target_y_m, paused,
         _reserved
@@ -154,7 +157,7 @@ mod tests {
         covers_every_byte::<TeleopTwist>();
         covers_every_byte::<Pose2D>();
         covers_every_byte::<Path>();
-        covers_every_byte::<OccupancyGrid>();
+        covers_every_byte::<MapTile>();
         covers_every_byte::<ExplorationStatus>();
         covers_every_byte::<LocalizationStatus>();
         covers_every_byte::<Particles>();

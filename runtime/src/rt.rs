@@ -84,13 +84,41 @@ pub fn available_cores() -> usize {
 /// This process's resident memory now and at its peak (VmRSS and VmHWM of
 /// /proc/self/status, bytes), if the kernel says.
 pub fn resident_memory_bytes() -> Option<(u64, u64)> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let m = process_memory(None)?;
+    Some((m.rss_bytes, m.peak_bytes))
+}
+
+/// A process's resident memory (bytes, from /proc/PID/status).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ProcessMemory {
+    /// Resident now (VmRSS) and at its peak (VmHWM).
+    pub rss_bytes: u64,
+    pub peak_bytes: u64,
+    /// Of the resident now: its own memory (RssAnon: heap, stacks), pages of files it
+    /// mapped (RssFile: its binary and libraries) and shared memory (RssShmem: the bus).
+    pub anon_bytes: u64,
+    pub file_bytes: u64,
+    pub shmem_bytes: u64,
+}
+
+/// The memory of process `pid` (None: this one), if the kernel says.
+pub fn process_memory(pid: Option<u32>) -> Option<ProcessMemory> {
+    let path = pid.map_or("/proc/self/status".to_string(), |p| {
+        format!("/proc/{p}/status")
+    });
+    let status = std::fs::read_to_string(path).ok()?;
     let field = |key: &str| -> Option<u64> {
         let line = status.lines().find(|l| l.starts_with(key))?;
         let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
         Some(kib * 1024)
     };
-    Some((field("VmRSS:")?, field("VmHWM:")?))
+    Some(ProcessMemory {
+        rss_bytes: field("VmRSS:")?,
+        peak_bytes: field("VmHWM:")?,
+        anon_bytes: field("RssAnon:").unwrap_or(0),
+        file_bytes: field("RssFile:").unwrap_or(0),
+        shmem_bytes: field("RssShmem:").unwrap_or(0),
+    })
 }
 
 #[cfg(test)]
@@ -99,5 +127,11 @@ mod memory_tests {
     fn resident_memory_is_read_and_the_peak_is_at_least_the_current() {
         let (rss, peak) = super::resident_memory_bytes().expect("Linux reports VmRSS and VmHWM");
         assert!(rss > 1 << 20 && peak >= rss, "{rss} {peak}");
+        let own = super::process_memory(Some(std::process::id())).unwrap();
+        assert!(
+            own.anon_bytes + own.file_bytes + own.shmem_bytes > 0,
+            "{own:?}"
+        );
+        assert!(own.anon_bytes <= own.rss_bytes, "{own:?}");
     }
 }

@@ -173,8 +173,10 @@ pub mod topics {
         GOAL: Pose2D = "goal", Qos::STATE, Origin::External;
         /// Waypoints for the motion controller.
         PATH: Path = "path", Qos::STATE;
-        /// The occupancy map.
-        MAP: OccupancyGrid = "map", Qos::BULK;
+        /// The occupancy map, tile by tile: each publication sends the tiles that changed
+        /// and a few more in turn, so a subscriber that drains its queue at least as often
+        /// as the map is published holds the whole map ([`crate::msg::MapTile`]).
+        MAP: MapTile = "map", Qos { history: 0, buffer: 128, max_publishers: 2, max_subscribers: 8 };
         /// What the explorer is doing, and where it is heading.
         EXPLORATION: ExplorationStatus = "exploration", Qos::STATE;
         /// How global localization is doing.

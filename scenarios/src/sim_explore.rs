@@ -6,11 +6,11 @@ use crate::evaluation::{compare, errors_over_time};
 use crate::harness::{insert_path, pose_value, PoseTracks, RunWatch, Scenario};
 use crate::pictures::{self, ErrorTrack};
 use crate::scoring::{roomiest_free_cell, score_map};
-use mbot_actors::mapping::wire;
+use mbot_actors::mapping::MapInbox;
 use mbot_drivers::sim::World;
 use mbot_maps::Grid;
 use mbot_runtime::executor::lockstep::Lockstep;
-use mbot_runtime::msg::{ExplorationState, OccupancyGrid};
+use mbot_runtime::msg::{ExplorationState, MapTile};
 use mbot_runtime::{topics, Subscriber};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -174,19 +174,17 @@ struct Explored {
     wall_s: f64,
 }
 
-/// One step: the poses, the latest map, collisions.
+/// One step: the poses, the map's tiles, collisions.
 fn step(
     lockstep: &mut Lockstep,
     tracks: &mut PoseTracks,
-    maps: &Subscriber<OccupancyGrid>,
-    grid: &mut Option<Grid>,
+    maps: &Subscriber<MapTile>,
+    inbox: &mut MapInbox,
     watch: &mut RunWatch,
 ) -> Result<u64> {
     let t = lockstep.step()?;
     tracks.receive()?;
-    if let Some(m) = maps.latest()? {
-        *grid = Some(wire::from_wire(&m)?);
-    }
+    inbox.drain(maps)?;
     watch.poll()?;
     Ok(t)
 }
@@ -199,11 +197,11 @@ fn explore(scenario: &Scenario, params: &Params) -> Result<Explored> {
     let mut watch = RunWatch::new(&bus)?;
     let wall = Instant::now();
     let limit_ns = mbot_runtime::duration::positive_ns_from_s("max_sim_s", params.max_sim_s)?;
-    let mut grid = None::<Grid>;
+    let mut inbox = MapInbox::new();
     let mut state = ExplorationState::Initializing;
     let (mut targets, mut frontiers) = (0u32, 0u32);
     loop {
-        let t = step(&mut lockstep, &mut tracks, &maps, &mut grid, &mut watch)?;
+        let t = step(&mut lockstep, &mut tracks, &maps, &mut inbox, &mut watch)?;
         if let Some(s) = status.latest()? {
             state = s.state().unwrap_or(state);
             (targets, frontiers) = (s.targets, s.frontiers);
@@ -215,14 +213,14 @@ fn explore(scenario: &Scenario, params: &Params) -> Result<Explored> {
     // Let the robot settle, and the last map arrive.
     let settle_ns = lockstep.clock().now_ns() + 2_000_000_000;
     while lockstep.clock().now_ns() < settle_ns {
-        step(&mut lockstep, &mut tracks, &maps, &mut grid, &mut watch)?;
+        step(&mut lockstep, &mut tracks, &maps, &mut inbox, &mut watch)?;
     }
     let sim_s = lockstep.clock().now_ns() as f64 * 1e-9;
     let wall_s = wall.elapsed().as_secs_f64();
     lockstep.stop();
     Ok(Explored {
         tracks,
-        grid,
+        grid: inbox.map().cloned(),
         state,
         targets,
         frontiers,

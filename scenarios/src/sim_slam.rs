@@ -6,7 +6,7 @@ use crate::evaluation::{compare, errors_over_time, AxisErrors};
 use crate::harness::{self, insert_path, PoseTracks, RunEnd, RunWatch, Scenario};
 use crate::pictures::{self, ErrorTrack, MapFiles};
 use mbot_actors::localization::SensorConfig;
-use mbot_actors::mapping::wire;
+use mbot_actors::mapping::MapInbox;
 use mbot_maps::Grid;
 use mbot_runtime::msg::{LidarScan, MAX_PATH_POSES};
 use mbot_runtime::topics;
@@ -148,6 +148,7 @@ fn drive(scenario: &Scenario, params: &Params, waypoints: usize) -> Result<Drive
     let mut tracks = PoseTracks::new(&bus)?;
     let scans_sub = bus.subscriber(topics::SCAN)?;
     let maps = bus.subscriber(topics::MAP)?;
+    let mut inbox = MapInbox::new();
     let watch = RunWatch::new(&bus)?;
     let paths = bus.publisher(topics::PATH)?;
 
@@ -155,7 +156,6 @@ fn drive(scenario: &Scenario, params: &Params, waypoints: usize) -> Result<Drive
     harness::settle(&mut lockstep, params.settle_s)?;
     harness::send_path(&paths, waypoints, params.route.iter().copied().cycle())?;
     let (mut beams, mut scans_seen) = (0usize, 0usize);
-    let mut grid: Option<Grid> = None;
     let sensor = SensorConfig::default();
     let end = harness::run_until_rest(lockstep, watch, params.max_sim_s, wall, || {
         tracks.receive()?;
@@ -163,14 +163,12 @@ fn drive(scenario: &Scenario, params: &Params, waypoints: usize) -> Result<Drive
             beams += scored_beams(&s, &sensor);
             scans_seen += 1;
         }
-        if let Some(m) = maps.latest()? {
-            grid = Some(wire::from_wire(&m)?);
-        }
+        inbox.drain(&maps)?;
         Ok(())
     })?;
     Ok(Driven {
         tracks,
-        grid,
+        grid: inbox.map().cloned(),
         beams,
         scans_seen,
         end,

@@ -92,6 +92,10 @@ fn defaults(log: &CarmenLog, resolution_m: f64) -> Vec<String> {
         // redraw.enabled=true`: ACES 0.0476 m, FR079 0.0386 m) while it raised the mean
         // update from 9.6 to 11.4 ms on ACES and from 6.9 to 9.0 ms on FR079.
         "redraw.enabled=false".into(),
+        // The map is sized from the odometry's extent with a 20 m margin and stays so: the
+        // few 40 m beams that reach past it are clipped, as the benchmark's figures were
+        // measured (grown, the ACES excerpt's error went from 0.041 to 0.051 m).
+        "growth.enabled=false".into(),
     ]
 }
 

@@ -8,7 +8,7 @@ use crate::harness::{insert_path, parse_setting, receive_poses};
 use crate::pictures::{self, ErrorTrack, MapFiles};
 use crate::slam_graph::{smooth, ClosureSummary, GraphTrack};
 use mbot_actors::localization::SensorConfig;
-use mbot_actors::mapping::wire;
+use mbot_actors::mapping::MapInbox;
 use mbot_drivers::lcm_log::{resolve_log_path, LogSource, Message};
 use mbot_maps::Grid;
 use mbot_runtime::executor::lockstep::Lockstep;
@@ -254,13 +254,13 @@ pub(crate) fn replay_schedule(
         Lockstep::start_local(schedule, &robot, registry, MotorSafety::new(), seed)?;
     let poses = bus.subscriber(topics::POSE)?;
     let maps = bus.subscriber(topics::MAP)?;
+    let mut inbox = MapInbox::new();
     let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
     let odometry = bus.subscriber(topics::ODOMETRY)?;
     let mut graph = GraphTrack::new(bus.subscriber(topics::SLAM_GRAPH)?);
     let end_ns = duration_ns + 500_000_000;
     let wall = Instant::now();
     let mut ours = Trajectory::default();
-    let mut grid: Option<Grid> = None;
     let mut worst_p99_ns = 0u64;
     let mut first_odometry_ns = None;
     while lockstep.clock().now_ns() < end_ns {
@@ -270,9 +270,7 @@ pub(crate) fn replay_schedule(
         if first_odometry_ns.is_none() {
             first_odometry_ns = odometry.receive()?.map(|p| p.stamp_ns);
         }
-        if let Some(m) = maps.latest()? {
-            grid = Some(wire::from_wire(&m)?);
-        }
+        inbox.drain(&maps)?;
         while let Some(s) = stats.receive()? {
             if s.name() == "slam" && s.window_ticks > 0 {
                 worst_p99_ns = worst_p99_ns.max(s.run_p99_ns);
@@ -289,7 +287,7 @@ pub(crate) fn replay_schedule(
         ours: smooth(&ours, &graph.nodes),
         published: ours,
         closure: graph.summary,
-        grid,
+        grid: inbox.map().cloned(),
         scans: slam.total_ticks,
         mean_update_ms: slam.run_total_ns as f64 / slam.total_ticks.max(1) as f64 * 1e-6,
         worst_p99_ns: worst_p99_ns.max(slam.run_p99_ns),

@@ -8,6 +8,7 @@ pub mod deadlines;
 mod ipc;
 pub mod latency;
 pub mod localize;
+pub mod map_memory;
 mod monitor_procs;
 pub mod monitors;
 mod peer;

@@ -4,10 +4,10 @@
 
 use super::{Explorer, ExplorerConfig, Request};
 use crate::command::CommandInbox;
-use crate::mapping::wire;
+use crate::mapping::MapInbox;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
 use mbot_runtime::msg::{
-    CommandKind, ExplorationStatus, OccupancyGrid, Path, Pose2D, SlamHealth, MAX_PATH_POSES,
+    CommandKind, ExplorationStatus, MapTile, Path, Pose2D, SlamHealth, MAX_PATH_POSES,
 };
 use mbot_runtime::{topics, Publisher, Subscriber};
 
@@ -16,7 +16,10 @@ struct ExplorerActor {
     commands: CommandInbox,
     /// When exploration was paused, while it is.
     paused_since_ns: Option<u64>,
-    maps: Subscriber<OccupancyGrid>,
+    maps: Subscriber<MapTile>,
+    inbox: MapInbox,
+    /// The map changed since the explorer last took it.
+    map_changed: bool,
     poses: Subscriber<Pose2D>,
     paths: Subscriber<Path>,
     health: Subscriber<SlamHealth>,
@@ -38,6 +41,8 @@ pub fn build_explorer(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorErr
         commands: CommandInbox::new(ctx.bus, ctx.actor)?,
         paused_since_ns: None,
         maps: ctx.bus.subscriber(topics::MAP)?,
+        inbox: MapInbox::new(),
+        map_changed: false,
         poses: ctx.bus.subscriber(topics::POSE)?,
         paths: ctx.bus.subscriber(topics::PATH)?,
         health: ctx.bus.subscriber(topics::SLAM_HEALTH)?,
@@ -56,9 +61,16 @@ impl Actor for ExplorerActor {
 
     fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
         let now = ctx.now_ns();
-        if let Some(m) = self.maps.latest()? {
-            let grid = wire::from_wire(&m).map_err(|e| ActorError::Failed(e.to_string()))?;
-            self.explorer.set_map(grid);
+        self.map_changed |= self
+            .inbox
+            .drain(&self.maps)
+            .map_err(|e| ActorError::Failed(e.to_string()))?;
+        if self.map_changed {
+            // Only a whole map: frontiers at tiles not yet received would be false ones.
+            if let Some(map) = self.inbox.map() {
+                self.explorer.set_map(map.clone());
+                self.map_changed = false;
+            }
         }
         if let Some(p) = self.poses.latest()? {
             self.pose = Some([p.x_m, p.y_m, p.theta_rad]);

@@ -21,8 +21,9 @@
 //!   one `sin_cos` per scan when the robot does not turn (one per beam when it does), and
 //!   traces rays whose both ends lie in the grid by index arithmetic alone (the grid is
 //!   convex, so the cells between them do too); other rays are traced with bounds checks.
-//! - [`wire`] copies between a `Grid` and the fixed-size wire
-//!   [`OccupancyGrid`](mbot_runtime::msg::OccupancyGrid) (at most 400 x 400 cells), in place.
+//! - [`growth`] grows a grid by whole tiles when a scan reaches past it.
+//! - [`wire`] sends a `Grid` of any size as 64 x 64 [`MapTile`](mbot_runtime::msg::MapTile)s
+//!   (what changed, and a few more in turn for late subscribers) and assembles them again.
 //! - [`course_map`] reads and writes the course's `.map` text; [`map_server`] writes and reads
 //!   ROS map_server maps (YAML and a P5 PGM, read back from P5 or P2, see [`pgm`]). Parsers
 //!   take bytes and never panic; file errors name the file and the line, key or byte offset.
@@ -30,11 +31,13 @@
 //! - [`picture`] paints a grid and trajectories through a [`picture::MapPainter`] (a PNG
 //!   canvas, say) or into an [`picture::RgbImage`] buffer; this crate writes no PNG itself.
 
+pub mod growth;
 pub mod mapper;
 pub mod picture;
 mod raytrace;
 pub mod wire;
 
 // The grid and its files live in mbot-maps, shared with the simulator.
+pub use growth::GrowthConfig;
 pub use mapper::{IntegrateStats, Mapper, MapperConfig, TimedPose};
-pub use wire::WireError;
+pub use wire::{MapInbox, MapOutbox, TileBudget, WireError};

@@ -1,17 +1,21 @@
 //! The `astar_planner` actor: plans from the latest pose to each new goal on the latest
-//! map, and publishes the path's corners for the motion controller. It runs when a goal
-//! arrives (an on-message executor on `goal`), never inside the control chain.
+//! map, and publishes the path's corners for the motion controller. It runs on an executor
+//! of its own, never inside the control chain: at a fixed rate it takes the map's tiles as
+//! they come (a map goes out tile by tile, and a queue left undrained would drop some), and
+//! plans only when a goal arrives.
 
 use super::{Planner, PlannerConfig};
-use crate::mapping::wire;
+use crate::mapping::MapInbox;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
-use mbot_runtime::msg::{OccupancyGrid, Path, Pose2D, MAX_PATH_POSES};
+use mbot_runtime::msg::{MapTile, Path, Pose2D, MAX_PATH_POSES};
 use mbot_runtime::{topics, Publisher, Subscriber};
 
 struct AstarPlanner {
     planner: Planner,
-    has_map: bool,
-    maps: Subscriber<OccupancyGrid>,
+    /// The map changed since the planner last took it.
+    map_changed: bool,
+    inbox: MapInbox,
+    maps: Subscriber<MapTile>,
     poses: Subscriber<Pose2D>,
     goals: Subscriber<Pose2D>,
     pose: Option<Pose2D>,
@@ -26,7 +30,8 @@ pub fn build_astar_planner(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, Act
     })?;
     Ok(Box::new(AstarPlanner {
         planner,
-        has_map: false,
+        map_changed: false,
+        inbox: MapInbox::new(),
         maps: ctx.bus.subscriber(topics::MAP)?,
         poses: ctx.bus.subscriber(topics::POSE)?,
         goals: ctx.bus.subscriber(topics::GOAL)?,
@@ -41,21 +46,25 @@ impl Actor for AstarPlanner {
     }
 
     fn tick(&mut self, ctx: &TickContext) -> Result<(), ActorError> {
-        if let Some(m) = self.maps.latest()? {
-            let grid = wire::from_wire(&m).map_err(|e| ActorError::Failed(e.to_string()))?;
-            self.planner.set_map(&grid);
-            self.has_map = true;
-        }
+        let changed = self
+            .inbox
+            .drain(&self.maps)
+            .map_err(|e| ActorError::Failed(e.to_string()))?;
+        self.map_changed |= changed;
         if let Some(p) = self.poses.latest()? {
             self.pose = Some(*p);
         }
         let Some(goal) = self.goals.latest()? else {
             return Ok(());
         };
-        let (Some(pose), true) = (self.pose, self.has_map) else {
-            tracing::warn!("planner: a goal before a map and a pose; ignored");
+        let (Some(pose), Some(map)) = (self.pose, self.inbox.map()) else {
+            tracing::warn!("planner: a goal before a whole map and a pose; ignored");
             return Ok(());
         };
+        // The planner's cost map is rebuilt only for a goal on a map that changed.
+        if std::mem::take(&mut self.map_changed) {
+            self.planner.set_map(map);
+        }
         let now = ctx.now_ns();
         // Plan from the nearest cell the robot may stand in: the map may have closed in on
         // the robot's own (walls mapped a cell thicker than they are).

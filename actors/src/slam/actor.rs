@@ -1,17 +1,15 @@
 //! The SLAM actor: woken by every scan (an on-message executor), it localizes and maps, and
-//! publishes the pose (with the odometry time it was computed at), the map at a lower rate
-//! and a subset of the particles.
+//! publishes the pose (with the odometry time it was computed at), the map's changed tiles
+//! at a lower rate and a subset of the particles.
 
 use super::health::BackendState;
 use super::{Slam, SlamConfig};
-use crate::mapping::wire;
+use crate::mapping::{MapOutbox, TileBudget};
 use crate::odometry::OdometryHistory;
 use mbot_runtime::actor::{Actor, ActorError, BuildContext, TickContext};
 use mbot_runtime::config::check::finite;
 use mbot_runtime::config::{Invalid, Validate};
-use mbot_runtime::msg::{
-    LidarScan, OccupancyGrid, Particles, Pose2D, SlamGraph, SlamHealth, SlamNode,
-};
+use mbot_runtime::msg::{LidarScan, MapTile, Particles, Pose2D, SlamGraph, SlamHealth, SlamNode};
 use mbot_runtime::{topics, Publisher, Subscriber};
 use serde::Deserialize;
 
@@ -21,7 +19,8 @@ struct SlamActor {
     odometry_in: Subscriber<Pose2D>,
     history: OdometryHistory,
     pose_out: Publisher<Pose2D>,
-    map_out: Publisher<OccupancyGrid>,
+    map_out: Publisher<MapTile>,
+    map_tiles: MapOutbox,
     particles_out: Publisher<Particles>,
     nodes_out: Publisher<SlamNode>,
     graph_in: Subscriber<SlamGraph>,
@@ -39,9 +38,12 @@ struct Params {
     #[serde(default)]
     start_pose: [f64; 3],
     /// Publish the map every this many scans; 0: never (a replay that draws its map from
-    /// the trajectory afterwards, or a map larger than the wire carries).
+    /// the trajectory afterwards).
     #[serde(default = "five")]
     map_every_scans: u64,
+    /// How many of the map's tiles a publication sends.
+    #[serde(default)]
+    map_tiles: TileBudget,
     #[serde(default)]
     slam: SlamConfig,
 }
@@ -51,6 +53,9 @@ impl Validate for Params {
         for (i, v) in self.start_pose.iter().enumerate() {
             finite(&format!("start_pose[{i}]"), *v)?;
         }
+        self.map_tiles
+            .check()
+            .map_err(|reason| Invalid::new("map_tiles", reason))?;
         self.slam.validate().map_err(|e| e.within("slam"))
     }
 }
@@ -66,6 +71,7 @@ pub fn build_slam(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> 
             actor: ctx.actor.into(),
             reason: e.to_string(),
         })?;
+    let anchor_m = slam.anchor_m();
     Ok(Box::new(SlamActor {
         slam,
         scans: ctx.bus.subscriber(topics::SCAN)?,
@@ -73,6 +79,7 @@ pub fn build_slam(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, ActorError> 
         history: OdometryHistory::new(),
         pose_out: ctx.bus.publisher(topics::POSE)?,
         map_out: ctx.bus.publisher(topics::MAP)?,
+        map_tiles: MapOutbox::new(anchor_m, p.map_tiles),
         particles_out: ctx.bus.publisher(topics::PARTICLES)?,
         nodes_out: ctx.bus.publisher(topics::SLAM_NODE)?,
         graph_in: ctx.bus.subscriber(topics::SLAM_GRAPH)?,
@@ -153,13 +160,9 @@ impl Actor for SlamActor {
             n => self.slam.scans() % n == 1,
         };
         if due {
-            let grid = self.slam.grid();
-            let mut result = Ok(());
-            self.map_out.publish_when(|out| {
-                result = wire::to_wire(grid, scan.stamp_ns, out);
-                result.is_ok()
-            })?;
-            result.map_err(|e| ActorError::Failed(e.to_string()))?;
+            self.map_tiles
+                .publish(self.slam.grid(), scan.stamp_ns, &self.map_out)
+                .map_err(|e| ActorError::Failed(e.to_string()))?;
         }
         Ok(())
     }

@@ -28,7 +28,8 @@ pub use backend_actor::build_slam_backend;
 
 use crate::localization::refine::{refine, RefineConfig};
 use crate::localization::{Beams, FilterConfig, LikelihoodField, ParticleFilter};
-use crate::mapping::{Mapper, MapperConfig, TimedPose};
+use crate::mapping::growth::grown_to_hold;
+use crate::mapping::{GrowthConfig, Mapper, MapperConfig, TimedPose};
 use crate::odometry::compose_delta;
 use health::{Health, HealthConfig};
 use mbot_maps::Grid;
@@ -44,6 +45,8 @@ use serde::Deserialize;
 pub struct SlamConfig {
     pub filter: FilterConfig,
     pub mapper: MapperConfig,
+    /// The map grows by whole tiles past the mapper's grid as the robot goes.
+    pub growth: GrowthConfig,
     /// Spread of the particles around the start pose: x m, y m, theta rad.
     pub initial_spread: [f64; 3],
     /// Rebuild the likelihood field from the map every this many scans.
@@ -64,6 +67,7 @@ impl Default for SlamConfig {
             // 1000 particles: ~1 ms a scan here, and steadier from seed to seed than 200.
             filter: FilterConfig::default(),
             mapper: MapperConfig::default(),
+            growth: GrowthConfig::default(),
             initial_spread: [0.01, 0.01, 0.01],
             field_every_scans: 1,
             refine: RefineConfig::default(),
@@ -92,6 +96,7 @@ impl Validate for SlamConfig {
     fn validate(&self) -> Result<(), Invalid> {
         self.filter.validate().map_err(|e| e.within("filter"))?;
         self.mapper.validate().map_err(|e| e.within("mapper"))?;
+        self.growth.validate().map_err(|e| e.within("growth"))?;
         self.refine.validate().map_err(|e| e.within("refine"))?;
         self.nodes.validate().map_err(|e| e.within("nodes"))?;
         self.redraw.validate().map_err(|e| e.within("redraw"))?;
@@ -134,6 +139,9 @@ pub struct Slam {
     /// The back end's newest optimized poses (stamp, pose), oldest first, not yet taken.
     graph: Vec<(u64, [f64; 3])>,
     health: Health,
+    /// The first cell's corner of the grid as made: where its tiles are numbered from.
+    anchor_m: [f64; 2],
+    grows: u64,
 }
 
 impl Slam {
@@ -142,6 +150,7 @@ impl Slam {
         let mapper =
             Mapper::new(config.mapper.clone()).map_err(|e| SlamError::Mapper(e.to_string()))?;
         let grid = mapper.new_grid();
+        let anchor_m = grid.origin_m();
         let mut filter = ParticleFilter::new(config.filter.clone(), seed)?;
         filter.init_at(start, config.initial_spread);
         let field = LikelihoodField::from_grid(&config.filter.sensor, &grid)?;
@@ -159,11 +168,24 @@ impl Slam {
             beams: Beams::new(),
             last_odometry: None,
             scans: 0,
+            anchor_m,
+            grows: 0,
         })
     }
 
     pub fn grid(&self) -> &Grid {
         &self.grid
+    }
+
+    /// The corner of the grid's first cell as it was made, which growing never moves: the
+    /// map's tiles are numbered from it.
+    pub fn anchor_m(&self) -> [f64; 2] {
+        self.anchor_m
+    }
+
+    /// Times the grid grew.
+    pub fn grows(&self) -> u64 {
+        self.grows
     }
 
     pub fn filter(&self) -> &ParticleFilter {
@@ -263,6 +285,19 @@ impl Slam {
         p
     }
 
+    /// Grows the grid (and its field) when `scan` from `pose` would write past it. The
+    /// scan's motion is within the growth's margin.
+    fn grow_for(&mut self, scan: &LidarScan, pose: [f64; 3]) {
+        let Some(reach) = self.mapper.reach(scan, pose) else {
+            return;
+        };
+        if let Some(bigger) = grown_to_hold(&self.grid, reach, &self.config.growth) {
+            self.grid = bigger;
+            self.field.update_from(&self.grid);
+            self.grows += 1;
+        }
+    }
+
     /// One scan, with the odometry at its first and last beam.
     pub fn process(
         &mut self,
@@ -294,6 +329,7 @@ impl Slam {
             }
         };
         let (pose, node) = self.node(scan, pose);
+        self.grow_for(scan, pose);
         // Scored before the scan goes into the map, which it would fit by construction.
         self.health
             .observe(&self.grid, &self.field, &self.beams, pose);

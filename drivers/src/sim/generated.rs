@@ -100,9 +100,80 @@ pub fn office(seed: u64) -> Grid {
     g
 }
 
+/// A square hall `side_m` metres inside (0.2 m walls, centred on the origin) with 0.4 m
+/// pillars every 6 m, each moved up to 0.6 m by `seed`, so a 12 m LIDAR sees some from
+/// anywhere; lanes 3 m wide around the square of side 36 m stay clear for a robot driving it.
+/// For the memory a map of a building's size takes (`mbot bench map-memory`).
+pub fn hall(side_m: f64, seed: u64) -> Grid {
+    let mut next = draws(seed);
+    let res = 0.05;
+    let inner = (side_m / res).round() as i64;
+    let margin = 10i64;
+    let n = (inner + 8 + 2 * margin) as usize;
+    let half_m = n as f64 * res / 2.0;
+    let mut g = Grid::new(n, n, res, [-half_m, -half_m]);
+    let (x0, x1) = (margin, margin + inner + 8);
+    let pillar_cells = 8i64;
+    let mut pillars = Vec::new();
+    let mut at = -(side_m / 2.0).floor() + 3.0;
+    let mut centres = Vec::new();
+    while at < side_m / 2.0 - 1.0 {
+        centres.push(at);
+        at += 6.0;
+    }
+    for &px in &centres {
+        for &py in &centres {
+            let jitter = |v: i64| v as f64 * 0.05;
+            let (jx, jy) = (jitter(next(-12, 13)), jitter(next(-12, 13)));
+            pillars.push(g.cell_of(px + jx, py + jy));
+        }
+    }
+    for y in 0..n as i64 {
+        for x in 0..n as i64 {
+            let inside = x >= x0 && x < x1 && y >= x0 && y < x1;
+            let outline = x < x0 + 4 || x >= x1 - 4 || y < x0 + 4 || y >= x1 - 4;
+            let half = pillar_cells / 2;
+            let pillar = pillars.iter().any(|&(cx, cy)| {
+                (-half..half).contains(&(x - cx)) && (-half..half).contains(&(y - cy))
+            });
+            paint(&mut g, x, y, inside, outline || pillar);
+        }
+    }
+    g
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_hall_keeps_the_robots_square_clear_and_has_pillars() {
+        let g = hall(50.0, 1);
+        // 50 m inside, a margin around.
+        assert!(g.width() >= 1000 && g.width() == g.height());
+        let at = |x: f64, y: f64| {
+            let (cx, cy) = g.cell_of(x, y);
+            g.get(cx, cy).unwrap()
+        };
+        // The robot's square (side 36 m) and 1 m either side are clear all the way round.
+        for i in 0..=720 {
+            let t = -18.0 + i as f64 * 0.05;
+            for off in [-1.0, 0.0, 1.0] {
+                for (x, y) in [
+                    (t, -18.0 + off),
+                    (18.0 + off, t),
+                    (t, 18.0 + off),
+                    (-18.0 + off, t),
+                ] {
+                    assert!(at(x, y) < 0, "({x}, {y}) is not free");
+                }
+            }
+        }
+        assert!(at(0.0, 24.95) > 0 && at(-24.95, 0.0) > 0, "the walls");
+        let walls = g.cells().iter().filter(|&&c| c > 0).count();
+        // 0.2 m walls all round (4 x 50 m x 4 cells) and 64 pillars of 8 x 8 cells.
+        assert_eq!(walls, 4 * 1008 * 4 - 4 * 16 + 64 * 64, "{walls}");
+    }
 
     /// The free cells reachable from (cx, cy) by 4-neighbour steps.
     fn reachable(g: &Grid, cx: i64, cy: i64) -> usize {

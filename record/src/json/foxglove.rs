@@ -4,7 +4,7 @@
 //! Foxglove's JSON schemas, written out here with the fields we fill.
 
 use super::{base64, nums, object, prop, time, time_schema, Recordable};
-use mbot_runtime::msg::{LidarScan, OccupancyGrid, Pose2D, MAX_GRID_CELLS, MAX_SCAN_BEAMS};
+use mbot_runtime::msg::{LidarScan, MapTile, Pose2D, MAX_SCAN_BEAMS, TILE_SIDE};
 use serde_json::{json, Value};
 
 /// The world frame every pose and the map are in. Odometry is drawn in it too: it starts
@@ -200,9 +200,9 @@ pub fn frame_transform(p: &Pose2D) -> Value {
 /// Foxglove's `NumericType` INT8: our cells are signed log-odds.
 const INT8: u32 = 2;
 
-/// `foxglove.Grid`: the log-odds cells (> 0 occupied, 0 unknown, < 0 free) as one INT8
-/// field `log_odds`, row-major with y = 0 first, the grid's corner at its origin.
-impl Recordable for OccupancyGrid {
+/// `foxglove.Grid`: one tile's log-odds cells (> 0 occupied, 0 unknown, < 0 free) as one
+/// INT8 field `log_odds`, row-major with y = 0 first, the grid's corner at the tile's.
+impl Recordable for MapTile {
     fn json_schema() -> (&'static str, Value) {
         let field = object(
             "foxglove.PackedElementField",
@@ -245,21 +245,38 @@ impl Recordable for OccupancyGrid {
     }
 
     fn to_json(&self) -> Value {
-        let n = (self.width as usize * self.height as usize).min(MAX_GRID_CELLS);
-        let cells: Vec<u8> = self.cells[..n].iter().map(|&c| c as u8).collect();
         let res = f64::from(self.resolution_m);
-        json!({
-            "timestamp": time(self.stamp_ns),
-            "frame_id": MAP_FRAME,
-            "pose": pose(f64::from(self.origin_x_m), f64::from(self.origin_y_m), 0.0),
-            "column_count": self.width,
-            "cell_size": { "x": res, "y": res },
-            "row_stride": self.width,
-            "cell_stride": 1,
-            "fields": [{ "name": "log_odds", "offset": 0, "type": INT8 }],
-            "data": base64(&cells),
-        })
+        let side = TILE_SIDE as f64 * res;
+        let corner = |anchor: f32, tile: i32| f64::from(anchor) + f64::from(tile) * side;
+        let origin = [
+            corner(self.anchor_x_m, self.tile_x),
+            corner(self.anchor_y_m, self.tile_y),
+        ];
+        grid_json(self.stamp_ns, origin, res, TILE_SIDE, &self.cells)
     }
+}
+
+/// A `foxglove.Grid` of log-odds `cells` (row-major, y first, rows of `columns`), its first
+/// cell's corner at `origin_m`: one tile, or a whole map put together from its tiles.
+pub fn grid_json(
+    stamp_ns: u64,
+    origin_m: [f64; 2],
+    resolution_m: f64,
+    columns: usize,
+    cells: &[i8],
+) -> Value {
+    let bytes: Vec<u8> = cells.iter().map(|&c| c as u8).collect();
+    json!({
+        "timestamp": time(stamp_ns),
+        "frame_id": MAP_FRAME,
+        "pose": pose(origin_m[0], origin_m[1], 0.0),
+        "column_count": columns,
+        "cell_size": { "x": resolution_m, "y": resolution_m },
+        "row_stride": columns,
+        "cell_stride": 1,
+        "fields": [{ "name": "log_odds", "offset": 0, "type": INT8 }],
+        "data": base64(&bytes),
+    })
 }
 
 #[cfg(test)]

@@ -22,7 +22,7 @@ pub use bench::{BenchLarge, BenchMedium, BenchPayload, BenchSmall};
 pub use command::{Command, CommandAck, CommandKind, CommandOutcome};
 pub use exploration::{ExplorationState, ExplorationStatus};
 pub use localization::{LocalizationState, LocalizationStatus};
-pub use maps::{OccupancyGrid, Particle, Particles, MAX_GRID_CELLS, MAX_PARTICLES};
+pub use maps::{MapTile, Particle, Particles, MAX_PARTICLES, TILE_CELLS, TILE_SIDE};
 pub use motion::{MotorPwm, Path, Pose2D, TeleopTwist, Twist, WheelSpeeds, MAX_PATH_POSES};
 pub use sensors::{EncoderTicks, ImuSample, LidarScan, MAX_SCAN_BEAMS};
 pub use slam::{

@@ -1,6 +1,6 @@
 //! The occupancy map reduced to a few thousand cells, each unknown, free or occupied.
 
-use mbot_runtime::msg::{OccupancyGrid, MAX_GRID_CELLS};
+use mbot_maps::Grid;
 
 /// What a coarse cell holds; when cells merge, the larger wins (a wall in a block shows).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -59,36 +59,22 @@ impl MiniMap {
         }
     }
 
-    /// Reduces `grid` into this map (its storage is reused), or says why it cannot.
-    pub fn update(&mut self, grid: &OccupancyGrid, max_side: usize) -> Result<(), String> {
-        let (w, h) = (grid.width as usize, grid.height as usize);
-        if w == 0 || h == 0 || w * h > MAX_GRID_CELLS {
-            return Err(format!(
-                "map of {}x{} cells (1 to {MAX_GRID_CELLS} cells)",
-                grid.width, grid.height
-            ));
-        }
-        let res = grid.resolution_m;
-        let finite = res.is_finite() && grid.origin_x_m.is_finite() && grid.origin_y_m.is_finite();
-        if !(finite && res > 0.0) {
-            return Err(format!(
-                "map with resolution {res} m and origin ({}, {})",
-                grid.origin_x_m, grid.origin_y_m
-            ));
-        }
+    /// Reduces `grid` into this map (its storage is reused).
+    pub fn update(&mut self, grid: &Grid, max_side: usize) {
+        let (w, h) = (grid.width(), grid.height());
+        let res = grid.resolution_m() as f32;
         let factor = w.max(h).div_ceil(max_side.max(1));
         self.width = w.div_ceil(factor);
         self.height = h.div_ceil(factor);
-        self.cell_m = f64::from(res) * factor as f64;
-        self.origin_x_m = f64::from(grid.origin_x_m);
-        self.origin_y_m = f64::from(grid.origin_y_m);
-        self.source_width = grid.width;
-        self.source_height = grid.height;
+        self.cell_m = grid.resolution_m() * factor as f64;
+        [self.origin_x_m, self.origin_y_m] = grid.origin_m();
+        self.source_width = w as u32;
+        self.source_height = h as u32;
         self.source_resolution_m = res;
         self.cells.clear();
         self.cells.resize(self.width * self.height, Cell::Unknown);
         let mut known: Option<(usize, usize, usize, usize)> = None;
-        for (y, row) in grid.cells[..w * h].chunks_exact(w).enumerate() {
+        for (y, row) in grid.cells().chunks_exact(w).enumerate() {
             let cy = y / factor;
             for (x, &v) in row.iter().enumerate() {
                 let cell = Cell::of_log_odds(v);
@@ -104,7 +90,6 @@ impl MiniMap {
             }
         }
         self.known = known;
-        Ok(())
     }
 
     pub fn cell(&self, x: usize, y: usize) -> Cell {
@@ -168,10 +153,9 @@ pub(crate) mod tests {
     use super::*;
 
     /// A `width` x `height` grid at `resolution_m`, every cell `fill`.
-    pub(crate) fn grid(width: u32, height: u32, resolution_m: f32, fill: i8) -> Box<OccupancyGrid> {
-        let mut g = OccupancyGrid::boxed_filled(0);
-        (g.stamp_ns, g.resolution_m, g.width, g.height) = (1, resolution_m, width, height);
-        g.cells[..(width * height) as usize].fill(fill);
+    pub(crate) fn grid(width: usize, height: usize, resolution_m: f64, fill: i8) -> Grid {
+        let mut g = Grid::new(width, height, resolution_m, [0.0; 2]);
+        g.cells_mut().fill(fill);
         g
     }
 
@@ -179,14 +163,14 @@ pub(crate) mod tests {
     fn a_block_with_a_wall_is_occupied_and_free_space_stays_free() {
         let mut g = grid(400, 200, 0.05, -50);
         // One occupied cell at (201, 3), one unknown block at the top right.
-        g.cells[3 * 400 + 201] = 100;
-        for y in 196..200 {
-            for x in 396..400 {
-                g.cells[y * 400 + x] = 0;
+        g.set(201, 3, 100);
+        for y in 196..200i64 {
+            for x in 396..400i64 {
+                g.set(x, y, 0);
             }
         }
         let mut m = MiniMap::new();
-        m.update(&g, 100).unwrap();
+        m.update(&g, 100);
         // 400 / 100: blocks of 4 x 4 cells, 0.2 m each.
         assert_eq!((m.width, m.height), (100, 50));
         assert!((m.cell_m - 0.2).abs() < 1e-6);
@@ -201,13 +185,13 @@ pub(crate) mod tests {
     #[test]
     fn the_known_extent_bounds_what_was_mapped() {
         let mut g = grid(100, 100, 0.1, 0);
-        for y in 20..30 {
-            for x in 40..70 {
-                g.cells[y * 100 + x] = -10;
+        for y in 20..30i64 {
+            for x in 40..70i64 {
+                g.set(x, y, -10);
             }
         }
         let mut m = MiniMap::new();
-        m.update(&g, 100).unwrap();
+        m.update(&g, 100);
         let (x0, y0, x1, y1) = m.known_extent_m();
         assert!(
             (x0 - 4.0).abs() < 1e-6 && (x1 - 7.0).abs() < 1e-6,
@@ -217,18 +201,5 @@ pub(crate) mod tests {
             (y0 - 2.0).abs() < 1e-6 && (y1 - 3.0).abs() < 1e-6,
             "{y0} {y1}"
         );
-    }
-
-    #[test]
-    fn a_map_that_cannot_be_is_refused_with_its_sizes() {
-        let mut m = MiniMap::new();
-        let err = m.update(&grid(0, 10, 0.05, 0), 100).unwrap_err();
-        assert!(err.contains("0x10"), "{err}");
-        let mut huge = grid(10, 10, 0.05, 0);
-        huge.width = 500;
-        huge.height = 500;
-        assert!(m.update(&huge, 100).unwrap_err().contains("500x500"));
-        let err = m.update(&grid(10, 10, f32::NAN, 0), 100).unwrap_err();
-        assert!(err.contains("resolution NaN"), "{err}");
     }
 }

@@ -3,9 +3,7 @@
 
 use super::minimap::MiniMap;
 use super::rates::TopicRate;
-use mbot_runtime::msg::{
-    ExecutorStats, ExplorationStatus, LocalizationStatus, OccupancyGrid, Pose2D,
-};
+use mbot_runtime::msg::{ExecutorStats, ExplorationStatus, LocalizationStatus, Pose2D};
 use mbot_runtime::topics;
 use std::collections::BTreeMap;
 
@@ -118,24 +116,21 @@ impl Model {
         });
     }
 
-    /// A map sample, reduced at once; a malformed one keeps the last good map and says why.
-    pub fn map(&mut self, grid: &OccupancyGrid, now_ns: u64) {
+    /// The map as assembled from its tiles, reduced at once.
+    pub fn map(&mut self, grid: &mbot_maps::Grid, now_ns: u64) {
         let mut seen = self.map.take().unwrap_or(Seen {
             value: MiniMap::new(),
             received_ns: now_ns,
         });
-        // A refused sample leaves the reduced map as it was.
-        match seen.value.update(grid, MINI_MAP_MAX_SIDE) {
-            Ok(()) => {
-                seen.received_ns = now_ns;
-                self.map = Some(seen);
-                self.map_problem = None;
-            }
-            Err(why) => {
-                self.map = (seen.value.width > 0).then_some(seen);
-                self.map_problem = Some(why);
-            }
-        }
+        seen.value.update(grid, MINI_MAP_MAX_SIDE);
+        seen.received_ns = now_ns;
+        self.map = Some(seen);
+        self.map_problem = None;
+    }
+
+    /// A map tile that could not be taken: the map stays as it was, and says why.
+    pub fn map_refused(&mut self, why: String) {
+        self.map_problem = Some(why);
     }
 
     /// How long no executor has reported, when that is longer than three of its reporting
@@ -235,16 +230,16 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn a_bad_map_keeps_the_last_good_one_and_says_why() {
+    fn a_bad_map_tile_keeps_the_last_good_map_and_says_why() {
         use super::super::minimap::tests::grid;
         let mut m = model();
         m.map(&grid(40, 20, 0.1, -5), S);
         assert_eq!(m.map.as_ref().unwrap().value.width, 40);
         assert!(m.map_problem.is_none());
-        m.map(&grid(0, 20, 0.1, -5), 2 * S);
+        m.map_refused("map tile: tile (3, 0) is outside the map".into());
         assert_eq!(m.map.as_ref().unwrap().value.width, 40);
         assert_eq!(m.map.as_ref().unwrap().received_ns, S);
-        assert!(m.map_problem.as_deref().unwrap().contains("0x20"));
+        assert!(m.map_problem.as_deref().unwrap().contains("(3, 0)"));
         m.map(&grid(40, 20, 0.1, -5), 3 * S);
         assert!(m.map_problem.is_none());
     }

@@ -6,9 +6,10 @@
 //! 8 subscribers in all, and several monitors may attach at once.
 
 use super::model::Model;
-use mbot_runtime::bus::{AnySubscriber, Bus, BusError, Received, Subscriber};
+use mbot_actors::mapping::MapInbox;
+use mbot_runtime::bus::{AnySubscriber, Bus, BusError, Subscriber};
 use mbot_runtime::msg::{
-    ExecutorStats, ExplorationStatus, LocalizationStatus, Message, OccupancyGrid, Pose2D,
+    ExecutorStats, ExplorationStatus, LocalizationStatus, MapTile, Message, Pose2D,
 };
 use mbot_runtime::topic::Topic;
 use mbot_runtime::topics;
@@ -36,22 +37,6 @@ impl<T: Message> Shown<T> {
         }
         Ok(count)
     }
-
-    /// Takes every queued sample but hands only the newest to `newest` (the map: reducing
-    /// one is enough); returns how many there were.
-    fn take_newest(&self, newest: impl FnOnce(&T)) -> Result<u32, BusError> {
-        let mut count = 0u32;
-        let mut last: Option<Received<T>> = None;
-        while let Some(sample) = self.subscriber.receive()? {
-            count += 1;
-            // Dropping the older one returns its slot before the next is borrowed.
-            last = Some(sample);
-        }
-        if let Some(sample) = last {
-            newest(&sample);
-        }
-        Ok(count)
-    }
 }
 
 fn index_of(name: &str) -> usize {
@@ -67,7 +52,9 @@ pub struct Source {
     pose: Shown<Pose2D>,
     localization: Shown<LocalizationStatus>,
     exploration: Shown<ExplorationStatus>,
-    map: Shown<OccupancyGrid>,
+    map: Shown<MapTile>,
+    /// The map's tiles, put together.
+    inbox: MapInbox,
     /// The other topics: (index in [`topics::ALL`], subscriber).
     counted: Vec<(usize, Box<dyn AnySubscriber>)>,
 }
@@ -82,6 +69,7 @@ impl Source {
             localization: Shown::open(bus, topics::LOCALIZATION)?,
             exploration: Shown::open(bus, topics::EXPLORATION)?,
             map: Shown::open(bus, topics::MAP)?,
+            inbox: MapInbox::new(),
             counted: Vec::new(),
         };
         let shown = [
@@ -105,6 +93,26 @@ impl Source {
         self.take_into(model, now_ns, true)
     }
 
+    /// Takes every queued map tile; shows the map when a cell changed (a tile that cannot
+    /// be taken is named, and the map stays as it was).
+    fn take_map(&mut self, model: &mut Model, now_ns: u64) -> Result<u32, BusError> {
+        let inbox = &mut self.inbox;
+        let count = self.map.take_each(|tile| {
+            if let Err(e) = inbox.take(tile) {
+                model.map_refused(e.to_string());
+            }
+        })?;
+        if let Some(grid) = self
+            .inbox
+            .take_changed()
+            .then(|| self.inbox.partial())
+            .flatten()
+        {
+            model.map(grid, now_ns);
+        }
+        Ok(count)
+    }
+
     fn take_into(&mut self, model: &mut Model, now_ns: u64, rated: bool) -> Result<u32, BusError> {
         let counts = [
             (
@@ -125,10 +133,7 @@ impl Source {
                 self.exploration
                     .take_each(|s| model.exploration(s, now_ns))?,
             ),
-            (
-                self.map.index,
-                self.map.take_newest(|g| model.map(g, now_ns))?,
-            ),
+            (self.map.index, self.take_map(model, now_ns)?),
         ];
         let mut total = 0;
         let mut record = |model: &mut Model, index: usize, count: u32| {

@@ -73,12 +73,12 @@ fn known_model() -> Model {
 }
 
 /// A 2 m x 1 m room: walls around, free inside (the robot stands in its right half, low).
-fn walled_room() -> Box<mbot_runtime::msg::OccupancyGrid> {
+fn walled_room() -> mbot_maps::Grid {
     let mut room = grid(20, 10, 0.1, -40);
     for y in 0..10 {
         for x in 0..20 {
             if x == 0 || x == 19 || y == 0 || y == 9 {
-                room.cells[y * 20 + x] = 90;
+                room.set(x, y, 90);
             }
         }
     }
@@ -288,11 +288,11 @@ fn a_daemon_gone_or_quiet_and_a_missing_map_are_told() {
     m.map(&grid(20, 10, 0.1, -40), 2 * S);
     let title = map_title(&m);
     assert!(title.contains(" map 20x10 0.10 m quiet "), "{title}");
-    m.map(&grid(0, 10, 0.1, -40), NOW_NS);
+    m.map_refused("tile (3, 0) outside".into());
     let title = map_title(&m);
     assert!(title.contains(" map 20x10 0.10 m refused "), "{title}");
     let screen: String = draw(&m, 100, 30).iter().map(|r| text(r) + "\n").collect();
-    assert!(screen.contains("refused: map of 0x10 cells"), "{screen}");
+    assert!(screen.contains("refused: tile (3, 0) outside"), "{screen}");
     m.daemon = DaemonProcess::Gone;
     let status = text(&draw(&m, 100, 30)[0]);
     assert!(status.contains("DAEMON GONE"), "{status}");
