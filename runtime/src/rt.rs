@@ -99,6 +99,11 @@ pub struct ProcessMemory {
     pub anon_bytes: u64,
     pub file_bytes: u64,
     pub shmem_bytes: u64,
+    /// Resident now with each page counted once however often it is mapped, and shared
+    /// pages split between the processes that map them (Pss of /proc/PID/smaps_rollup):
+    /// every executor maps the bus segments it uses, so RSS counts those pages again for
+    /// each.
+    pub pss_bytes: u64,
 }
 
 /// The memory of process `pid` (None: this one), if the kernel says.
@@ -106,18 +111,22 @@ pub fn process_memory(pid: Option<u32>) -> Option<ProcessMemory> {
     let path = pid.map_or("/proc/self/status".to_string(), |p| {
         format!("/proc/{p}/status")
     });
-    let status = std::fs::read_to_string(path).ok()?;
-    let field = |key: &str| -> Option<u64> {
-        let line = status.lines().find(|l| l.starts_with(key))?;
+    let status = std::fs::read_to_string(&path).ok()?;
+    let rollup =
+        std::fs::read_to_string(path.replace("/status", "/smaps_rollup")).unwrap_or_default();
+    let field_of = |text: &str, key: &str| -> Option<u64> {
+        let line = text.lines().find(|l| l.starts_with(key))?;
         let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
         Some(kib * 1024)
     };
+    let field = |key: &str| field_of(&status, key);
     Some(ProcessMemory {
         rss_bytes: field("VmRSS:")?,
         peak_bytes: field("VmHWM:")?,
         anon_bytes: field("RssAnon:").unwrap_or(0),
         file_bytes: field("RssFile:").unwrap_or(0),
         shmem_bytes: field("RssShmem:").unwrap_or(0),
+        pss_bytes: field_of(&rollup, "Pss:").unwrap_or(0),
     })
 }
 

@@ -28,6 +28,10 @@ pub struct MapMemoryArgs {
     /// The daemon's schedule; its SLAM, driver and twist pattern are set for the hall.
     #[arg(long, default_value = "schedules/slam.toml")]
     pub schedule: PathBuf,
+    /// Run the daemon in real time, as on the robot (its schedule's `lock_memory` then
+    /// locks every page it maps), rather than in lockstep (only what it touches).
+    #[arg(long)]
+    pub real_time: bool,
     /// Seed of the hall's pillars and of the run.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -92,8 +96,13 @@ struct Sampled {
 fn sample(args: &MapMemoryArgs, schedule: &PathBuf, robot: &str) -> anyhow::Result<Sampled> {
     let log = args.out.join("daemon.log");
     let duration_s = LAP_S * args.laps as f64;
-    let mut child = Command::new(std::env::current_exe()?)
-        .args(["daemon", "--lockstep", "--schedule"])
+    let mut daemon = Command::new(std::env::current_exe()?);
+    daemon.arg("daemon");
+    if !args.real_time {
+        daemon.arg("--lockstep");
+    }
+    let mut child = daemon
+        .arg("--schedule")
         .arg(schedule)
         .args(["--duration-s", &duration_s.to_string()])
         .args(["--seed", &args.seed.to_string(), "--robot-name", robot])
@@ -173,9 +182,11 @@ pub fn run(args: &MapMemoryArgs) -> anyhow::Result<()> {
                 "side_m": args.side_m,
                 "laps": args.laps,
                 "seed": args.seed,
+                "real_time": args.real_time,
                 "peak_rss_mb": mb(s.peak.peak_bytes),
                 "at_peak": {
                     "rss_mb": mb(s.peak.rss_bytes),
+                    "pss_mb": mb(s.peak.pss_bytes),
                     "anon_mb": mb(s.peak.anon_bytes),
                     "file_mb": mb(s.peak.file_bytes),
                     "shmem_mb": mb(s.peak.shmem_bytes),
@@ -187,12 +198,13 @@ pub fn run(args: &MapMemoryArgs) -> anyhow::Result<()> {
         );
     } else {
         println!(
-            "daemon peak RSS {:.1} MB (at the peak: {:.1} MB own, {:.1} MB of its files, {:.1} MB shared memory), \
-             map {} x {} cells ({:.1} m x {:.1} m), {:.0} s",
+            "daemon peak RSS {:.1} MB (at the peak: {:.1} MB own, {:.1} MB of its files, {:.1} MB shared memory; \
+             {:.1} MB with each page once), map {} x {} cells ({:.1} m x {:.1} m), {:.0} s",
             mb(s.peak.peak_bytes),
             mb(s.peak.anon_bytes),
             mb(s.peak.file_bytes),
             mb(s.peak.shmem_bytes),
+            mb(s.peak.pss_bytes),
             s.map_cells[0],
             s.map_cells[1],
             s.map_m[0],
