@@ -163,7 +163,8 @@ fn two_robots_bridged_to_one_monitor_show_both_apart() {
     let t0 = std::time::Instant::now();
     let list = loop {
         let list = printed(&["monitor", "--zenoh", &at, "list"]);
-        if list.contains(&two) || t0.elapsed() > Duration::from_secs(10) {
+        // The second bridge shows before the daemon behind it does: wait for the daemon.
+        if list.contains(&format!("daemon {two} (pid")) || t0.elapsed() > Duration::from_secs(10) {
             break list;
         }
     };
