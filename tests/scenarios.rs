@@ -84,8 +84,9 @@ fn closed_loop_square_with_bumps_ends_within_5_cm_and_beats_open_loop_at_trackin
         f(&closed, "wheel_speed_rmse_mps") < 0.8 * f(&open, "wheel_speed_rmse_mps"),
         "closed {closed}\nopen {open}"
     );
-    // 4 loops take minutes of simulated time and well under a second of CPU in release.
-    assert!(f(&closed, "sim_time_s") > 100.0);
+    // 16 m take over a minute of simulated time even at the top speed of 0.25 m/s, and
+    // well under a second of CPU in release.
+    assert!(f(&closed, "sim_time_s") > 16.0 / 0.25);
 }
 
 #[test]
@@ -183,11 +184,16 @@ fn a_square_larger_than_the_arena_ends_at_the_wall_with_the_collision_reported()
         "1",
         "--max-sim-s",
         "60",
+        "--controller",
+        "waypoints",
     ]);
     assert_eq!(r["finished"], false);
     assert!(r["collisions"].as_u64().unwrap() >= 1, "{r}");
     // Never driven through: the robot's centre stops a radius (0.1 m) from the wall's face,
-    // 4.8 m from the start, where its final error to the start is measured.
+    // 4.8 m from the start, where its final error to the start is measured. (The waypoint
+    // controller turns on the spot where its odometry, slipping at the wall, says the
+    // corner is, and pushes into the wall again; the follower turns along the wall there
+    // and slides up it to the next.)
     let reached = f(&r, "final_error_m");
     assert!((4.7..=4.8001).contains(&reached), "{r}");
     std::fs::remove_file(&plot).unwrap();

@@ -198,33 +198,35 @@ fn streams_are_paced_and_a_late_subscriber_gets_the_newest_goal_at_once() {
 }
 
 #[test]
-fn a_viewer_that_reads_nothing_loses_map_tiles_and_the_other_gets_them() {
+fn a_viewer_that_reads_nothing_loses_maps_and_the_other_gets_them() {
     let name = robot("slow");
     let config = config();
     let view = LiveView::start(&name, config).unwrap();
     let addr = view.local_addr();
 
-    // Map tiles (64 x 64 cells, about 5.5 kB of JSON each), every one sent, at 500 Hz.
+    // A map of 1280 x 1280 cells in 400 tiles, sent at 500 Hz: the whole map (about 2 MB
+    // of JSON) changes every 0.8 s, and the live view sends it each time.
     let maps = Background::publish(&name, topics::MAP, Duration::from_millis(2), |m, n| {
         m.stamp_ns = monotonic_ns();
-        m.width = 640;
-        m.height = 640;
-        m.tile_x = (n % 10) as i32;
-        m.tile_y = (n / 10 % 10) as i32;
+        m.width = 1280;
+        m.height = 1280;
+        m.tile_x = (n % 20) as i32;
+        m.tile_y = (n / 20 % 20) as i32;
         m.resolution_m = 0.05;
-        m.cells.fill((n % 100) as i8);
+        // Each round of the 400 tiles with new values, so the map keeps changing.
+        m.cells.fill((n / 400 % 100) as i8);
     });
 
     let (mut stuck, ids) = connect(addr).unwrap();
     subscribe(&mut stuck, &[(1, ids["/map"])]);
     let (mut reader, _) = connect(addr).unwrap();
     subscribe(&mut reader, &[(1, ids["/map"])]);
-    let got = collect(&mut reader, Duration::from_secs(3));
+    let got = collect(&mut reader, Duration::from_secs(4));
     let received = got.get(&1).map_or(0, Vec::len);
-    // Nothing waits for the stuck viewer (its 4 MiB fill in about 1.5 s): the reader keeps
-    // a pace of hundreds a second.
-    assert!(received >= 300, "{received} tiles in 3 s");
-    assert_eq!(got[&1].last().unwrap()["column_count"], 64);
+    // Nothing waits for the stuck viewer (its 4 MiB fill with two maps): the reader gets
+    // each map, from the first whole one (at 0.8 s) on.
+    assert!(received >= 3, "{received} maps in 4 s");
+    assert_eq!(got[&1].last().unwrap()["column_count"], 1280);
 
     maps.stop();
     drop((stuck, reader));

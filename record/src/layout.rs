@@ -54,14 +54,15 @@ raw_layout! {
     Twist { stamp_ns, v_mps, w_radps }
     TeleopTwist { stamp_ns, v_mps, w_radps, session, _reserved }
     Pose2D { stamp_ns, x_m, y_m, theta_rad, utime_ref_ns }
-    Path { stamp_ns, pose_count, _reserved, poses }
+    Path { stamp_ns, pose_count, flags, poses }
     MapTile {
         stamp_ns, resolution_m, anchor_x_m, anchor_y_m, tile_x, tile_y, min_cell_x, min_cell_y,
         width, height, revision, _reserved, cells
     }
     ExplorationStatus {
-        stamp_ns, state, frontiers, unreachable_frontiers, targets, target_x_m, target_y_m, paused,
-        _reserved
+        stamp_ns, state, frontiers, reachable_frontiers, too_small_frontiers,
+        inside_clearance_frontiers, unreachable_frontiers, seen_from_there_frontiers,
+        timed_out_frontiers, targets, target_x_m, target_y_m, paused
     }
     LocalizationStatus {
         stamp_ns, state, particles, spread_m, spread_rad, mean_log_likelihood, relocalizations,

@@ -54,9 +54,39 @@ pub fn compose(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// Distance from `p` to the nearest point of the polyline through `vertices`.
+pub fn distance_to_polyline(p: [f64; 2], vertices: &[[f64; 2]]) -> f64 {
+    let segment = |a: [f64; 2], b: [f64; 2]| {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len2 = dx * dx + dy * dy;
+        let t = if len2 > 0.0 {
+            (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p[0] - (a[0] + t * dx)).hypot(p[1] - (a[1] + t * dy))
+    };
+    match vertices {
+        [] => f64::INFINITY,
+        [only] => (p[0] - only[0]).hypot(p[1] - only[1]),
+        _ => vertices
+            .windows(2)
+            .map(|w| segment(w[0], w[1]))
+            .fold(f64::INFINITY, f64::min),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn distances_to_a_square_are_to_its_nearest_edge() {
+        let square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.0, 0.0]];
+        assert!((distance_to_polyline([0.5, 0.1], &square) - 0.1).abs() < 1e-12);
+        assert!((distance_to_polyline([0.5, 0.5], &square) - 0.5).abs() < 1e-12);
+        assert!((distance_to_polyline([1.3, 1.4], &square) - 0.5).abs() < 1e-12);
+    }
 
     #[test]
     fn wrap_keeps_pi_and_maps_minus_pi_to_pi() {

@@ -54,11 +54,56 @@ pub fn apply_to_current_thread(who: &str, priority: Option<i32>, core: Option<us
     granted
 }
 
-/// Locks the process's current and future pages in memory so a page fault cannot stall a
-/// real-time thread. Returns whether it was granted.
-pub fn lock_memory() -> bool {
+/// How the daemon keeps its pages in memory (a schedule's `lock_memory`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MemoryLock {
+    /// Pages may be swapped or dropped and faulted back in later.
+    #[default]
+    Off,
+    /// Every page the daemon touches stays resident (`mlockall` with `MCL_ONFAULT`): what an
+    /// executor has run once cannot fault again, and what it never touches (most of a large
+    /// binary's code, the unused slots of a bus segment sized for eight subscribers) costs
+    /// nothing. A path first taken late faults once, then stays.
+    Touched,
+    /// Every page mapped, now and later, is faulted in and locked at once (`true`): no fault
+    /// ever, at the price of the whole binary and every bus segment in full.
+    All,
+}
+
+impl<'de> serde::Deserialize<'de> for MemoryLock {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = MemoryLock;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(r#"true, false, "all", "touched" or "off""#)
+            }
+            fn visit_bool<E: serde::de::Error>(self, v: bool) -> Result<MemoryLock, E> {
+                Ok(if v { MemoryLock::All } else { MemoryLock::Off })
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<MemoryLock, E> {
+                match v {
+                    "all" => Ok(MemoryLock::All),
+                    "touched" => Ok(MemoryLock::Touched),
+                    "off" => Ok(MemoryLock::Off),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
+}
+
+/// Locks the process's pages in memory as `mode` says, so that a page fault cannot stall a
+/// real-time thread. Returns whether it was granted (`Off` is always granted).
+pub fn lock_memory(mode: MemoryLock) -> bool {
+    let flags = match mode {
+        MemoryLock::Off => return true,
+        MemoryLock::All => libc::MCL_CURRENT | libc::MCL_FUTURE,
+        MemoryLock::Touched => libc::MCL_CURRENT | libc::MCL_FUTURE | libc::MCL_ONFAULT,
+    };
     // SAFETY: mlockall takes flags only.
-    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    let rc = unsafe { libc::mlockall(flags) };
     if rc != 0 {
         tracing::warn!(
             "memory not locked ({}); page faults may delay real-time executors \
@@ -142,5 +187,33 @@ mod memory_tests {
             "{own:?}"
         );
         assert!(own.anon_bytes <= own.rss_bytes, "{own:?}");
+    }
+}
+
+#[cfg(test)]
+mod lock_tests {
+    use super::MemoryLock;
+
+    #[derive(serde::Deserialize)]
+    struct Doc {
+        lock_memory: MemoryLock,
+    }
+
+    fn parse(value: &str) -> Result<MemoryLock, String> {
+        toml::from_str::<Doc>(&format!("lock_memory = {value}"))
+            .map(|d| d.lock_memory)
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn lock_memory_takes_the_old_flags_and_the_named_modes() {
+        assert_eq!(parse("true"), Ok(MemoryLock::All));
+        assert_eq!(parse("false"), Ok(MemoryLock::Off));
+        assert_eq!(parse("\"all\""), Ok(MemoryLock::All));
+        assert_eq!(parse("\"touched\""), Ok(MemoryLock::Touched));
+        assert_eq!(parse("\"off\""), Ok(MemoryLock::Off));
+        let err = parse("\"some\"").unwrap_err();
+        assert!(err.contains("\"touched\"") && err.contains("some"), "{err}");
+        assert!(parse("3").is_err());
     }
 }

@@ -17,9 +17,10 @@ use std::path::{Path, PathBuf};
 #[serde(deny_unknown_fields)]
 pub struct Schedule {
     pub name: String,
-    /// mlockall the daemon's memory (falls back with a warning).
+    /// Keep the daemon's pages in memory: `"touched"`, `"all"` (or `true`) or `"off"`
+    /// (`false`, the default); it falls back with a warning.
     #[serde(default)]
-    pub lock_memory: bool,
+    pub lock_memory: crate::rt::MemoryLock,
     /// How often each executor publishes its stats.
     #[serde(default = "default_stats_period_s")]
     pub stats_period_s: f64,

@@ -2,10 +2,11 @@
 //! off it ends, how far it strays from the square, and how well the wheels follow.
 
 use crate::error::{invalid, Context, Result};
-use crate::evaluation::{distance_to_polyline, errors_over_time, Trajectory};
+use crate::evaluation::{errors_over_time, Trajectory};
 use crate::harness::{self, RunEnd, RunWatch, Scenario};
 use crate::pictures::{self, ErrorTrack};
-use mbot_runtime::geometry::relative_to;
+use mbot_actors::control::{MotionConfig, PathController};
+use mbot_runtime::geometry::{distance_to_polyline, relative_to};
 use mbot_runtime::msg::MAX_PATH_POSES;
 use mbot_runtime::{topics, Subscriber};
 use serde::Serialize;
@@ -34,6 +35,8 @@ pub struct Params {
     pub loops: u32,
     pub side_m: f64,
     pub mode: WheelMode,
+    /// The path controller (`[motion] controller`); None keeps the robot config's.
+    pub controller: Option<PathController>,
     pub seed: u64,
     /// Stand still this long before driving.
     pub settle_s: f64,
@@ -55,6 +58,11 @@ pub struct Report {
     pub finished: bool,
     pub loops: u32,
     pub max_cross_track_m: f64,
+    /// The same on the straights only: farther than [`CORNER_ZONE_M`] from every corner.
+    pub max_cross_track_straight_m: f64,
+    /// How far the robot passed from a corner, at the worst of its passes.
+    pub max_corner_offset_m: f64,
+    pub controller: String,
     pub mode: String,
     pub odometry_final_error_m: f64,
     pub pictures: Vec<String>,
@@ -65,6 +73,9 @@ pub struct Report {
     pub wall_time_s: f64,
     pub wheel_speed_rmse_mps: f64,
 }
+
+/// Within this distance of a corner the robot is rounding it, not on a straight.
+pub const CORNER_ZONE_M: f64 = 0.25;
 
 /// The reference square's corners, counter-clockwise from the start, ending where it began.
 pub fn square(side_m: f64) -> [[f64; 2]; 5] {
@@ -116,9 +127,13 @@ pub fn run(params: &Params) -> Result<Report> {
     }
     let mut scenario = Scenario::load(&params.schedule, &params.robot, params.seed)?;
     scenario.set_param("wheel_control", "mode", params.mode.as_str())?;
+    if let Some(c) = params.controller {
+        scenario.set_robot("motion", "controller", c.as_str());
+    }
+    let controller = scenario.robot.section::<MotionConfig>()?.controller;
     scenario.apply_settings("driver_read", &params.sim_settings)?;
     let run = drive(&scenario, params, &corners, waypoints)?;
-    report(params, &corners, run)
+    report(params, controller, &corners, run)
 }
 
 fn drive(
@@ -183,7 +198,34 @@ fn add_speed_error(
     Ok(())
 }
 
-fn report(params: &Params, corners: &[[f64; 2]; 5], run: Driven) -> Result<Report> {
+/// The worst of the robot's passes by a corner: each run of poses within the corner zone
+/// is one pass, and its nearest pose says how far off the corner it went.
+fn max_corner_offset_m(points: &[[f64; 3]], corners: &[[f64; 2]]) -> f64 {
+    let mut worst: f64 = 0.0;
+    for c in corners {
+        let mut pass = f64::INFINITY;
+        for p in points {
+            let d = (p[0] - c[0]).hypot(p[1] - c[1]);
+            if d <= CORNER_ZONE_M {
+                pass = pass.min(d);
+            } else if pass.is_finite() {
+                worst = worst.max(pass);
+                pass = f64::INFINITY;
+            }
+        }
+        if pass.is_finite() {
+            worst = worst.max(pass);
+        }
+    }
+    worst
+}
+
+fn report(
+    params: &Params,
+    controller: PathController,
+    corners: &[[f64; 2]; 5],
+    run: Driven,
+) -> Result<Report> {
     let Driven {
         truth, odometry, ..
     } = &run;
@@ -197,6 +239,12 @@ fn report(params: &Params, corners: &[[f64; 2]; 5], run: Driven) -> Result<Repor
         .map(|(&t, p)| [t, distance_to_polyline([p[0], p[1]], corners), f64::NAN])
         .collect();
     let max_cross_track_m = cross_track.iter().map(|r| r[1]).fold(0.0, f64::max);
+    let on_straights = truth.poses.iter().zip(&cross_track).filter(|(p, _)| {
+        corners
+            .iter()
+            .all(|c| (p[0] - c[0]).hypot(p[1] - c[1]) > CORNER_ZONE_M)
+    });
+    let max_cross_track_straight_m = on_straights.map(|(_, r)| r[1]).fold(0.0, f64::max);
 
     plot(&params.plot, corners, &truth.poses, &odometry.poses)?;
     // Odometry and truth share the start frame and the simulator's clock.
@@ -216,6 +264,9 @@ fn report(params: &Params, corners: &[[f64; 2]; 5], run: Driven) -> Result<Repor
         finished: run.end.finished,
         loops: params.loops,
         max_cross_track_m,
+        max_cross_track_straight_m,
+        max_corner_offset_m: max_corner_offset_m(&truth.poses, &corners[1..]),
+        controller: controller.as_str().to_string(),
         mode: params.mode.as_str().to_string(),
         odometry_final_error_m: (end_odometry[0] - end_truth[0])
             .hypot(end_odometry[1] - end_truth[1]),
@@ -262,5 +313,20 @@ mod tests {
         let e = SpeedError { sum_sq: 0.08, n: 2 };
         assert!((e.rmse_mps() - 0.2).abs() < 1e-12);
         assert_eq!(SpeedError::default().rmse_mps(), 0.0);
+    }
+
+    #[test]
+    fn each_pass_by_a_corner_counts_and_the_worst_is_reported() {
+        let corner = [[1.0, 0.0]];
+        // Two passes: 0.02 m off, then 0.07 m off, with a stretch away between.
+        let track = [
+            [0.8, 0.02, 0.0],
+            [1.0, 0.02, 0.0],
+            [1.0, 0.5, 0.0],
+            [1.07, 0.0, 0.0],
+            [1.2, 0.0, 0.0],
+        ];
+        assert!((max_corner_offset_m(&track, &corner) - 0.07).abs() < 1e-12);
+        assert_eq!(max_corner_offset_m(&track[2..3], &corner), 0.0);
     }
 }

@@ -66,6 +66,15 @@ impl Scenario {
         Ok(())
     }
 
+    /// Sets `[<section>] key = value` of the robot config, replacing what its file said.
+    pub fn set_robot(&mut self, section: &str, key: &str, value: impl Into<toml::Value>) {
+        self.robot
+            .sections
+            .entry(section.to_string())
+            .or_default()
+            .insert(key.to_string(), value.into());
+    }
+
     /// Lays `key=value` settings (dotted keys for nested tables) over `[params.<actor>]`.
     pub fn apply_settings(&mut self, actor: &str, settings: &[String]) -> Result<()> {
         let mut params = self.schedule.params_of(actor);
@@ -145,7 +154,7 @@ pub fn send_path(
 ) -> Result<()> {
     paths.publish_with(|path: &mut PathMsg| {
         path.stamp_ns = 0;
-        path._reserved = 0;
+        path.flags = 0;
         path.pose_count = count as u32;
         for (slot, p) in path.poses.iter_mut().zip(points) {
             *slot = [p[0] as f32, p[1] as f32, 0.0];

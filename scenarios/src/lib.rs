@@ -40,6 +40,7 @@ pub mod sim_slam;
 pub mod slam_carmen;
 pub mod slam_graph;
 pub mod slam_log;
+pub mod tour;
 
 pub use error::{Result, ScenarioError};
 pub use registry::{check_robot, registry};

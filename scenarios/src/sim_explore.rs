@@ -10,7 +10,7 @@ use mbot_actors::mapping::MapInbox;
 use mbot_drivers::sim::World;
 use mbot_maps::Grid;
 use mbot_runtime::executor::lockstep::Lockstep;
-use mbot_runtime::msg::{ExplorationState, MapTile};
+use mbot_runtime::msg::{ExplorationState, ExplorationStatus, MapTile};
 use mbot_runtime::{topics, Subscriber};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -45,9 +45,16 @@ pub struct Params {
 pub struct Report {
     pub collisions: u64,
     pub coverage: f64,
+    /// Frontiers in the final map (each also under its reason below).
     pub frontiers_left: u32,
+    /// Why each frontier left (and each border too small to be one) is not explored.
+    pub frontiers_left_by_reason: FrontiersLeft,
+    /// Frontiers the robot could still drive to: none when the state is COMPLETED.
+    pub frontiers_left_reachable: u32,
     pub map: String,
     pub map_agreement: f64,
+    /// `path_length_m` over `sim_time_s`.
+    pub mean_speed_mps: f64,
     pub path_length_m: f64,
     pub picture: String,
     pub pictures: Vec<String>,
@@ -56,11 +63,36 @@ pub struct Report {
     pub sim_time_s: f64,
     pub slam_max_xy: f64,
     pub slam_rmse_xy: f64,
+    /// Simulated time the robot stood (or turned on the spot): slower than
+    /// [`STANDING_MPS`] over a sample of the ground truth.
+    pub standing_s: f64,
     pub state: String,
     pub targets: u32,
+    /// Simulated time at which the coverage first reached 0.95 (checked every
+    /// [`COVERAGE_EVERY_S`]); None if it never did.
+    pub time_to_95_s: Option<f64>,
+    /// The yardstick for `path_length_m`: a tour from home through every square metre of
+    /// the final map's reachable free area and back ([`crate::tour`]).
+    pub tour_length_m: Option<f64>,
     pub wall_time_s: f64,
     pub world: String,
 }
+
+/// The frontiers left at the end, by reason (the explorer's `ExplorationStatus`).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct FrontiersLeft {
+    pub inside_clearance: u32,
+    pub seen_from_there: u32,
+    pub timed_out: u32,
+    pub too_small: u32,
+    pub unreachable: u32,
+}
+
+/// Slower than this the robot counts as standing.
+pub const STANDING_MPS: f64 = 0.02;
+
+/// How often the coverage is scored during a run, simulated seconds.
+pub const COVERAGE_EVERY_S: f64 = 1.0;
 
 /// A start pose written `x,y,theta`.
 pub fn parse_start(text: &str) -> Result<[f64; 3]> {
@@ -169,6 +201,9 @@ struct Explored {
     state: ExplorationState,
     targets: u32,
     frontiers: u32,
+    reachable: u32,
+    left: FrontiersLeft,
+    time_to_95_s: Option<f64>,
     collisions: u64,
     sim_s: f64,
     wall_s: f64,
@@ -189,7 +224,12 @@ fn step(
     Ok(t)
 }
 
-fn explore(scenario: &Scenario, params: &Params) -> Result<Explored> {
+fn explore(
+    scenario: &Scenario,
+    params: &Params,
+    world: &World,
+    start: [f64; 3],
+) -> Result<Explored> {
     let (bus, mut lockstep) = scenario.start()?;
     let mut tracks = PoseTracks::new(&bus)?;
     let maps = bus.subscriber(topics::MAP)?;
@@ -199,12 +239,22 @@ fn explore(scenario: &Scenario, params: &Params) -> Result<Explored> {
     let limit_ns = mbot_runtime::duration::positive_ns_from_s("max_sim_s", params.max_sim_s)?;
     let mut inbox = MapInbox::new();
     let mut state = ExplorationState::Initializing;
-    let (mut targets, mut frontiers) = (0u32, 0u32);
+    let mut last = ExplorationStatus::default();
+    let every_ns = mbot_runtime::duration::saturating_ns_from_s(COVERAGE_EVERY_S);
+    let (mut next_score_ns, mut time_to_95_s) = (every_ns, None);
     loop {
         let t = step(&mut lockstep, &mut tracks, &maps, &mut inbox, &mut watch)?;
         if let Some(s) = status.latest()? {
             state = s.state().unwrap_or(state);
-            (targets, frontiers) = (s.targets, s.frontiers);
+            last = *s;
+        }
+        if t >= next_score_ns && time_to_95_s.is_none() {
+            next_score_ns += every_ns;
+            if let Some(map) = inbox.map() {
+                if score_map(world, map, [start[0], start[1]]).coverage >= 0.95 {
+                    time_to_95_s = Some(t as f64 * 1e-9);
+                }
+            }
         }
         if state.is_final() || t >= limit_ns {
             break;
@@ -222,8 +272,17 @@ fn explore(scenario: &Scenario, params: &Params) -> Result<Explored> {
         tracks,
         grid: inbox.map().cloned(),
         state,
-        targets,
-        frontiers,
+        targets: last.targets,
+        frontiers: last.frontiers,
+        reachable: last.reachable_frontiers,
+        left: FrontiersLeft {
+            inside_clearance: last.inside_clearance_frontiers,
+            seen_from_there: last.seen_from_there_frontiers,
+            timed_out: last.timed_out_frontiers,
+            too_small: last.too_small_frontiers,
+            unreachable: last.unreachable_frontiers,
+        },
+        time_to_95_s,
         collisions: watch.collisions,
         sim_s,
         wall_s,
@@ -238,9 +297,16 @@ pub fn run(params: &Params) -> Result<Report> {
     }
     let start = start_in(params, &world, &world_param)?;
     let scenario = scenario(params, &world, &world_param, start)?;
-    let run = explore(&scenario, params)?;
+    let run = explore(&scenario, params, &world, start)?;
     let name = params.world.clone().unwrap_or(world_param);
-    report(params, &world, start, name, run)
+    // The tour keeps the planner's distance from walls.
+    let robot_radius_m = scenario
+        .schedule
+        .params_of("astar_planner")
+        .get("robot_radius_m")
+        .and_then(toml::Value::as_float)
+        .unwrap_or(mbot_actors::planning::PlannerConfig::default().robot_radius_m);
+    report(params, &world, start, name, run, robot_radius_m)
 }
 
 fn report(
@@ -249,6 +315,7 @@ fn report(
     start: [f64; 3],
     name: String,
     run: Explored,
+    robot_radius_m: f64,
 ) -> Result<Report> {
     let grid = run.grid.context("SLAM published no map")?;
     let (truth, slam, odometry) = (
@@ -264,6 +331,14 @@ fn report(
         .poses
         .windows(2)
         .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum();
+    let standing_s: f64 = truth
+        .t_s
+        .windows(2)
+        .zip(truth.poses.windows(2))
+        .map(|(t, p)| (t[1] - t[0], (p[1][0] - p[0][0]).hypot(p[1][1] - p[0][1])))
+        .filter(|&(dt, d)| dt > 0.0 && d < STANDING_MPS * dt)
+        .map(|(dt, _)| dt)
         .sum();
     let score = score_map(world, &grid, [start[0], start[1]]);
     let driven = truth.xy();
@@ -290,8 +365,11 @@ fn report(
         collisions: run.collisions,
         coverage: score.coverage,
         frontiers_left: run.frontiers,
+        frontiers_left_by_reason: run.left,
+        frontiers_left_reachable: run.reachable,
         map: yaml.display().to_string(),
         map_agreement: score.agreement,
+        mean_speed_mps: path_length_m / run.sim_s.max(1e-9),
         path_length_m,
         picture: png.display().to_string(),
         pictures: vec![png.display().to_string(), error_png.display().to_string()],
@@ -300,8 +378,11 @@ fn report(
         sim_time_s: run.sim_s,
         slam_max_xy: slam_stats.max_xy_m,
         slam_rmse_xy: slam_stats.rmse_xy_m,
+        standing_s,
         state: run.state.as_str().to_string(),
         targets: run.targets,
+        time_to_95_s: run.time_to_95_s,
+        tour_length_m: crate::tour::tour_length_m(&grid, [start[0], start[1]], robot_radius_m),
         wall_time_s: run.wall_s,
         world: name,
     })

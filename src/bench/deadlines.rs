@@ -9,6 +9,7 @@ use super::bare_timer::{self, BareTimerRun};
 use super::scheduler::combine_windows;
 use anyhow::{anyhow, Context, Result};
 use clap::Args;
+use mbot_actors::control::PathController;
 use mbot_drivers::DriverKind;
 use mbot_runtime::bus::{Bus, Subscriber, Transport};
 use mbot_runtime::clock::monotonic_ns;
@@ -40,6 +41,10 @@ pub struct DeadlinesArgs {
     /// priorities alone then keep the chain on time).
     #[arg(long)]
     pub core: Option<usize>,
+    /// Each round, run the executor alone once more with the seed's waypoint controller
+    /// (`[motion] controller = "waypoints"`), to set the follower's run time against it.
+    #[arg(long)]
+    pub compare_controllers: bool,
     #[arg(long)]
     pub json: bool,
 }
@@ -48,6 +53,8 @@ pub struct DeadlinesArgs {
 #[derive(Debug, Clone)]
 struct Run {
     with_others: bool,
+    /// `[motion] controller` of the run.
+    controller: PathController,
     ticks: u64,
     missed: u64,
     late_p50_ns: u64,
@@ -62,18 +69,31 @@ struct Run {
     others: Vec<(String, u64, u64)>,
 }
 
-fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run> {
+fn measure(
+    args: &DeadlinesArgs,
+    with_others: bool,
+    controller: PathController,
+    round: usize,
+) -> Result<Run> {
     let registry = crate::cli::registry(DriverKind::Sim);
     let schedule = schedule_for(args, with_others, &registry)?;
-    let robot = format!("deadlines{}-{round}-{with_others}", std::process::id());
+    let robot = format!(
+        "deadlines{}-{round}-{with_others}-{}",
+        std::process::id(),
+        controller.as_str()
+    );
+    let mut robot_config = RobotConfig::with_name(&robot);
+    robot_config
+        .sections
+        .entry("motion".into())
+        .or_default()
+        .insert("controller".into(), controller.as_str().into());
     let bus = Bus::new(Transport::Local, &robot, "bench")?;
     let stats = bus.subscriber(topics::EXECUTOR_STATS)?;
-    if schedule.lock_memory {
-        mbot_runtime::rt::lock_memory();
-    }
+    mbot_runtime::rt::lock_memory(schedule.lock_memory);
     let config = ThreadedConfig {
         schedule,
-        robot: RobotConfig::with_name(&robot),
+        robot: robot_config,
         registry,
         safety: MotorSafety::new(),
         seed: 1,
@@ -90,7 +110,7 @@ fn measure(args: &DeadlinesArgs, with_others: bool, round: usize) -> Result<Run>
     drain(&stats, &mut windows)?;
     summarize(
         args,
-        with_others,
+        (with_others, controller),
         &windows,
         &report.executors,
         rss_max_bytes,
@@ -152,7 +172,7 @@ fn drain(stats: &Subscriber<ExecutorStats>, windows: &mut Vec<ExecutorStats>) ->
 /// One run's figures from its stats windows and the executors' final totals.
 fn summarize(
     args: &DeadlinesArgs,
-    with_others: bool,
+    (with_others, controller): (bool, PathController),
     windows: &[ExecutorStats],
     executors: &[ExecutorStats],
     rss_max_bytes: u64,
@@ -182,6 +202,7 @@ fn summarize(
         .collect();
     Ok(Run {
         with_others,
+        controller,
         ticks: totals.total_ticks,
         missed: totals.total_missed,
         late_p50_ns,
@@ -204,12 +225,19 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
     super::bench_seconds("--seconds", args.seconds)?;
     anyhow::ensure!(args.rounds > 0, "--rounds must be at least 1");
     let (runs, bare) = measure_rounds(args)?;
-    let (with, alone) = (summary(&runs, true), summary(&runs, false));
+    let follower = PathController::Follower;
+    let (with, alone) = (
+        summary(&runs, true, follower),
+        summary(&runs, false, follower),
+    );
+    let waypoints = args
+        .compare_controllers
+        .then(|| summary(&runs, false, PathController::Waypoints));
     let bare = bare_summary(&bare);
     if args.json {
-        print_json(args, &runs, &with, &alone, &bare);
+        print_json(args, &runs, [&with, &alone, &bare], waypoints.as_ref());
     } else {
-        print_text(args, &runs, &with, &alone, &bare);
+        print_text(args, &runs, [&with, &alone, &bare], waypoints.as_ref());
     }
     Ok(())
 }
@@ -220,7 +248,8 @@ fn measure_rounds(args: &DeadlinesArgs) -> Result<(Vec<Run>, Vec<BareTimerRun>)>
     let core = args.core.or(core);
     let mut runs = Vec::new();
     let mut bare = Vec::new();
-    let progress = crate::cli::progress::bar("deadlines", 3 * args.rounds as u64, "runs");
+    let per_round = 3 + u64::from(args.compare_controllers);
+    let progress = crate::cli::progress::bar("deadlines", per_round * args.rounds as u64, "runs");
     for round in 0..args.rounds {
         for with_others in [true, false] {
             eprintln!(
@@ -234,7 +263,17 @@ fn measure_rounds(args: &DeadlinesArgs) -> Result<(Vec<Run>, Vec<BareTimerRun>)>
                 },
                 args.seconds
             );
-            runs.push(measure(args, with_others, round)?);
+            runs.push(measure(args, with_others, PathController::Follower, round)?);
+            progress.inc(1);
+        }
+        if args.compare_controllers {
+            eprintln!(
+                "round {}: '{}' alone with the waypoint controller for {} s",
+                round + 1,
+                args.executor,
+                args.seconds
+            );
+            runs.push(measure(args, false, PathController::Waypoints, round)?);
             progress.inc(1);
         }
         eprintln!(
@@ -249,9 +288,13 @@ fn measure_rounds(args: &DeadlinesArgs) -> Result<(Vec<Run>, Vec<BareTimerRun>)>
     Ok((runs, bare))
 }
 
-/// Medians over the runs with (or without) the others; misses and ticks summed.
-fn summary(runs: &[Run], with: bool) -> Value {
-    let rs: Vec<&Run> = runs.iter().filter(|r| r.with_others == with).collect();
+/// Medians over the runs with (or without) the others and with `controller`; misses and
+/// ticks summed.
+fn summary(runs: &[Run], with: bool, controller: PathController) -> Value {
+    let rs: Vec<&Run> = runs
+        .iter()
+        .filter(|r| r.with_others == with && r.controller == controller)
+        .collect();
     let m = |f: fn(&Run) -> u64| median(rs.iter().map(|r| f(r)).collect());
     json!({
         "late_p50_us": m(|r| r.late_p50_ns) as f64 * 1e-3,
@@ -293,17 +336,38 @@ fn run_json(r: &Run) -> Value {
     })
 }
 
-fn print_json(args: &DeadlinesArgs, runs: &[Run], with: &Value, alone: &Value, bare: &Value) {
-    let list: Vec<_> = runs.iter().map(run_json).collect();
-    println!(
-        "{}",
-        json!({"schedule": args.schedule.display().to_string(), "executor": args.executor,
-               "core": args.core, "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone,
-               "bare_timer": bare})
+/// The follower's run-time p50 over the waypoint controller's, both alone.
+fn run_ratio(alone: &Value, waypoints: &Value) -> Option<f64> {
+    let (f, w) = (
+        alone["run_p50_us"].as_f64()?,
+        waypoints["run_p50_us"].as_f64()?,
     );
+    (w > 0.0).then(|| f / w)
 }
 
-fn print_text(args: &DeadlinesArgs, runs: &[Run], with: &Value, alone: &Value, bare: &Value) {
+fn print_json(
+    args: &DeadlinesArgs,
+    runs: &[Run],
+    [with, alone, bare]: [&Value; 3],
+    waypoints: Option<&Value>,
+) {
+    let list: Vec<_> = runs.iter().map(run_json).collect();
+    let mut out = json!({"schedule": args.schedule.display().to_string(), "executor": args.executor,
+               "core": args.core, "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone,
+               "bare_timer": bare});
+    if let Some(w) = waypoints {
+        out["alone_waypoints"] = w.clone();
+        out["follower_over_waypoints_run_p50"] = json!(run_ratio(alone, w));
+    }
+    println!("{out}");
+}
+
+fn print_text(
+    args: &DeadlinesArgs,
+    runs: &[Run],
+    [with, alone, bare]: [&Value; 3],
+    waypoints: Option<&Value>,
+) {
     println!(
         "{} '{}', {} rounds of {} s (medians; misses summed)",
         args.schedule.display(),
@@ -315,6 +379,13 @@ fn print_text(args: &DeadlinesArgs, runs: &[Run], with: &Value, alone: &Value, b
         println!("every executor on core {core}");
     }
     print_table(with, alone, bare);
+    if let Some(w) = waypoints {
+        println!(
+            "alone, waypoint controller: run p50 {:.1} us; the follower's is {:.2}x that",
+            w["run_p50_us"].as_f64().unwrap_or(0.0),
+            run_ratio(alone, w).unwrap_or(f64::NAN)
+        );
+    }
     for r in runs.iter().filter(|r| r.with_others) {
         for (name, ticks, p99) in &r.others {
             println!(

@@ -206,9 +206,7 @@ fn run_threaded(
     registry: mbot_runtime::ActorRegistry,
     safety: MotorSafety,
 ) -> anyhow::Result<(Vec<ExecutorStats>, anyhow::Result<()>)> {
-    if schedule.lock_memory {
-        mbot_runtime::rt::lock_memory();
-    }
+    mbot_runtime::rt::lock_memory(schedule.lock_memory);
     let config = ThreadedConfig {
         schedule,
         robot,

@@ -20,8 +20,8 @@ pub struct GoalArgs {
     /// Where to go: y in the map frame, metres.
     #[arg(value_name = "Y", allow_hyphen_values = true, value_parser = values::coordinate)]
     pub y_m: f64,
-    /// Heading at the goal, radians: carried on the goal; the planner and the motion
-    /// controller reach the position only.
+    /// Heading at the goal, radians: the robot turns to it once there (without it, any
+    /// heading will do).
     #[arg(value_name = "THETA", allow_hyphen_values = true, value_parser = values::coordinate)]
     pub theta_rad: Option<f64>,
     #[command(flatten)]
@@ -32,7 +32,7 @@ pub struct GoalArgs {
 const THERE_M: f64 = 0.1;
 
 pub fn run(args: &GoalArgs) -> anyhow::Result<()> {
-    let theta_rad = args.theta_rad.unwrap_or(0.0);
+    let theta_rad = args.theta_rad.unwrap_or(f64::NAN);
     let timeout = args.target.timeout()?;
     let goal_at = |stamp_ns| Pose2D {
         stamp_ns,

@@ -1,6 +1,7 @@
 //! Thin actor wrappers of the controllers: read topics, call, publish.
 
-use super::config::MotionConfig;
+use super::config::{MotionConfig, PathController};
+use super::follower::PathFollower;
 use super::motion::MotionController;
 use super::teleop::{Select, Teleop};
 use super::velocity::VelocityController;
@@ -38,8 +39,53 @@ fn no_params(ctx: &BuildContext) -> Result<(), ActorError> {
 /// Nominal step for building filters; the actors assume the schedule's 50 Hz chain.
 const NOMINAL_DT_S: f64 = 0.02;
 
+/// The controller `[motion] controller` picks (boxed once at build: each holds a whole
+/// path).
+enum PathDriver {
+    Follower(Box<PathFollower>),
+    Waypoints(Box<MotionController>),
+}
+
+impl PathDriver {
+    fn new(m: &MotionConfig) -> Self {
+        match m.controller {
+            PathController::Follower => Self::Follower(Box::new(PathFollower::new(m))),
+            PathController::Waypoints => Self::Waypoints(Box::new(MotionController::new(m))),
+        }
+    }
+
+    fn set_path(&mut self, path: &Path, pose: [f64; 3]) {
+        match self {
+            Self::Follower(f) => f.set_path(path.waypoints(), pose, path.final_heading_rad()),
+            Self::Waypoints(c) => c.set_path(path.waypoints(), pose),
+        }
+    }
+
+    fn stop(&mut self) {
+        match self {
+            Self::Follower(f) => f.stop(),
+            Self::Waypoints(c) => c.stop(),
+        }
+    }
+
+    fn resume(&mut self, pose: [f64; 3]) {
+        match self {
+            Self::Follower(f) => f.resume(pose),
+            Self::Waypoints(c) => c.resume(pose),
+        }
+    }
+
+    fn update(&mut self, pose: [f64; 3], dt_s: f64) -> (f64, f64) {
+        match self {
+            // No map reaches the control chain: the planner keeps the path clear.
+            Self::Follower(f) => f.update(pose, f64::INFINITY, dt_s),
+            Self::Waypoints(c) => c.update(pose, dt_s),
+        }
+    }
+}
+
 struct MotionControl {
-    controller: MotionController,
+    controller: PathDriver,
     teleop: Teleop,
     commands: CommandInbox,
     teleop_in: Subscriber<TeleopTwist>,
@@ -77,7 +123,7 @@ pub fn build_motion_control(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, Ac
     let m: MotionConfig = ctx.robot.section()?;
     let m = &m;
     Ok(Box::new(MotionControl {
-        controller: MotionController::new(m),
+        controller: PathDriver::new(m),
         teleop: Teleop::new(m.teleop_timeout_ns(), m.max_speed_mps, m.max_turn_radps),
         commands: CommandInbox::new(ctx.bus, ctx.actor)?,
         teleop_in: ctx.bus.subscriber(topics::TELEOP)?,
@@ -122,7 +168,7 @@ impl Actor for MotionControl {
         if let Some(pose) = pose {
             if let Some(path) = self.paths.latest()? {
                 if path.stamp_ns >= self.stopped_ns {
-                    self.controller.set_path(path.waypoints(), pose);
+                    self.controller.set_path(&path, pose);
                 }
             }
         }

@@ -83,6 +83,116 @@ pub struct MotionConfig {
     /// A teleoperation command (`mbot drive`) is obeyed for this long after it arrived; with
     /// none newer, the robot stops (the deadman).
     pub teleop_timeout_s: f64,
+    /// Which controller follows paths: the regulated pure pursuit (`"follower"`) or the
+    /// seed's TURN/STRAIGHT machine (`"waypoints"`).
+    pub controller: PathController,
+    /// The follower's own settings (`[motion.follower]`); it shares the limits above.
+    pub follower: FollowerConfig,
+}
+
+/// The controllers that can follow a path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PathController {
+    /// [`super::follower::PathFollower`].
+    #[default]
+    Follower,
+    /// [`super::motion::MotionController`], the seed's section II-F.
+    Waypoints,
+}
+
+impl PathController {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PathController::Follower => "follower",
+            PathController::Waypoints => "waypoints",
+        }
+    }
+}
+
+/// The regulated pure pursuit (`[motion.follower]`). Nav2's defaults are for robots of half
+/// a metre at 0.5 m/s; these are scaled to the MBot's 0.2 m and 0.25 m/s.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FollowerConfig {
+    /// The carrot is this many seconds of the current speed ahead on the path...
+    pub lookahead_time_s: f64,
+    /// ...but no nearer than this (standing, turning)...
+    pub min_lookahead_m: f64,
+    /// ...and no farther.
+    pub max_lookahead_m: f64,
+    /// Arcs tighter than this radius are driven slower, in proportion.
+    pub regulated_min_radius_m: f64,
+    /// Within this distance of an obstacle the speed falls in proportion to it.
+    pub slow_within_m: f64,
+    /// The regulations slow the robot no further than this.
+    pub min_regulated_speed_mps: f64,
+    /// Turn on the spot when the carrot lies further off the heading than this...
+    pub rotate_to_path_rad: f64,
+    /// ...until it lies within this.
+    pub aligned_rad: f64,
+    /// Slowest turn on the spot, so the last degrees do not take forever.
+    pub min_turn_radps: f64,
+    pub max_angular_accel_radps2: f64,
+    /// How far ahead on the path the robot's nearest point is looked for.
+    pub search_window_m: f64,
+}
+
+impl Default for FollowerConfig {
+    fn default() -> Self {
+        Self {
+            lookahead_time_s: 1.0,
+            min_lookahead_m: 0.15,
+            max_lookahead_m: 0.5,
+            regulated_min_radius_m: 0.5,
+            slow_within_m: 0.3,
+            min_regulated_speed_mps: 0.08,
+            rotate_to_path_rad: 0.8,
+            aligned_rad: 0.3,
+            min_turn_radps: 0.3,
+            max_angular_accel_radps2: 3.2,
+            search_window_m: 1.0,
+        }
+    }
+}
+
+impl Validate for FollowerConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        for (key, v) in [
+            ("lookahead_time_s", self.lookahead_time_s),
+            ("min_lookahead_m", self.min_lookahead_m),
+            ("max_lookahead_m", self.max_lookahead_m),
+            ("regulated_min_radius_m", self.regulated_min_radius_m),
+            ("rotate_to_path_rad", self.rotate_to_path_rad),
+            ("aligned_rad", self.aligned_rad),
+            ("max_angular_accel_radps2", self.max_angular_accel_radps2),
+            ("search_window_m", self.search_window_m),
+        ] {
+            positive(key, v)?;
+        }
+        for (key, v) in [
+            ("slow_within_m", self.slow_within_m),
+            ("min_regulated_speed_mps", self.min_regulated_speed_mps),
+            ("min_turn_radps", self.min_turn_radps),
+        ] {
+            non_negative(key, v)?;
+        }
+        let ordered = [
+            ("min_lookahead_m", "max_lookahead_m"),
+            ("aligned_rad", "rotate_to_path_rad"),
+        ];
+        let values = [
+            (self.min_lookahead_m, self.max_lookahead_m),
+            (self.aligned_rad, self.rotate_to_path_rad),
+        ];
+        for ((low_key, high_key), (low, high)) in ordered.into_iter().zip(values) {
+            if low > high {
+                let message = format!("must not exceed {high_key} ({high}), got {low}");
+                return Err(Invalid::new(low_key, message));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for MotionConfig {
@@ -98,6 +208,8 @@ impl Default for MotionConfig {
             min_speed_mps: 0.03,
             turn_tolerance_rad: 0.05,
             teleop_timeout_s: 0.5,
+            controller: PathController::default(),
+            follower: FollowerConfig::default(),
         }
     }
 }
@@ -156,7 +268,7 @@ impl Validate for MotionConfig {
             );
             return Err(Invalid::new("min_speed_mps", message));
         }
-        Ok(())
+        self.follower.validate().map_err(|e| e.within("follower"))
     }
 }
 

@@ -30,7 +30,7 @@ fn path(stamp_ns: u64, waypoints: &[[f32; 2]]) -> Path {
     let mut p = Path {
         stamp_ns,
         pose_count: waypoints.len() as u32,
-        _reserved: 0,
+        flags: 0,
         poses: [[0.0; 3]; MAX_PATH_POSES],
     };
     for (slot, w) in p.poses.iter_mut().zip(waypoints) {
@@ -80,10 +80,11 @@ fn a_non_finite_teleop_command_is_refused_and_drives_nothing() {
 fn a_path_is_followed_turning_toward_the_waypoint_first_then_ramping_up() {
     let mut h = started();
     h.publish(topics::POSE, &pose(0, 0.0, 0.0, 0.0)).unwrap();
-    // A waypoint to the left: turn in place at the turn limit (k_w * pi/2 > pi/2).
+    // A waypoint to the left: turn in place, speeding up at the follower's angular
+    // acceleration limit (3.2 rad/s^2 for 20 ms).
     h.publish(topics::PATH, &path(0, &[[0.0, 1.0]])).unwrap();
     h.tick().unwrap();
-    assert_eq!(command(&h), Some((20 * MS, 0.0, FRAC_PI_2 as f32)));
+    assert_eq!(command(&h), Some((20 * MS, 0.0, 0.064)));
     // A waypoint straight ahead: 0.5 m/s^2 for one 20 ms period at a time.
     h.publish(topics::PATH, &path(20 * MS, &[[1.0, 0.0]]))
         .unwrap();
@@ -105,8 +106,9 @@ fn a_slow_estimate_is_carried_forward_by_the_odometry_since_it_was_computed() {
     h.publish(topics::POSE, &pose(0, 1.0, 0.0, 0.0)).unwrap();
     h.publish(topics::PATH, &path(0, &[[2.0, 0.0]])).unwrap();
     h.tick().unwrap();
-    // Turning right: had the stale estimate been used, it would drive straight on.
-    assert_eq!(command(&h), Some((20 * MS, 0.0, -FRAC_PI_2 as f32)));
+    // Turning right on the spot: had the stale estimate been used, it would drive straight
+    // on.
+    assert_eq!(command(&h), Some((20 * MS, 0.0, -0.064)));
 }
 
 #[test]

@@ -120,7 +120,8 @@ impl Actor for ExplorerActor {
                     stamp_ns: now,
                     x_m: x,
                     y_m: y,
-                    theta_rad: 0.0,
+                    // A place only: any heading will do.
+                    theta_rad: f64::NAN,
                     utime_ref_ns: now,
                 })?;
             }
@@ -129,21 +130,26 @@ impl Actor for ExplorerActor {
                 self.path_out.publish_with(|p: &mut Path| {
                     p.stamp_ns = now;
                     p.pose_count = 0;
-                    p._reserved = 0;
+                    p.flags = 0;
                 })?;
             }
         }
         let goal = self.explorer.goal().unwrap_or([f64::NAN; 2]);
+        let counts = self.explorer.frontier_counts();
         self.status_out.publish(&ExplorationStatus {
             stamp_ns: now,
             state: self.explorer.state() as u32,
             frontiers: self.explorer.frontier_count() as u32,
-            unreachable_frontiers: self.explorer.unreachable_count() as u32,
+            reachable_frontiers: counts.reachable as u32,
+            too_small_frontiers: counts.too_small as u32,
+            inside_clearance_frontiers: counts.inside_clearance as u32,
+            unreachable_frontiers: counts.unreachable as u32,
+            seen_from_there_frontiers: counts.seen_from_there as u32,
+            timed_out_frontiers: counts.timed_out as u32,
             targets: self.explorer.targets_chosen() as u32,
             target_x_m: goal[0] as f32,
             target_y_m: goal[1] as f32,
             paused: u32::from(self.paused_since_ns.is_some()),
-            _reserved: 0,
         })?;
         Ok(())
     }

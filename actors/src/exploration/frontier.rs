@@ -18,6 +18,8 @@ pub struct Frontiers {
     cells: Vec<u32>,
     /// (first index into `cells`, length) of each group.
     groups: Vec<(u32, u32)>,
+    /// Groups found but shorter than the minimum.
+    too_small: usize,
     /// Generation at which a cell was last queued; a new search bumps the generation
     /// instead of clearing.
     seen: Vec<u32>,
@@ -65,6 +67,7 @@ impl Frontiers {
         let (w, h) = (grid.width(), grid.height());
         self.cells.clear();
         self.groups.clear();
+        self.too_small = 0;
         if self.seen.len() != w * h {
             self.seen = vec![0; w * h];
             self.generation = 0;
@@ -102,6 +105,7 @@ impl Frontiers {
                 self.groups.push((first as u32, len as u32));
             } else {
                 self.cells.truncate(first);
+                self.too_small += 1;
             }
         }
     }
@@ -113,6 +117,11 @@ impl Frontiers {
 
     pub fn is_empty(&self) -> bool {
         self.groups.is_empty()
+    }
+
+    /// How many were found but dropped as shorter than the minimum.
+    pub fn too_small(&self) -> usize {
+        self.too_small
     }
 
     /// The cells (row-major indices) of frontier `i`.
@@ -169,9 +178,12 @@ mod tests {
         let mut sizes: Vec<usize> = (0..f.len()).map(|i| f.cells(i).len()).collect();
         sizes.sort_unstable();
         assert_eq!(sizes, vec![4, 4, 5]);
+        assert_eq!(f.too_small(), 0);
         f.find(&g, 5);
         assert_eq!(f.len(), 1);
         assert_eq!(f.cells(0).len(), 5);
+        // Dropped, but counted.
+        assert_eq!(f.too_small(), 2);
     }
 
     #[test]

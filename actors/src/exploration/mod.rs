@@ -14,5 +14,5 @@ pub mod explorer;
 pub mod frontier;
 
 pub use actor::build_explorer;
-pub use explorer::{Explorer, ExplorerConfig, Request};
+pub use explorer::{Explorer, ExplorerConfig, FrontierCounts, Request};
 pub use frontier::{is_frontier_cell, Frontiers};

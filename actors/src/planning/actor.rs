@@ -84,12 +84,17 @@ impl Actor for AstarPlanner {
         // The first corner is where the robot is (or next to it).
         let waypoints = corners.get(1..).unwrap_or(&[]);
         let n = waypoints.len().min(MAX_PATH_POSES);
+        // The goal's heading, if it has one, is the last waypoint's.
+        let heading = goal.theta_rad.is_finite() && n > 0;
         self.out.publish_with(|p: &mut Path| {
             p.stamp_ns = now;
-            p._reserved = 0;
+            p.flags = if heading { Path::FINAL_HEADING } else { 0 };
             p.pose_count = n as u32;
             for (slot, w) in p.poses.iter_mut().zip(&waypoints[..n]) {
                 *slot = [w[0] as f32, w[1] as f32, 0.0];
+            }
+            if heading {
+                p.poses[n - 1][2] = goal.theta_rad as f32;
             }
         })?;
         Ok(())

@@ -82,7 +82,7 @@ impl Actor for LinePlanner {
         let now = ctx.now_ns();
         self.out.publish_with(|path| {
             path.stamp_ns = now;
-            path._reserved = 0;
+            path.flags = 0;
             let n = straight_line(
                 [pose.x_m, pose.y_m],
                 [goal.x_m, goal.y_m],

@@ -169,7 +169,12 @@ mod tests {
                 }
             }
         }
-        assert!(at(0.0, 24.95) > 0 && at(-24.95, 0.0) > 0, "the walls");
+        // The walls stand just outside the 50 m: from 25.0 to 25.2 m off the centre.
+        assert!(at(0.0, 25.1) > 0 && at(-25.1, 0.0) > 0, "the walls");
+        assert!(
+            at(0.0, 24.95) < 0 && at(-24.95, 0.0) < 0,
+            "inside the walls"
+        );
         let walls = g.cells().iter().filter(|&&c| c > 0).count();
         // 0.2 m walls all round (4 x 50 m x 4 cells) and 64 pillars of 8 x 8 cells.
         assert_eq!(walls, 4 * 1008 * 4 - 4 * 16 + 64 * 64, "{walls}");

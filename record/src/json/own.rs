@@ -134,19 +134,33 @@ impl Recordable for Path {
         let s = schema(
             "mbot.Path",
             "Waypoints for the motion controller",
-            vec![(
-                "poses",
-                array_prop(
-                    numbers_prop("x m, y m, theta rad"),
-                    "The waypoints, pose_count of them",
+            vec![
+                (
+                    "poses",
+                    array_prop(
+                        numbers_prop("x m, y m, theta rad"),
+                        "The waypoints, pose_count of them",
+                    ),
                 ),
-            )],
+                (
+                    "final_heading",
+                    prop(
+                        "boolean",
+                        "The last waypoint's theta is the heading to end on",
+                    ),
+                ),
+            ],
         );
         ("mbot.Path", s)
     }
     fn to_json(&self) -> Value {
         let poses: Vec<Value> = self.waypoints().iter().map(|p| nums(p)).collect();
-        json!({ "timestamp": time(self.stamp_ns), "stamp_ns": self.stamp_ns, "poses": poses })
+        json!({
+            "timestamp": time(self.stamp_ns),
+            "stamp_ns": self.stamp_ns,
+            "poses": poses,
+            "final_heading": self.final_heading_rad().is_some(),
+        })
     }
 }
 
@@ -158,7 +172,12 @@ impl Recordable for ExplorationStatus {
             vec![
                 ("state", prop("string", "INITIALIZING, EXPLORING_MAP, RETURNING_HOME, COMPLETED_EXPLORATION, FAILED_EXPLORATION, MAP_NOT_TRUSTED (or the number if unknown)")),
                 ("frontiers", prop("integer", "Frontiers in the latest map")),
-                ("unreachable_frontiers", prop("integer", "Frontiers given up on so far")),
+                ("reachable_frontiers", prop("integer", "Frontiers the robot can still drive to")),
+                ("too_small_frontiers", prop("integer", "Borders with unknown space below the minimum size")),
+                ("inside_clearance_frontiers", prop("integer", "Frontiers within the robot's clearance of a wall")),
+                ("unreachable_frontiers", prop("integer", "Frontiers no path reaches")),
+                ("seen_from_there_frontiers", prop("integer", "Frontiers reached that showed nothing more")),
+                ("timed_out_frontiers", prop("integer", "Frontiers not reached in time, twice")),
                 ("targets", prop("integer", "Targets chosen so far")),
                 ("target_x_m", prop("number", "Target x, m")),
                 ("target_y_m", prop("number", "Target y, m")),
@@ -171,7 +190,12 @@ impl Recordable for ExplorationStatus {
         json!({
             "timestamp": time(self.stamp_ns), "stamp_ns": self.stamp_ns,
             "state": self.state().map_or(json!(self.state), |s| json!(s.as_str())),
-            "frontiers": self.frontiers, "unreachable_frontiers": self.unreachable_frontiers,
+            "frontiers": self.frontiers, "reachable_frontiers": self.reachable_frontiers,
+            "too_small_frontiers": self.too_small_frontiers,
+            "inside_clearance_frontiers": self.inside_clearance_frontiers,
+            "unreachable_frontiers": self.unreachable_frontiers,
+            "seen_from_there_frontiers": self.seen_from_there_frontiers,
+            "timed_out_frontiers": self.timed_out_frontiers,
             "targets": self.targets,
             "target_x_m": num(self.target_x_m.into()), "target_y_m": num(self.target_y_m.into()),
             "paused": self.is_paused(),
@@ -417,7 +441,7 @@ mod tests {
         let mut path = Path {
             stamp_ns: 1,
             pose_count: 2,
-            _reserved: 0,
+            flags: 0,
             poses: [[0.0; 3]; MAX_PATH_POSES],
         };
         path.poses[1] = [1.0, 2.0, 0.5];

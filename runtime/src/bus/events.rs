@@ -33,6 +33,12 @@ impl Listener {
     /// Blocks until notified or `timeout` passes; returns how many notifications arrived.
     /// Every pending notification is consumed, so the next wait blocks again.
     pub fn wait(&self, timeout: Duration) -> Result<u64, BusError> {
+        // The socket's receive timeout has microseconds: one that rounds to zero means no
+        // timeout at all, and the wait would block until the next notification, forever
+        // if none comes (as at shutdown).
+        if timeout < Duration::from_micros(1) {
+            return self.drain();
+        }
         either!(&self.inner, ListenerKind, l => l.timed_wait(|_| {}, timeout)).map_err(|e| {
             BusError::Wait {
                 service: self.service.clone(),
@@ -82,5 +88,32 @@ impl Requester {
                 reason,
             },
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::bus::{Bus, Transport};
+    use crate::topics;
+    use std::time::Duration;
+
+    /// iceoryx2's socket listener turns its timeout into a receive timeout in microseconds;
+    /// zero there means none, and an executor whose stats were due (a wait of zero) slept
+    /// through its stop until the next sample, which never came.
+    #[test]
+    fn a_wait_of_no_time_returns_at_once_instead_of_blocking_for_ever() {
+        let robot = format!("events{}", std::process::id());
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let bus = Bus::new(Transport::Ipc, &robot, "test").unwrap();
+            let pose = bus.listener(topics::POSE).unwrap();
+            for wait in [Duration::ZERO, Duration::from_nanos(500)] {
+                done_tx.send(pose.wait(wait).unwrap()).unwrap();
+            }
+        });
+        for _ in 0..2 {
+            let notified = done_rx.recv_timeout(Duration::from_secs(5));
+            assert_eq!(notified, Ok(0), "the wait did not return");
+        }
     }
 }

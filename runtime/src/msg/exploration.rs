@@ -63,10 +63,23 @@ pub struct ExplorationStatus {
     pub stamp_ns: u64,
     /// An [`ExplorationState`] as `u32`.
     pub state: u32,
-    /// Frontiers in the latest map.
+    /// Frontiers in the latest map, of the minimum size or more; each is one of the five
+    /// below but `too_small`.
     pub frontiers: u32,
-    /// Frontiers given up on as unreachable so far.
+    /// Frontiers the robot can still drive to: none when the exploration is complete.
+    pub reachable_frontiers: u32,
+    /// Borders with unknown space shorter than the explorer's minimum (not in `frontiers`).
+    pub too_small_frontiers: u32,
+    /// Frontiers none of whose cells the robot may stand in (within its clearance of a
+    /// wall).
+    pub inside_clearance_frontiers: u32,
+    /// Frontiers no path reaches from where the robot is.
     pub unreachable_frontiers: u32,
+    /// Frontiers the robot reached and still saw unknown beyond, so nothing more can be
+    /// seen from there.
+    pub seen_from_there_frontiers: u32,
+    /// Frontiers the robot set out for twice and did not reach in the time allowed.
+    pub timed_out_frontiers: u32,
     /// Targets chosen so far.
     pub targets: u32,
     pub target_x_m: f32,
@@ -74,9 +87,8 @@ pub struct ExplorationStatus {
     /// 1 while exploration is paused (`mbot explore stop`, `mbot stop`): the state machine
     /// keeps its state and the robot stands.
     pub paused: u32,
-    pub _reserved: u32,
 }
-assert_no_padding!(ExplorationStatus, 40);
+assert_no_padding!(ExplorationStatus, 56);
 
 impl ExplorationStatus {
     pub fn state(&self) -> Option<ExplorationState> {
@@ -93,12 +105,19 @@ unsafe impl Message for ExplorationStatus {
         describe_fmt(
             out,
             format_args!(
-                "t={} state={} paused={} frontiers={} unreachable={} targets={} target=({:.2}, {:.2})",
+                "t={} state={} paused={} frontiers={} reachable={} too_small={} \
+                 inside_clearance={} unreachable={} seen_from_there={} timed_out={} targets={} \
+                 target=({:.2}, {:.2})",
                 self.stamp_ns,
                 self.state().map_or("?", ExplorationState::as_str),
                 self.is_paused(),
                 self.frontiers,
+                self.reachable_frontiers,
+                self.too_small_frontiers,
+                self.inside_clearance_frontiers,
                 self.unreachable_frontiers,
+                self.seen_from_there_frontiers,
+                self.timed_out_frontiers,
                 self.targets,
                 self.target_x_m,
                 self.target_y_m

@@ -14,10 +14,14 @@ pub fn check_teleop(t: &TeleopTwist) -> Result<(), Invalid> {
     finite("w_radps", f64::from(t.w_radps))
 }
 
-/// A goal: a place and a heading that are numbers.
+/// A goal: a place that is numbers, and a heading that is a number or NaN (a goal of a
+/// place only, to be reached on any heading).
 pub fn check_goal(p: &Pose2D) -> Result<(), Invalid> {
     finite("x_m", p.x_m)?;
     finite("y_m", p.y_m)?;
+    if p.theta_rad.is_nan() {
+        return Ok(());
+    }
     finite("theta_rad", p.theta_rad)
 }
 
@@ -63,7 +67,7 @@ mod tests {
     }
 
     #[test]
-    fn teleop_and_goal_commands_with_nan_or_infinities_are_refused_by_field() {
+    fn bad_numbers_are_refused_by_field_and_a_goal_without_heading_is_nan() {
         let drive = TeleopTwist {
             v_mps: 0.2,
             w_radps: f32::NAN,
@@ -77,6 +81,17 @@ mod tests {
         };
         assert_eq!(check_goal(&goal).unwrap_err().key, "y_m");
         assert!(check_goal(&Pose2D::default()).is_ok());
+        // NaN is a goal of a place only; an infinite heading is no heading.
+        let place = Pose2D {
+            theta_rad: f64::NAN,
+            ..Pose2D::default()
+        };
+        assert!(check_goal(&place).is_ok());
+        let spun = Pose2D {
+            theta_rad: f64::NEG_INFINITY,
+            ..Pose2D::default()
+        };
+        assert_eq!(check_goal(&spun).unwrap_err().key, "theta_rad");
     }
 
     #[test]
@@ -88,7 +103,7 @@ mod tests {
         let e = check_raw("teleop", &bytes_of(&drive)).unwrap_err();
         assert_eq!(e.key, "v_mps");
         let goal = Pose2D {
-            theta_rad: f64::NAN,
+            theta_rad: f64::INFINITY,
             ..Pose2D::default()
         };
         assert_eq!(

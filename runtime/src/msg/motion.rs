@@ -88,15 +88,26 @@ impl Pose2D {
 pub struct Path {
     pub stamp_ns: u64,
     pub pose_count: u32,
-    pub _reserved: u32,
+    /// [`Path::FINAL_HEADING`]: the last waypoint's theta is the heading to end on; without
+    /// it, the path ends on a place only. No other bit is used.
+    pub flags: u32,
     /// x, y, theta of each waypoint.
     pub poses: [[f32; 3]; MAX_PATH_POSES],
 }
 assert_no_padding!(Path, 16 + 12 * MAX_PATH_POSES);
 
 impl Path {
+    /// The flag of a path that ends on a heading.
+    pub const FINAL_HEADING: u32 = 1;
+
     pub fn waypoints(&self) -> &[[f32; 3]] {
         &self.poses[..(self.pose_count as usize).min(MAX_PATH_POSES)]
+    }
+
+    /// The heading to end on, if the path carries one.
+    pub fn final_heading_rad(&self) -> Option<f64> {
+        let last = self.waypoints().last()?;
+        (self.flags & Self::FINAL_HEADING != 0).then_some(f64::from(last[2]))
     }
 }
 

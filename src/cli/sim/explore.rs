@@ -71,8 +71,24 @@ fn print_text(r: &Report) {
         r.map_agreement * 100.0
     );
     println!(
-        "path driven: {:.1} m; back home within {:.3} m; collisions: {}",
-        r.path_length_m, r.return_home_error_m, r.collisions
+        "path driven: {:.1} m at {:.3} m/s on average; back home within {:.3} m; collisions: {}",
+        r.path_length_m, r.mean_speed_mps, r.return_home_error_m, r.collisions
+    );
+    match r.time_to_95_s {
+        Some(t) => println!("95% coverage after {t:.0} s"),
+        None => println!("95% coverage never reached"),
+    }
+    let left = &r.frontiers_left_by_reason;
+    println!(
+        "frontiers left: {} ({} reachable, {} unreachable, {} inside the clearance, {} seen \
+         from there, {} timed out; {} borders too small)",
+        r.frontiers_left,
+        r.frontiers_left_reachable,
+        left.unreachable,
+        left.inside_clearance,
+        left.seen_from_there,
+        left.timed_out,
+        left.too_small
     );
     println!(
         "simulated {:.0} s in {:.1} s ({:.0}x real time)",

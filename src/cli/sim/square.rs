@@ -2,6 +2,7 @@
 
 use crate::cli::values;
 use clap::{Args, ValueEnum};
+use mbot_actors::control::PathController;
 use mbot_scenarios::drive_square::{self, Params, Report, WheelMode};
 use std::path::PathBuf;
 
@@ -9,6 +10,14 @@ use std::path::PathBuf;
 pub enum WheelModeArg {
     Closed,
     Open,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ControllerArg {
+    /// The regulated pure pursuit: speed carried through the corners.
+    Follower,
+    /// The seed's TURN/STRAIGHT machine: a turn on the spot at every corner.
+    Waypoints,
 }
 
 #[derive(Debug, Args)]
@@ -21,6 +30,10 @@ pub struct DriveSquareArgs {
     /// Wheel control: closed loop (PID on the feedforward) or open loop (calibration only).
     #[arg(long, value_enum, default_value_t = WheelModeArg::Closed)]
     pub mode: WheelModeArg,
+    /// The path controller, for comparison (the robot config's `[motion] controller` by
+    /// default).
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Stand still this long before driving (the odometry learns the gyro's bias then, as a
@@ -54,6 +67,10 @@ impl DriveSquareArgs {
                 WheelModeArg::Closed => WheelMode::Closed,
                 WheelModeArg::Open => WheelMode::Open,
             },
+            controller: self.controller.map(|c| match c {
+                ControllerArg::Follower => PathController::Follower,
+                ControllerArg::Waypoints => PathController::Waypoints,
+            }),
             seed: self.seed,
             settle_s: self.settle_s,
             max_sim_s: self.max_sim_s,
@@ -72,8 +89,9 @@ pub fn run(args: &DriveSquareArgs) -> anyhow::Result<()> {
 
 fn print_text(r: &Report) {
     println!(
-        "{} loop, {} loops of a {} m square, seed {}{}",
+        "{} loop, {}, {} loops of a {} m square, seed {}{}",
         r.mode,
+        r.controller,
         r.loops,
         r.side_m,
         r.seed,
@@ -87,6 +105,14 @@ fn print_text(r: &Report) {
     println!(
         "max cross-track error:            {:.3} m",
         r.max_cross_track_m
+    );
+    println!(
+        "on the straights:                 {:.3} m",
+        r.max_cross_track_straight_m
+    );
+    println!(
+        "corners passed at most:           {:.3} m off",
+        r.max_corner_offset_m
     );
     println!(
         "wheel speed error (RMS):          {:.4} m/s",

@@ -40,6 +40,11 @@ pub struct ExplorerConfig {
     pub give_up_radius_m: f64,
     /// Shortest time between two replans of the same target. Default 1 s.
     pub replan_period_s: f64,
+    /// What a metre of frontier is worth in metres of path: a frontier is scored by its
+    /// path cost less this times its length, the lowest chosen (explore_lite's
+    /// `gain_scale` over its `potential_scale`, 1 over 3). Default 0.33; 0 takes the
+    /// nearest frontier whatever its size.
+    pub gain_m_per_m: f64,
     /// The cost model the target choice uses: the planner's, with the same robot radius.
     pub planner: PlannerConfig,
 }
@@ -57,6 +62,7 @@ impl Validate for ExplorerConfig {
             ("timeout_s_per_m", self.timeout_s_per_m),
             ("timeout_base_s", self.timeout_base_s),
             ("give_up_radius_m", self.give_up_radius_m),
+            ("gain_m_per_m", self.gain_m_per_m),
         ] {
             non_negative(key, v)?;
         }
@@ -74,6 +80,7 @@ impl Default for ExplorerConfig {
             timeout_base_s: 20.0,
             give_up_radius_m: 0.3,
             replan_period_s: 1.0,
+            gain_m_per_m: 0.33,
             planner: PlannerConfig::default(),
         }
     }
@@ -85,6 +92,34 @@ struct Target {
     goal: [f64; 2],
     deadline_ns: u64,
     last_request_ns: u64,
+}
+
+/// Why a frontier was given up on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GiveUp {
+    /// Reached, and still a frontier: what lies beyond cannot be seen from there.
+    SeenFromThere,
+    /// Not reached in the time allowed, on this many tries: after the first it is tried
+    /// again once nothing else is left, after the second never.
+    TimedOut(u8),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct GivenUp {
+    at: [f64; 2],
+    why: GiveUp,
+}
+
+/// The frontiers of the latest choice, each counted once under what the explorer makes of
+/// it (borders shorter than the minimum are not frontiers, but counted too).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FrontierCounts {
+    pub reachable: usize,
+    pub too_small: usize,
+    pub inside_clearance: usize,
+    pub unreachable: usize,
+    pub seen_from_there: usize,
+    pub timed_out: usize,
 }
 
 /// What the explorer asks for after a step.
@@ -109,8 +144,8 @@ pub struct Explorer {
     state: ExplorationState,
     home: [f64; 2],
     target: Option<Target>,
-    given_up: Vec<[f64; 2]>,
-    unreachable: usize,
+    given_up: Vec<GivenUp>,
+    counts: FrontierCounts,
     targets: usize,
     /// What SLAM said last about its map (trusted until it says otherwise).
     map_trusted: bool,
@@ -129,7 +164,7 @@ impl Explorer {
             home: [0.0; 2],
             target: None,
             given_up: Vec::new(),
-            unreachable: 0,
+            counts: FrontierCounts::default(),
             targets: 0,
             map_trusted: true,
         })
@@ -150,9 +185,9 @@ impl Explorer {
         self.frontiers.len()
     }
 
-    /// Frontiers the latest target choice could not reach (or had given up on).
-    pub fn unreachable_count(&self) -> usize {
-        self.unreachable
+    /// What the latest target choice made of each frontier.
+    pub fn frontier_counts(&self) -> FrontierCounts {
+        self.counts
     }
 
     /// Targets given up on so far.
@@ -192,6 +227,13 @@ impl Explorer {
             return Request::Nothing;
         }
         let map_changed = std::mem::take(&mut self.map_changed);
+        if map_changed && self.frontiers.is_empty() {
+            // No choice will be made to count them: nothing is left but borders too small.
+            self.counts = FrontierCounts {
+                too_small: self.frontiers.too_small(),
+                ..FrontierCounts::default()
+            };
+        }
         match self.state {
             ExplorationState::Initializing => {
                 self.home = at;
@@ -243,7 +285,7 @@ impl Explorer {
             let lost = map_changed && !gone && !self.reachable(at, t.goal);
             if reached && !gone {
                 // There and still a frontier: what lies beyond cannot be seen from here.
-                self.given_up.push(t.goal);
+                self.give_up(t.goal, GiveUp::SeenFromThere);
                 self.target = None;
             } else if reached || gone || lost {
                 self.target = None;
@@ -253,7 +295,7 @@ impl Explorer {
                     y = t.goal[1],
                     "explorer: frontier not reached in time; giving up on it"
                 );
-                self.given_up.push(t.goal);
+                self.give_up(t.goal, GiveUp::TimedOut(1));
                 self.target = None;
             } else {
                 return self.replan_if_blocked(now_ns, at, path);
@@ -262,7 +304,7 @@ impl Explorer {
         let choice = self.choose(at);
         tracing::debug!(
             frontiers = self.frontiers.len(),
-            unreachable = self.unreachable,
+            counts = ?self.counts,
             given_up = self.given_up.len(),
             goal = ?choice,
             "explorer: target choice"
@@ -326,6 +368,23 @@ impl Explorer {
             t.last_request_ns = now_ns;
         }
         Request::Goal(t.goal)
+    }
+
+    /// Records giving up on `goal`: a second timeout near a first one makes it final.
+    fn give_up(&mut self, goal: [f64; 2], why: GiveUp) {
+        let r = self.config.give_up_radius_m;
+        if let Some(g) = self
+            .given_up
+            .iter_mut()
+            .find(|g| distance(g.at, goal) <= r && matches!(g.why, GiveUp::TimedOut(_)))
+        {
+            g.why = match why {
+                GiveUp::TimedOut(_) => GiveUp::TimedOut(2),
+                seen => seen,
+            };
+            return;
+        }
+        self.given_up.push(GivenUp { at: goal, why });
     }
 
     fn fail(&mut self, why: &str) -> Request {

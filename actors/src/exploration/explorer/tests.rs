@@ -103,7 +103,9 @@ fn a_frontier_behind_a_wall_is_unreachable_and_a_slow_target_is_given_up() {
         Request::Goal([0.5, 1.0])
     );
     assert_eq!(e.state(), ExplorationState::ReturningHome);
-    assert_eq!((e.frontier_count(), e.unreachable_count()), (1, 1));
+    assert_eq!(e.frontier_count(), 1);
+    let counts = e.frontier_counts();
+    assert_eq!((counts.unreachable, counts.reachable), (1, 0), "{counts:?}");
 
     // A reachable frontier the robot never gets to is given up after its deadline.
     let mut e = explorer();
@@ -164,4 +166,68 @@ fn a_blocked_path_is_replanned_at_most_once_a_period() {
         e.step(3 * S, Some([0.5, 1.0, 0.0]), &[goal]),
         Request::Nothing
     );
+}
+
+#[test]
+fn every_frontier_left_is_counted_under_its_reason_and_none_reachable_means_home() {
+    let mut e = Explorer::new(ExplorerConfig {
+        min_frontier_cells: 5,
+        planner: PlannerConfig {
+            unknown_is_traversable: false,
+            landmarks: 0,
+            ..PlannerConfig::default()
+        },
+        ..ExplorerConfig::default()
+    })
+    .unwrap();
+    let mut g = room(80);
+    // One unknown cell mid-room: a border of four cells, under the minimum of five.
+    g.set(60, 20, 0);
+    // Unknown cells along the bottom wall: their border lies within the robot's 0.1 m of
+    // the wall, where it may not stand.
+    for x in 20..30 {
+        g.set(x, 1, 0);
+    }
+    e.set_map(g);
+    assert_eq!(
+        e.step(S, Some([1.0, 1.0, 0.0]), &[]),
+        Request::Goal([1.0, 1.0])
+    );
+    assert_eq!(e.state(), ExplorationState::ReturningHome);
+    let counts = e.frontier_counts();
+    assert_eq!(
+        counts,
+        FrontierCounts {
+            too_small: 1,
+            inside_clearance: 1,
+            ..FrontierCounts::default()
+        }
+    );
+}
+
+#[test]
+fn a_frontier_timed_out_on_is_tried_again_last_and_after_a_second_timeout_never() {
+    let mut e = explorer();
+    e.set_map(room(30));
+    let Request::Goal(first) = e.step(0, Some([0.5, 1.0, 0.0]), &[]) else {
+        panic!("no goal")
+    };
+    // Every part of the frontier times out in turn: the robot never moves.
+    let mut t = 0;
+    let mut goals = vec![first];
+    loop {
+        t += 2000 * S;
+        match e.step(t, Some([0.5, 1.0, 0.0]), &[]) {
+            Request::Goal(g) if e.state() == ExplorationState::ExploringMap => goals.push(g),
+            _ => break,
+        }
+        assert!(goals.len() < 50, "{goals:?}");
+    }
+    // Once home is the goal, the frontier is left as timed out, nothing reachable.
+    assert_eq!(e.state(), ExplorationState::ReturningHome);
+    let counts = e.frontier_counts();
+    assert_eq!((counts.timed_out, counts.reachable), (1, 0), "{counts:?}");
+    // Each spot was tried twice: once, then again when nothing else was left.
+    let first_tries = goals.iter().filter(|g| distance(**g, first) <= 0.3).count();
+    assert_eq!(first_tries, 2, "{goals:?}");
 }
