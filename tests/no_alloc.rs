@@ -110,3 +110,59 @@ fn teleoperation_and_commands_on_the_control_chain_allocate_nothing_of_their_own
     assert!(moved_m > 0.3, "drove {moved_m:.3} m");
     lockstep.stop();
 }
+
+/// The path follower, the default controller: following a path round a square, taking a
+/// replan on the way and turning to the goal's heading at the end, allocates nothing.
+#[test]
+#[cfg(target_pointer_width = "64")]
+fn following_a_path_and_its_replans_allocates_nothing_of_its_own() {
+    use mbot_runtime::msg::{Path as PathMsg, MAX_PATH_POSES};
+    use mbot_runtime::topics;
+    let mut registry = ActorRegistry::default();
+    mbot_actors::register(&mut registry);
+    mbot_drivers::register(&mut registry, DriverKind::Sim);
+    let schedule = Schedule::load(Path::new("schedules/control.toml"), &registry).unwrap();
+    let robot = RobotConfig {
+        name: format!("nf{}", std::process::id()),
+        ..RobotConfig::load(Path::new("configs/robots/sim.toml")).unwrap()
+    };
+    let (bus, mut lockstep) =
+        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 3).unwrap();
+    let paths = bus.publisher(topics::PATH).unwrap();
+    let truth = bus.subscriber(topics::TRUE_POSE).unwrap();
+    let path = |stamp_ns: u64, points: &[[f32; 3]], flags: u32| {
+        let mut p = PathMsg {
+            stamp_ns,
+            pose_count: points.len() as u32,
+            flags,
+            poses: [[0.0; 3]; MAX_PATH_POSES],
+            clearance_m: [f32::INFINITY; MAX_PATH_POSES],
+        };
+        p.poses[..points.len()].copy_from_slice(points);
+        p
+    };
+    // Warm up with a first short path, so every connection between the ports exists.
+    lockstep.run_until(1_000_000_000).unwrap();
+    paths.publish(&path(0, &[[0.1, 0.0, 0.0]], 0)).unwrap();
+    lockstep.run_until(3_000_000_000).unwrap();
+
+    let square = [
+        [1.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.5],
+    ];
+    let (result, counts) = count_allocations(|| {
+        paths.publish(&path(3_000_000_000, &square, 0))?;
+        lockstep.run_until(8_000_000_000)?;
+        // A replan from where it is, ending on a heading.
+        paths.publish(&path(8_000_000_000, &square[1..], PathMsg::FINAL_HEADING))?;
+        lockstep.run_until(30_000_000_000)?;
+        Ok::<_, Box<dyn std::error::Error>>(())
+    });
+    result.unwrap();
+    counts.assert_only_loans("on the control path");
+    let end = *truth.latest().unwrap().unwrap();
+    assert!(end.x_m.hypot(end.y_m) < 0.05, "{end:?}");
+    assert!((end.theta_rad - 1.5).abs() < 0.1, "{end:?}");
+}

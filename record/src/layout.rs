@@ -54,7 +54,7 @@ raw_layout! {
     Twist { stamp_ns, v_mps, w_radps }
     TeleopTwist { stamp_ns, v_mps, w_radps, session, _reserved }
     Pose2D { stamp_ns, x_m, y_m, theta_rad, utime_ref_ns }
-    Path { stamp_ns, pose_count, flags, poses }
+    Path { stamp_ns, pose_count, flags, poses, clearance_m }
     MapTile {
         stamp_ns, resolution_m, anchor_x_m, anchor_y_m, tile_x, tile_y, min_cell_x, min_cell_y,
         width, height, revision, _reserved, cells

@@ -159,6 +159,8 @@ pub fn send_path(
         for (slot, p) in path.poses.iter_mut().zip(points) {
             *slot = [p[0] as f32, p[1] as f32, 0.0];
         }
+        // The scenario's reference path knows no map.
+        path.clearance_m.fill(f32::INFINITY);
     })?;
     Ok(())
 }

@@ -105,18 +105,6 @@ pub struct MapScore {
 pub fn score_map(world: &World, grid: &Grid, start: [f64; 2]) -> MapScore {
     let reachable = reachable_free(world, start);
     let (w, h) = (world.width(), world.height());
-    let (mut free, mut known) = (0usize, 0usize);
-    for y in 0..h {
-        for x in 0..w {
-            if !reachable[y * w + x] {
-                continue;
-            }
-            free += 1;
-            let [cx, cy] = world_center(world, x, y);
-            let (gx, gy) = grid.cell_of(cx, cy);
-            known += usize::from(grid.get(gx, gy).is_some_and(|v| v != 0));
-        }
-    }
     let (mut compared, mut agree) = (0usize, 0usize);
     for gy in 0..grid.height() as i64 {
         for gx in 0..grid.width() as i64 {
@@ -135,8 +123,31 @@ pub fn score_map(world: &World, grid: &Grid, start: [f64; 2]) -> MapScore {
     }
     let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
     MapScore {
-        coverage: ratio(known, free),
+        coverage: coverage(world, &reachable, grid),
         agreement: ratio(agree, compared),
+    }
+}
+
+/// The fraction of the world's `reachable` free cells ([`reachable_free`], row-major) that
+/// `grid` knows: computed once, the flood fill serves every score of a run.
+pub fn coverage(world: &World, reachable: &[bool], grid: &Grid) -> f64 {
+    let (w, h) = (world.width(), world.height());
+    let (mut free, mut known) = (0usize, 0usize);
+    for y in 0..h {
+        for x in 0..w {
+            if !reachable[y * w + x] {
+                continue;
+            }
+            free += 1;
+            let [cx, cy] = world_center(world, x, y);
+            let (gx, gy) = grid.cell_of(cx, cy);
+            known += usize::from(grid.get(gx, gy).is_some_and(|v| v != 0));
+        }
+    }
+    if free == 0 {
+        0.0
+    } else {
+        known as f64 / free as f64
     }
 }
 

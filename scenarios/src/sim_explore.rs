@@ -5,7 +5,7 @@ use crate::error::{invalid, Context, Result};
 use crate::evaluation::{compare, errors_over_time};
 use crate::harness::{insert_path, pose_value, PoseTracks, RunWatch, Scenario};
 use crate::pictures::{self, ErrorTrack};
-use crate::scoring::{roomiest_free_cell, score_map};
+use crate::scoring::{coverage, reachable_free, roomiest_free_cell, score_map};
 use mbot_actors::mapping::MapInbox;
 use mbot_drivers::sim::World;
 use mbot_maps::Grid;
@@ -241,6 +241,7 @@ fn explore(
     let mut state = ExplorationState::Initializing;
     let mut last = ExplorationStatus::default();
     let every_ns = mbot_runtime::duration::saturating_ns_from_s(COVERAGE_EVERY_S);
+    let reachable = reachable_free(world, [start[0], start[1]]);
     let (mut next_score_ns, mut time_to_95_s) = (every_ns, None);
     loop {
         let t = step(&mut lockstep, &mut tracks, &maps, &mut inbox, &mut watch)?;
@@ -251,7 +252,7 @@ fn explore(
         if t >= next_score_ns && time_to_95_s.is_none() {
             next_score_ns += every_ns;
             if let Some(map) = inbox.map() {
-                if score_map(world, map, [start[0], start[1]]).coverage >= 0.95 {
+                if coverage(world, &reachable, map) >= 0.95 {
                     time_to_95_s = Some(t as f64 * 1e-9);
                 }
             }

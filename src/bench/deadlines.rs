@@ -41,8 +41,9 @@ pub struct DeadlinesArgs {
     /// priorities alone then keep the chain on time).
     #[arg(long)]
     pub core: Option<usize>,
-    /// Each round, run the executor alone once more with the seed's waypoint controller
-    /// (`[motion] controller = "waypoints"`), to set the follower's run time against it.
+    /// Each round, run the schedule once more with the seed's waypoint controller
+    /// (`[motion] controller = "waypoints"`), to set the follower's run time against it
+    /// (with the others, so that a planner gives the chain paths to follow).
     #[arg(long)]
     pub compare_controllers: bool,
     #[arg(long)]
@@ -232,7 +233,7 @@ pub fn run(args: &DeadlinesArgs) -> Result<()> {
     );
     let waypoints = args
         .compare_controllers
-        .then(|| summary(&runs, false, PathController::Waypoints));
+        .then(|| summary(&runs, true, PathController::Waypoints));
     let bare = bare_summary(&bare);
     if args.json {
         print_json(args, &runs, [&with, &alone, &bare], waypoints.as_ref());
@@ -268,12 +269,12 @@ fn measure_rounds(args: &DeadlinesArgs) -> Result<(Vec<Run>, Vec<BareTimerRun>)>
         }
         if args.compare_controllers {
             eprintln!(
-                "round {}: '{}' alone with the waypoint controller for {} s",
+                "round {}: '{}' with the others and the waypoint controller for {} s",
                 round + 1,
                 args.executor,
                 args.seconds
             );
-            runs.push(measure(args, false, PathController::Waypoints, round)?);
+            runs.push(measure(args, true, PathController::Waypoints, round)?);
             progress.inc(1);
         }
         eprintln!(
@@ -336,10 +337,10 @@ fn run_json(r: &Run) -> Value {
     })
 }
 
-/// The follower's run-time p50 over the waypoint controller's, both alone.
-fn run_ratio(alone: &Value, waypoints: &Value) -> Option<f64> {
+/// The follower's run-time p50 over the waypoint controller's, both with the others.
+fn run_ratio(with: &Value, waypoints: &Value) -> Option<f64> {
     let (f, w) = (
-        alone["run_p50_us"].as_f64()?,
+        with["run_p50_us"].as_f64()?,
         waypoints["run_p50_us"].as_f64()?,
     );
     (w > 0.0).then(|| f / w)
@@ -356,8 +357,8 @@ fn print_json(
                "core": args.core, "seconds": args.seconds, "runs": list, "with_others": with, "alone": alone,
                "bare_timer": bare});
     if let Some(w) = waypoints {
-        out["alone_waypoints"] = w.clone();
-        out["follower_over_waypoints_run_p50"] = json!(run_ratio(alone, w));
+        out["with_others_waypoints"] = w.clone();
+        out["follower_over_waypoints_run_p50"] = json!(run_ratio(with, w));
     }
     println!("{out}");
 }
@@ -381,9 +382,9 @@ fn print_text(
     print_table(with, alone, bare);
     if let Some(w) = waypoints {
         println!(
-            "alone, waypoint controller: run p50 {:.1} us; the follower's is {:.2}x that",
+            "with others, waypoint controller: run p50 {:.1} us; the follower's is {:.2}x that",
             w["run_p50_us"].as_f64().unwrap_or(0.0),
-            run_ratio(alone, w).unwrap_or(f64::NAN)
+            run_ratio(with, w).unwrap_or(f64::NAN)
         );
     }
     for r in runs.iter().filter(|r| r.with_others) {

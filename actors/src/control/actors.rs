@@ -56,7 +56,12 @@ impl PathDriver {
 
     fn set_path(&mut self, path: &Path, pose: [f64; 3]) {
         match self {
-            Self::Follower(f) => f.set_path(path.waypoints(), pose, path.final_heading_rad()),
+            Self::Follower(f) => f.set_path(
+                path.waypoints(),
+                path.clearances_m(),
+                pose,
+                path.final_heading_rad(),
+            ),
             Self::Waypoints(c) => c.set_path(path.waypoints(), pose),
         }
     }
@@ -77,7 +82,7 @@ impl PathDriver {
 
     fn update(&mut self, pose: [f64; 3], dt_s: f64) -> (f64, f64) {
         match self {
-            // No map reaches the control chain: the planner keeps the path clear.
+            // No map reaches the control chain: the path says how narrow its way is.
             Self::Follower(f) => f.update(pose, f64::INFINITY, dt_s),
             Self::Waypoints(c) => c.update(pose, dt_s),
         }

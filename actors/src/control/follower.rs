@@ -37,6 +37,8 @@ pub struct PathFollower {
     points: [[f64; 2]; MAX_POINTS],
     /// Arc length from the first point to each point.
     s_m: [f64; MAX_POINTS],
+    /// How close the segment ending at each point comes to an obstacle (the first: none).
+    clear_m: [f64; MAX_POINTS],
     count: usize,
     /// The segment the robot was last nearest and the arc length there (they only move
     /// forward).
@@ -55,6 +57,7 @@ impl PathFollower {
             f: m.follower.clone(),
             points: [[0.0; 2]; MAX_POINTS],
             s_m: [0.0; MAX_POINTS],
+            clear_m: [f64::INFINITY; MAX_POINTS],
             count: 0,
             segment: 0,
             progress_m: 0.0,
@@ -69,25 +72,35 @@ impl PathFollower {
         self.state
     }
 
-    /// Replaces the path with one from where the robot is through `waypoints`, ending at
-    /// `final_heading_rad` if given. The robot's motion carries on: a replan of the way it
-    /// is going does not stop it.
+    /// Replaces the path with one from where the robot is through `waypoints`, the way to
+    /// each coming within `clearance_m` of an obstacle (missing values: none known), ending
+    /// at `final_heading_rad` if given. The robot's motion carries on: a replan of the way
+    /// it is going does not stop it.
     pub fn set_path(
         &mut self,
         waypoints: &[[f32; 3]],
+        clearance_m: &[f32],
         pose: [f64; 3],
         final_heading_rad: Option<f64>,
     ) {
         self.points[0] = [pose[0], pose[1]];
         self.s_m[0] = 0.0;
+        self.clear_m[0] = f64::INFINITY;
         let mut n = 1;
-        for w in waypoints.iter().take(MAX_PATH_POSES) {
+        let mut pending = f64::INFINITY;
+        for (k, w) in waypoints.iter().take(MAX_PATH_POSES).enumerate() {
             let p = [f64::from(w[0]), f64::from(w[1])];
+            let clear = clearance_m.get(k).map_or(f64::INFINITY, |&c| f64::from(c));
+            // NaN says nothing: as if none were known.
+            pending = pending.min(if clear.is_nan() { f64::INFINITY } else { clear });
             let step = (p[0] - self.points[n - 1][0]).hypot(p[1] - self.points[n - 1][1]);
-            // A repeated point makes a segment of no direction.
+            // A repeated point makes a segment of no direction (its clearance goes on to
+            // the next).
             if step > 1e-6 {
                 self.points[n] = p;
                 self.s_m[n] = self.s_m[n - 1] + step;
+                self.clear_m[n] = pending;
+                pending = f64::INFINITY;
                 n += 1;
             }
         }
@@ -282,8 +295,16 @@ impl PathFollower {
 
     fn track(&mut self, pose: [f64; 3], clearance_m: f64, dt_s: f64) -> (f64, f64) {
         let s = self.advance(pose);
-        let carrot = self.point_at(s + self.lookahead_m());
+        let lookahead = self.lookahead_m();
+        let carrot = self.point_at(s + lookahead);
         let bearing = self.bearing(pose, carrot);
+        // The narrowest of the way from here to the carrot.
+        let mut clearance_m = clearance_m;
+        let mut i = self.segment;
+        while i + 1 < self.count && self.s_m[i] <= s + lookahead {
+            clearance_m = clearance_m.min(self.clear_m[i + 1]);
+            i += 1;
+        }
         if bearing.abs() > self.f.rotate_to_path_rad {
             self.state = FollowState::Align;
             return self.turn_on_the_spot(bearing, dt_s);

@@ -32,6 +32,7 @@ fn path(stamp_ns: u64, waypoints: &[[f32; 2]]) -> Path {
         pose_count: waypoints.len() as u32,
         flags: 0,
         poses: [[0.0; 3]; MAX_PATH_POSES],
+        clearance_m: [f32::INFINITY; MAX_PATH_POSES],
     };
     for (slot, w) in p.poses.iter_mut().zip(waypoints) {
         *slot = [w[0], w[1], 0.0];

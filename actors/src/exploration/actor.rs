@@ -131,6 +131,7 @@ impl Actor for ExplorerActor {
                     p.stamp_ns = now;
                     p.pose_count = 0;
                     p.flags = 0;
+                    p.clearance_m.fill(f32::INFINITY);
                 })?;
             }
         }

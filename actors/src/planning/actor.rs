@@ -19,6 +19,8 @@ struct AstarPlanner {
     poses: Subscriber<Pose2D>,
     goals: Subscriber<Pose2D>,
     pose: Option<Pose2D>,
+    /// The last plan's corners after the robot's own, kept between plans.
+    corners: Vec<[f64; 2]>,
     out: Publisher<Path>,
 }
 
@@ -36,6 +38,7 @@ pub fn build_astar_planner(ctx: &mut BuildContext) -> Result<Box<dyn Actor>, Act
         poses: ctx.bus.subscriber(topics::POSE)?,
         goals: ctx.bus.subscriber(topics::GOAL)?,
         pose: None,
+        corners: Vec::with_capacity(MAX_PATH_POSES),
         out: ctx.bus.publisher(topics::PATH)?,
     }))
 }
@@ -73,25 +76,31 @@ impl Actor for AstarPlanner {
             .planner
             .nearest_traversable(at, crate::exploration::explorer::START_SEARCH_M)
             .unwrap_or(at);
-        let planned = self.planner.plan(start, [goal.x_m, goal.y_m]);
-        let corners: &[[f64; 2]] = match &planned {
-            Ok(path) => path,
+        self.corners.clear();
+        match self.planner.plan(start, [goal.x_m, goal.y_m]) {
+            // The first corner is where the robot is (or next to it).
+            Ok(path) => self
+                .corners
+                .extend(path.iter().skip(1).take(MAX_PATH_POSES)),
             Err(e) => {
                 tracing::warn!(error = %e, x = goal.x_m, y = goal.y_m, "planner: no path; stopping");
-                &[]
             }
-        };
-        // The first corner is where the robot is (or next to it).
-        let waypoints = corners.get(1..).unwrap_or(&[]);
-        let n = waypoints.len().min(MAX_PATH_POSES);
+        }
+        let waypoints = &self.corners;
+        let n = waypoints.len();
+        let planner = &self.planner;
         // The goal's heading, if it has one, is the last waypoint's.
         let heading = goal.theta_rad.is_finite() && n > 0;
         self.out.publish_with(|p: &mut Path| {
             p.stamp_ns = now;
             p.flags = if heading { Path::FINAL_HEADING } else { 0 };
             p.pose_count = n as u32;
-            for (slot, w) in p.poses.iter_mut().zip(&waypoints[..n]) {
+            let mut from = start;
+            let slots = p.poses.iter_mut().zip(p.clearance_m.iter_mut());
+            for ((slot, clear), w) in slots.zip(waypoints) {
                 *slot = [w[0] as f32, w[1] as f32, 0.0];
+                *clear = planner.segment_clearance_m(from, *w) as f32;
+                from = *w;
             }
             if heading {
                 p.poses[n - 1][2] = goal.theta_rad as f32;

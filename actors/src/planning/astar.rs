@@ -212,6 +212,28 @@ impl Planner {
         self.has_map && self.clear_cells(a, b)
     }
 
+    /// How close the straight segment comes to an obstacle: the least distance from the
+    /// cells it passes through to the nearest obstacle (m; infinite with no obstacle or no
+    /// map).
+    pub fn segment_clearance_m(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
+        if !self.has_map {
+            return f64::INFINITY;
+        }
+        let (a, b) = (
+            self.costs.to_cells(a[0], a[1]),
+            self.costs.to_cells(b[0], b[1]),
+        );
+        let (w, h) = (self.costs.width() as i64, self.costs.height() as i64);
+        let mut least = f64::INFINITY;
+        cells_on_segment(a, b, |x, y| {
+            if (0..w).contains(&x) && (0..h).contains(&y) {
+                least = least.min(self.costs.obstacle_distance_m(x as usize, y as usize));
+            }
+            true
+        });
+        least
+    }
+
     fn clear_cells(&self, a: [f64; 2], b: [f64; 2]) -> bool {
         cells_on_segment(a, b, |x, y| self.costs.cell_is_free(x, y))
     }

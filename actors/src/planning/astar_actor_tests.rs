@@ -55,6 +55,23 @@ fn the_path_goes_round_the_wall_through_the_gap_and_ends_on_the_goal() {
             "{w:?}"
         );
     }
+    // Each segment's clearance: never inside the robot's radius, and through the 0.6 m gap
+    // (the wall's end at 1.4 m) no more than half the gap.
+    let c = path.clearances_m();
+    assert_eq!(c.len(), w.len());
+    assert!(c.iter().all(|&d| d > 0.1 && d.is_finite()), "{c:?}");
+    let least = c.iter().copied().fold(f32::INFINITY, f32::min);
+    assert!(least <= 0.3 + 1e-6, "{c:?}");
+    // The goal had a heading (0): the path ends on it.
+    assert_eq!(path.final_heading_rad(), Some(0.0));
+
+    // A goal of a place only (a NaN heading) ends on none.
+    h.publish(topics::GOAL, &pose(5, 2.5, 0.5, f64::NAN))
+        .unwrap();
+    h.tick().unwrap();
+    let path = *h.latest(topics::PATH).unwrap().unwrap();
+    assert!(path.pose_count > 0);
+    assert_eq!(path.final_heading_rad(), None);
 }
 
 #[test]

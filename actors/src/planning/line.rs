@@ -90,6 +90,8 @@ impl Actor for LinePlanner {
                 &mut path.poses[..MAX_PATH_POSES],
             );
             path.pose_count = n as u32;
+            // A straight line knows no map.
+            path.clearance_m.fill(f32::INFINITY);
         })?;
         Ok(())
     }

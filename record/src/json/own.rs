@@ -149,6 +149,12 @@ impl Recordable for Path {
                         "The last waypoint's theta is the heading to end on",
                     ),
                 ),
+                (
+                    "clearance_m",
+                    numbers_prop(
+                        "How close the way to each waypoint comes to an obstacle, m (null: none known)",
+                    ),
+                ),
             ],
         );
         ("mbot.Path", s)
@@ -160,6 +166,7 @@ impl Recordable for Path {
             "stamp_ns": self.stamp_ns,
             "poses": poses,
             "final_heading": self.final_heading_rad().is_some(),
+            "clearance_m": nums(self.clearances_m()),
         })
     }
 }
@@ -443,6 +450,7 @@ mod tests {
             pose_count: 2,
             flags: 0,
             poses: [[0.0; 3]; MAX_PATH_POSES],
+            clearance_m: [f32::INFINITY; MAX_PATH_POSES],
         };
         path.poses[1] = [1.0, 2.0, 0.5];
         let j = path.to_json();

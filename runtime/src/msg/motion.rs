@@ -93,8 +93,12 @@ pub struct Path {
     pub flags: u32,
     /// x, y, theta of each waypoint.
     pub poses: [[f32; 3]; MAX_PATH_POSES],
+    /// How close the way to each waypoint (from the one before, or from where the robot
+    /// was for the first) comes to an obstacle the planner knows, m; infinite where it
+    /// knows none. The follower slows where the way is narrow.
+    pub clearance_m: [f32; MAX_PATH_POSES],
 }
-assert_no_padding!(Path, 16 + 12 * MAX_PATH_POSES);
+assert_no_padding!(Path, 16 + 16 * MAX_PATH_POSES);
 
 impl Path {
     /// The flag of a path that ends on a heading.
@@ -102,6 +106,11 @@ impl Path {
 
     pub fn waypoints(&self) -> &[[f32; 3]] {
         &self.poses[..(self.pose_count as usize).min(MAX_PATH_POSES)]
+    }
+
+    /// The clearance of the way to each waypoint, as many as [`Path::waypoints`].
+    pub fn clearances_m(&self) -> &[f32] {
+        &self.clearance_m[..(self.pose_count as usize).min(MAX_PATH_POSES)]
     }
 
     /// The heading to end on, if the path carries one.
