@@ -32,9 +32,9 @@ fn slam_in_the_loop_tracks_the_obstacles_world_within_3_cm_and_3_hundredths_of_a
     let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));
     assert_eq!(r["finished"], true, "{r}");
     assert_eq!(r["collisions"], 0, "{r}");
-    // The route is 6 waypoints, ~12 m and 6 turns: at 0.25 m/s at most, over 48 s, so
-    // over 380 scans at 8 Hz.
-    assert!(r["scans"].as_u64().unwrap() > 380, "{r}");
+    // The route is 6 waypoints, ~10 m with its corners rounded, and 6 turns: at 0.25 m/s
+    // at most, over 40 s, so over 300 scans at 8 Hz.
+    assert!(r["scans"].as_u64().unwrap() > 300, "{r}");
     for k in ["rmse_x", "rmse_y", "rmse_theta"] {
         assert!(f(k) < 0.03, "{k}: {r}");
     }

@@ -17,8 +17,7 @@ use std::path::{Path, PathBuf};
 #[serde(deny_unknown_fields)]
 pub struct Schedule {
     pub name: String,
-    /// Keep the daemon's pages in memory: `"touched"`, `"all"` (or `true`) or `"off"`
-    /// (`false`, the default); it falls back with a warning.
+    /// Keep the daemon's pages in memory ([`crate::rt::MemoryLock`]); falls back with a warning.
     #[serde(default)]
     pub lock_memory: crate::rt::MemoryLock,
     /// How often each executor publishes its stats.
