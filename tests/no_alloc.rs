@@ -13,19 +13,23 @@ use std::path::Path;
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;
 
-#[test]
-#[cfg(target_pointer_width = "64")]
-fn the_control_chain_allocates_nothing_but_iceoryx2s_per_loan_handle() {
+/// `schedule` in lockstep on the simulator with the sim robot, its topics named by `tag`.
+fn start(schedule: &str, tag: &str) -> (mbot_runtime::bus::Bus, Lockstep) {
     let mut registry = ActorRegistry::default();
     mbot_actors::register(&mut registry);
     mbot_drivers::register(&mut registry, DriverKind::Sim);
-    let schedule = Schedule::load(Path::new("schedules/demo.toml"), &registry).unwrap();
+    let schedule = Schedule::load(Path::new(schedule), &registry).unwrap();
     let robot = RobotConfig {
-        name: format!("na{}", std::process::id()),
+        name: format!("{tag}{}", std::process::id()),
         ..RobotConfig::load(Path::new("configs/robots/sim.toml")).unwrap()
     };
-    let (_bus, mut lockstep) =
-        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 3).unwrap();
+    Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 3).unwrap()
+}
+
+#[test]
+#[cfg(target_pointer_width = "64")]
+fn the_control_chain_allocates_nothing_but_iceoryx2s_per_loan_handle() {
+    let (_bus, mut lockstep) = start("schedules/demo.toml", "na");
     // Warm up: first samples, first stats window.
     lockstep.run_until(2_000_000_000).unwrap();
     let (result, counts) = count_allocations(|| lockstep.run_until(22_000_000_000));
@@ -45,16 +49,7 @@ fn the_control_chain_allocates_nothing_but_iceoryx2s_per_loan_handle() {
 fn teleoperation_and_commands_on_the_control_chain_allocate_nothing_of_their_own() {
     use mbot_runtime::msg::{Command, CommandKind, TeleopTwist};
     use mbot_runtime::topics;
-    let mut registry = ActorRegistry::default();
-    mbot_actors::register(&mut registry);
-    mbot_drivers::register(&mut registry, DriverKind::Sim);
-    let schedule = Schedule::load(Path::new("schedules/control.toml"), &registry).unwrap();
-    let robot = RobotConfig {
-        name: format!("nt{}", std::process::id()),
-        ..RobotConfig::load(Path::new("configs/robots/sim.toml")).unwrap()
-    };
-    let (bus, mut lockstep) =
-        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 3).unwrap();
+    let (bus, mut lockstep) = start("schedules/control.toml", "nt");
     let teleop = bus.publisher(topics::TELEOP).unwrap();
     let commands = bus.publisher(topics::COMMAND).unwrap();
     let acks = bus.subscriber(topics::COMMAND_ACK).unwrap();
@@ -118,16 +113,7 @@ fn teleoperation_and_commands_on_the_control_chain_allocate_nothing_of_their_own
 fn following_a_path_and_its_replans_allocates_nothing_of_its_own() {
     use mbot_runtime::msg::{Path as PathMsg, MAX_PATH_POSES};
     use mbot_runtime::topics;
-    let mut registry = ActorRegistry::default();
-    mbot_actors::register(&mut registry);
-    mbot_drivers::register(&mut registry, DriverKind::Sim);
-    let schedule = Schedule::load(Path::new("schedules/control.toml"), &registry).unwrap();
-    let robot = RobotConfig {
-        name: format!("nf{}", std::process::id()),
-        ..RobotConfig::load(Path::new("configs/robots/sim.toml")).unwrap()
-    };
-    let (bus, mut lockstep) =
-        Lockstep::start_local(&schedule, &robot, &registry, MotorSafety::new(), 3).unwrap();
+    let (bus, mut lockstep) = start("schedules/control.toml", "nf");
     let paths = bus.publisher(topics::PATH).unwrap();
     let truth = bus.subscriber(topics::TRUE_POSE).unwrap();
     let path = |stamp_ns: u64, points: &[[f32; 3]], flags: u32| {

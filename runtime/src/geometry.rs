@@ -54,24 +54,28 @@ pub fn compose(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// The point of the segment from `a` to `b` nearest `p`: how far along it lies (0 at `a`,
+/// 1 at `b`; 0 for a segment of no length) and its distance from `p`.
+#[inline]
+pub fn project_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, f64) {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (t, (p[0] - (a[0] + t * dx)).hypot(p[1] - (a[1] + t * dy)))
+}
+
 /// Distance from `p` to the nearest point of the polyline through `vertices`.
 pub fn distance_to_polyline(p: [f64; 2], vertices: &[[f64; 2]]) -> f64 {
-    let segment = |a: [f64; 2], b: [f64; 2]| {
-        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-        let len2 = dx * dx + dy * dy;
-        let t = if len2 > 0.0 {
-            (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        (p[0] - (a[0] + t * dx)).hypot(p[1] - (a[1] + t * dy))
-    };
     match vertices {
         [] => f64::INFINITY,
         [only] => (p[0] - only[0]).hypot(p[1] - only[1]),
         _ => vertices
             .windows(2)
-            .map(|w| segment(w[0], w[1]))
+            .map(|w| project_to_segment(p, w[0], w[1]).1)
             .fold(f64::INFINITY, f64::min),
     }
 }

@@ -29,10 +29,10 @@ pub fn tour_length_m(grid: &Grid, home: [f64; 2], robot_radius_m: f64) -> Option
     .ok()?;
     planner.set_map(grid);
     let home = planner.nearest_traversable(home, START_SEARCH_M)?;
-    let stops = stops(grid, &mut planner, home)?;
+    let stops = stops_of(grid, &mut planner, home)?;
     let (hx, hy) = grid.cell_of(home[0], home[1]);
     let home_index = grid.index(hx, hy)?;
-    let mut left: Vec<(usize, [f64; 2])> = stops;
+    let mut left = stops;
     let (mut at, mut total_m) = (home, 0.0);
     while !left.is_empty() {
         let costs = planner.costs_from(at).ok()?;
@@ -53,7 +53,7 @@ pub fn tour_length_m(grid: &Grid, home: [f64; 2], robot_radius_m: f64) -> Option
 
 /// Per square of the tour's grid that holds reachable free space, its cell (index, centre)
 /// nearest the square's centre.
-fn stops(grid: &Grid, planner: &mut Planner, home: [f64; 2]) -> Option<Vec<(usize, [f64; 2])>> {
+fn stops_of(grid: &Grid, planner: &mut Planner, home: [f64; 2]) -> Option<Vec<(usize, [f64; 2])>> {
     let costs = planner.costs_from(home).ok()?.to_vec();
     let origin = grid.origin_m();
     let square = |v: f64, o: f64| ((v - o) / TOUR_CELL_M).floor() as i64;

@@ -12,7 +12,7 @@
 //! Everything is preallocated: `update` runs in the 50 Hz chain.
 
 use super::config::{FollowerConfig, MotionConfig};
-use mbot_runtime::geometry::wrap_angle;
+use mbot_runtime::geometry::{project_to_segment, shortest_arc};
 use mbot_runtime::msg::MAX_PATH_POSES;
 
 /// Points of a path: where the robot stood when it came, then its waypoints.
@@ -121,7 +121,7 @@ impl PathFollower {
         };
         if n >= 2 && self.state == FollowState::Track {
             // Already moving: keep going unless the new path turns far off the heading.
-            let carrot = self.carrot(pose, 0.0);
+            let carrot = self.carrot(pose);
             if self.bearing(pose, carrot).abs() > self.f.rotate_to_path_rad {
                 self.state = FollowState::Align;
             }
@@ -166,11 +166,8 @@ impl PathFollower {
             if self.s_m[i] > self.progress_m + self.f.search_window_m {
                 break;
             }
-            let (a, b) = (self.points[i], self.points[i + 1]);
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let (t, d) = project_to_segment([pose[0], pose[1]], self.points[i], self.points[i + 1]);
             let len = self.s_m[i + 1] - self.s_m[i];
-            let t = (((pose[0] - a[0]) * dx + (pose[1] - a[1]) * dy) / (len * len)).clamp(0.0, 1.0);
-            let d = (a[0] + t * dx - pose[0]).hypot(a[1] + t * dy - pose[1]);
             if d < best.2 {
                 best = (i, self.s_m[i] + t * len, d);
             }
@@ -205,15 +202,15 @@ impl PathFollower {
             .clamp(self.f.min_lookahead_m, self.f.max_lookahead_m)
     }
 
-    /// The carrot for the robot at `pose`, `extra_m` further than the lookahead.
-    fn carrot(&self, pose: [f64; 3], extra_m: f64) -> [f64; 2] {
+    /// The carrot for the robot at `pose`: the lookahead on from its nearest point.
+    fn carrot(&self, pose: [f64; 3]) -> [f64; 2] {
         let (_, s) = self.nearest(pose);
-        self.point_at(s + self.lookahead_m() + extra_m)
+        self.point_at(s + self.lookahead_m())
     }
 
     /// Angle from the robot's heading to `p`.
     fn bearing(&self, pose: [f64; 3], p: [f64; 2]) -> f64 {
-        wrap_angle((p[1] - pose[1]).atan2(p[0] - pose[0]) - pose[2])
+        shortest_arc(pose[2], (p[1] - pose[1]).atan2(p[0] - pose[0]))
     }
 
     /// On the last segment, and within the arrival radius of the end or past it (a path
@@ -254,7 +251,7 @@ impl PathFollower {
             }
             FollowState::FinalHeading => {
                 let target = self.final_heading_rad.unwrap_or(pose[2]);
-                let error = wrap_angle(target - pose[2]);
+                let error = shortest_arc(pose[2], target);
                 if error.abs() <= self.m.turn_tolerance_rad {
                     self.state = FollowState::Idle;
                     return self.update(pose, clearance_m, dt_s);
@@ -263,7 +260,7 @@ impl PathFollower {
             }
             FollowState::Align => {
                 self.advance(pose);
-                let bearing = self.bearing(pose, self.carrot(pose, 0.0));
+                let bearing = self.bearing(pose, self.carrot(pose));
                 if bearing.abs() <= self.f.aligned_rad {
                     self.state = FollowState::Track;
                     return self.update(pose, clearance_m, dt_s);
